@@ -1,0 +1,45 @@
+"""The reconciled view of a workspace: what every exporter reads.
+
+Built by the store (``annotations.store``) from its cases, readings and decisions;
+exporters never look at the store's tables themselves.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from annotations.boxes import Box
+
+# Frame states that count as a trusted label (double confirmation or adjudication).
+TRUSTED_STATES = frozenset({"confirmed", "confirmed_absent", "adjudicated", "second_reader"})
+
+
+@dataclass(frozen=True)
+class FrameLabel:
+    frame: int
+    status: str  # confirmed, confirmed_absent, disagreement, single_a, single_b, unlabeled, adjudicated, second_reader
+    box: Box | None  # the final label; None for absent or not yet decided
+    visible: bool  # False when the label says the tip is not visible
+    frame_key: str  # stable key: SOPInstanceUID + frame number, or the file name
+    source: str  # where the final label came from: consensus, annotator_a, annotator_b, proposal, reviewer, none
+    reviewer: str | None = None
+    reason: str | None = None
+    flags: tuple[str, ...] = ()
+
+    @property
+    def trusted(self) -> bool:
+        return self.status in TRUSTED_STATES
+
+
+@dataclass(frozen=True)
+class ReconciledCase:
+    name: str
+    sequence_path: str  # the source SEQUENCE (never modified)
+    frames: int
+    height: int
+    width: int
+    pixel_spacing_mm: float | None
+    spacing_source: str | None
+    frame_time_ms: float | None
+    labels: tuple[FrameLabel, ...]
+    thresholds: dict = field(default_factory=dict)

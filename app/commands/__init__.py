@@ -1,0 +1,1 @@
+"""One module per sub-command; ``app.cli`` discovers them."""
