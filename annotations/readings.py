@@ -1,0 +1,34 @@
+"""Records loaded from annotator files (frozen, as labelme's own loader would keep them)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from annotations.boxes import Box
+
+
+@dataclass(frozen=True)
+class Problem:
+    """One file that could not be used (or only partly): the job goes on without it."""
+
+    file: str  # relative to the annotator folder's parent, e.g. "annotator_b/frame_0031.json"
+    message: str
+
+    def to_dict(self) -> dict:
+        return {"file": self.file, "message": self.message}
+
+
+@dataclass(frozen=True)
+class Reading:
+    """What one annotator's file says about one frame."""
+
+    frame: int
+    file: str  # relative to the annotator folder's parent
+    checksum: str  # sha256 of the file's bytes: a changed file is a changed reading
+    boxes: tuple[Box, ...]  # every tip shape in the file, as boxes (points and circles converted)
+    flags: tuple[str, ...] = ()  # e.g. "several_tip_boxes", "box_outside_image"
+
+    @property
+    def box(self) -> Box | None:
+        """The tip box this reading stands for (the first tip shape), or None for 'no tip drawn'."""
+        return self.boxes[0] if self.boxes else None
