@@ -1,0 +1,432 @@
+"""The double-confirmation protocol: what two readings of one frame amount to.
+
+Pure functions over two annotators' readings of a frame (``Reading`` or ``None``;
+a ``Reading`` without boxes is a file that says "no tip here", ``None`` is no file
+at all) and the ``Thresholds`` that say when two boxes agree.
+
+Two boxes agree when all three hold:
+
+* their centres are at most ``max_center_mm`` apart (``max_center_px`` when the
+  pixel spacing is unknown): the tip position is what matters;
+* their IoU is at least ``min_iou``. For ~12 px boxes IoU alone is far too strict
+  (a 3 px diagonal shift of a 12 px box already gives IoU 0.39), so the default is low
+  and the centre distance does the real work;
+* their linear size ratio (sqrt of the larger area over the smaller) is at most
+  ``max_size_ratio``.
+
+Frame states before review: ``confirmed``, ``confirmed_absent``, ``disagreement``,
+``single_a``, ``single_b``, ``unlabeled``. After review (see ``review_outcome``):
+``adjudicated`` and ``second_reader``. A tracker proposal is never a reading: it
+only becomes a label when a reviewer accepts it.
+
+Severity orders a review queue: the sum of the weights of a frame's flags
+(``FLAG_WEIGHTS``), plus up to 10 for how far apart two disagreeing readings are
+(``10 * min(1, distance / (4 * max_center))``). So a disagreement (100+) comes
+before a re-review of a changed decision (90), before a single reader (60), before
+tracker doubts (40-50), before file-quality flags (10-30). Frames whose flags have
+all been settled by a reviewer get severity 0, except ``needs_rereview``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields
+
+from annotations.boxes import Box, mean_box
+from annotations.errors import BadInputError
+from annotations.readings import Reading
+
+# --- states and flags -------------------------------------------------------------
+CONFIRMED = "confirmed"
+CONFIRMED_ABSENT = "confirmed_absent"
+DISAGREEMENT = "disagreement"
+SINGLE_A = "single_a"
+SINGLE_B = "single_b"
+UNLABELED = "unlabeled"
+ADJUDICATED = "adjudicated"
+SECOND_READER = "second_reader"
+
+PROTOCOL_STATES = (CONFIRMED, CONFIRMED_ABSENT, DISAGREEMENT, SINGLE_A, SINGLE_B, UNLABELED)
+REVIEW_STATES = (ADJUDICATED, SECOND_READER)
+ALL_STATES = PROTOCOL_STATES + REVIEW_STATES
+
+FLAG_DISAGREEMENT = "disagreement"
+FLAG_SINGLE_READER = "single_reader"
+FLAG_NO_READER = "no_reader"
+FLAG_BOX_OUTSIDE_IMAGE = "box_outside_image"
+FLAG_SEVERAL_TIP_BOXES = "several_tip_boxes"
+FLAG_IMPLAUSIBLE_SIZE = "implausible_size"
+FLAG_IMAGE_SIZE_MISMATCH = "image_size_mismatch"
+FLAG_LOW_CONFIDENCE = "low_confidence"
+FLAG_TRACKER_DEVIATION = "tracker_deviation"
+FLAG_FORWARD_BACKWARD = "forward_backward_disagreement"
+FLAG_NEEDS_REREVIEW = "needs_rereview"
+
+FLAG_WEIGHTS = {
+    FLAG_DISAGREEMENT: 100.0,
+    FLAG_NEEDS_REREVIEW: 90.0,
+    FLAG_SINGLE_READER: 60.0,
+    FLAG_TRACKER_DEVIATION: 50.0,
+    FLAG_FORWARD_BACKWARD: 45.0,
+    FLAG_LOW_CONFIDENCE: 40.0,
+    FLAG_BOX_OUTSIDE_IMAGE: 30.0,
+    FLAG_IMAGE_SIZE_MISMATCH: 30.0,
+    FLAG_SEVERAL_TIP_BOXES: 25.0,
+    FLAG_IMPLAUSIBLE_SIZE: 20.0,
+    FLAG_NO_READER: 10.0,
+}
+KNOWN_FLAGS = frozenset(FLAG_WEIGHTS)
+# Flags that a reader's file carries itself (set by the LabelMe reader) and are passed on.
+READING_FLAGS = frozenset({FLAG_BOX_OUTSIDE_IMAGE, FLAG_SEVERAL_TIP_BOXES, FLAG_IMAGE_SIZE_MISMATCH, FLAG_IMPLAUSIBLE_SIZE})
+
+# Review actions and what they need.
+ACCEPT_A = "accept_a"
+ACCEPT_B = "accept_b"
+ACCEPT_CONSENSUS = "accept_consensus"
+ACCEPT_PROPOSAL = "accept_proposal"
+DRAW = "draw"
+NOT_VISIBLE = "not_visible"
+CONFIRM = "confirm"
+REVIEW_ACTIONS = (ACCEPT_A, ACCEPT_B, ACCEPT_CONSENSUS, ACCEPT_PROPOSAL, DRAW, NOT_VISIBLE, CONFIRM)
+
+
+# --- thresholds -------------------------------------------------------------------
+@dataclass(frozen=True)
+class Thresholds:
+    """When two readings agree, and which box sizes are plausible. Every field configurable."""
+
+    max_center_mm: float = 0.6  # used when the pixel spacing is known
+    max_center_px: float = 3.5  # used when it is not
+    min_iou: float = 0.3
+    max_size_ratio: float = 1.6  # sqrt(larger area / smaller area)
+    # Plausible box sides, in px for a frame of ``reference_size`` (scaled with the frame).
+    min_side_px: float = 4.0
+    max_side_px: float = 40.0
+    reference_size: int = 512
+    # Plausible box sides in mm; when set and the spacing is known they replace the px bounds.
+    min_side_mm: float | None = None
+    max_side_mm: float | None = None
+
+    def __post_init__(self) -> None:
+        for item in fields(self):
+            value = getattr(self, item.name)
+            if value is None:
+                continue
+            if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value) or value < 0:
+                raise BadInputError(f"threshold {item.name} must be a non-negative number, got {value!r}", "thresholds")
+        if self.max_size_ratio < 1:
+            raise BadInputError(f"max_size_ratio must be at least 1, got {self.max_size_ratio}", "thresholds")
+        if self.min_iou > 1:
+            raise BadInputError(f"min_iou must be at most 1, got {self.min_iou}", "thresholds")
+        if self.reference_size <= 0:
+            raise BadInputError("reference_size must be positive", "thresholds")
+
+    @classmethod
+    def from_options(cls, options: dict | None = None, **overrides) -> "Thresholds":
+        """Defaults updated by ``options`` (a dict, e.g. from a config) and keyword overrides.
+
+        Unknown keys are an error, not a silent default; a value of None keeps the default.
+        """
+        merged = dict(options or {})
+        merged.update(overrides)
+        known = {item.name for item in fields(cls)}
+        unknown = sorted(set(merged) - known)
+        if unknown:
+            raise BadInputError(f"unknown threshold(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}", "thresholds")
+        return cls(**{key: value for key, value in merged.items() if value is not None})
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    def center_limit(self, pixel_spacing_mm: float | None) -> tuple[float, str]:
+        """The centre-distance limit and its unit ("mm" or "px") for this spacing."""
+        if pixel_spacing_mm:
+            return self.max_center_mm, "mm"
+        return self.max_center_px, "px"
+
+    def side_limits_px(self, height: int, width: int, pixel_spacing_mm: float | None) -> tuple[float, float]:
+        """Plausible box sides in px for a frame of this size."""
+        if pixel_spacing_mm and self.min_side_mm is not None and self.max_side_mm is not None:
+            return self.min_side_mm / pixel_spacing_mm, self.max_side_mm / pixel_spacing_mm
+        scale = max(height, width) / self.reference_size
+        return self.min_side_px * scale, self.max_side_px * scale
+
+
+# --- comparison of two boxes -------------------------------------------------------
+def size_ratio(a: Box, b: Box) -> float:
+    """Linear size ratio >= 1: sqrt of the larger area over the smaller."""
+    small, large = sorted((a.area, b.area))
+    return math.sqrt(large / small)
+
+
+@dataclass(frozen=True)
+class BoxComparison:
+    center_distance_px: float
+    center_distance_mm: float | None
+    iou: float
+    size_ratio: float
+    agree: bool
+
+
+def compare_boxes(a: Box, b: Box, thresholds: Thresholds, pixel_spacing_mm: float | None = None) -> BoxComparison:
+    distance_px = a.center_distance(b)
+    distance_mm = distance_px * pixel_spacing_mm if pixel_spacing_mm else None
+    limit, unit = thresholds.center_limit(pixel_spacing_mm)
+    distance = distance_mm if unit == "mm" else distance_px
+    iou = a.iou(b)
+    ratio = size_ratio(a, b)
+    agree = distance <= limit and iou >= thresholds.min_iou and ratio <= thresholds.max_size_ratio
+    return BoxComparison(distance_px, distance_mm, iou, ratio, agree)
+
+
+# --- one frame --------------------------------------------------------------------
+@dataclass(frozen=True)
+class FrameComparison:
+    """The protocol's verdict on one frame before any review."""
+
+    frame: int
+    status: str
+    consensus: Box | None  # mean of A and B, whenever both drew a box (the label only when confirmed)
+    a: Box | None
+    b: Box | None
+    center_distance_px: float | None
+    center_distance_mm: float | None
+    iou: float | None
+    size_ratio: float | None
+    flags: tuple[str, ...]
+    severity: float
+    a_file: bool = False  # A's file exists (with or without a tip shape)
+    b_file: bool = False
+
+    @property
+    def box(self) -> Box | None:
+        """The label this frame has without review: the consensus when confirmed."""
+        return self.consensus if self.status == CONFIRMED else None
+
+    def to_dict(self, ndigits: int = 2) -> dict:
+        """The decision object of ``tiptrack reconcile`` (keys as in the contract)."""
+        def number(value):
+            return None if value is None else round(float(value), ndigits)
+
+        def box(value):
+            return None if value is None else value.as_list(ndigits)
+
+        return {
+            "frame": self.frame,
+            "status": self.status,
+            "box": box(self.box),
+            "a": box(self.a),
+            "b": box(self.b),
+            "center_distance_px": number(self.center_distance_px),
+            "center_distance_mm": number(self.center_distance_mm),
+            "iou": None if self.iou is None else round(float(self.iou), 3),
+            "flags": list(self.flags),
+        }
+
+
+def _order_flags(flags) -> tuple[str, ...]:
+    """Unique flags, most severe first (unknown ones last, alphabetically)."""
+    unique = set(flags)
+    return tuple(sorted(unique, key=lambda f: (-FLAG_WEIGHTS.get(f, 0.0), f)))
+
+
+def severity(flags, center_distance: float | None = None, center_limit: float | None = None) -> float:
+    """Review priority of a frame: see the module docstring for the ordering."""
+    value = sum(FLAG_WEIGHTS.get(flag, 5.0) for flag in set(flags))
+    if FLAG_DISAGREEMENT in flags and center_distance is not None and center_limit:
+        value += 10.0 * min(1.0, center_distance / (4.0 * center_limit))
+    return round(value, 3)
+
+
+def _reading_flags(reading: Reading | None, height: int, width: int, side_limits: tuple[float, float]) -> set[str]:
+    if reading is None:
+        return set()
+    flags = {flag for flag in reading.flags if flag in KNOWN_FLAGS}
+    if len(reading.boxes) > 1:
+        flags.add(FLAG_SEVERAL_TIP_BOXES)
+    box = reading.box
+    if box is not None:
+        if not box.is_inside(width, height):
+            flags.add(FLAG_BOX_OUTSIDE_IMAGE)
+        low, high = side_limits
+        if min(box.width, box.height) < low or max(box.width, box.height) > high:
+            flags.add(FLAG_IMPLAUSIBLE_SIZE)
+    return flags
+
+
+def compare_frame(
+    frame: int,
+    a: Reading | None,
+    b: Reading | None,
+    thresholds: Thresholds,
+    *,
+    height: int,
+    width: int,
+    pixel_spacing_mm: float | None = None,
+) -> FrameComparison:
+    """The protocol state, consensus, measures and flags of one frame."""
+    side_limits = thresholds.side_limits_px(height, width, pixel_spacing_mm)
+    flags = _reading_flags(a, height, width, side_limits) | _reading_flags(b, height, width, side_limits)
+    box_a = a.box if a is not None else None
+    box_b = b.box if b is not None else None
+    consensus = distance_px = distance_mm = iou = ratio = None
+
+    if box_a is not None and box_b is not None:
+        measures = compare_boxes(box_a, box_b, thresholds, pixel_spacing_mm)
+        distance_px, distance_mm = measures.center_distance_px, measures.center_distance_mm
+        iou, ratio = measures.iou, measures.size_ratio
+        consensus = mean_box([box_a, box_b])
+        if measures.agree:
+            status = CONFIRMED
+        else:
+            status = DISAGREEMENT
+            flags.add(FLAG_DISAGREEMENT)
+    elif box_a is not None or box_b is not None:
+        status = SINGLE_A if box_a is not None else SINGLE_B
+        flags.add(FLAG_SINGLE_READER)
+        other = b if box_a is not None else a
+        if other is not None:
+            # The other reader looked and said "no tip": that is a disagreement about presence.
+            flags.add(FLAG_DISAGREEMENT)
+    elif a is not None and b is not None:
+        status = CONFIRMED_ABSENT
+    else:
+        status = UNLABELED
+        flags.add(FLAG_SINGLE_READER if (a is not None or b is not None) else FLAG_NO_READER)
+
+    limit, unit = thresholds.center_limit(pixel_spacing_mm)
+    distance = distance_mm if unit == "mm" else distance_px
+    ordered = _order_flags(flags)
+    return FrameComparison(
+        frame=frame,
+        status=status,
+        consensus=consensus,
+        a=box_a,
+        b=box_b,
+        center_distance_px=distance_px,
+        center_distance_mm=distance_mm,
+        iou=iou,
+        size_ratio=ratio,
+        flags=ordered,
+        severity=severity(ordered, distance, limit),
+        a_file=a is not None,
+        b_file=b is not None,
+    )
+
+
+def compare_sequence(
+    frames: int,
+    readings_a: dict[int, Reading],
+    readings_b: dict[int, Reading],
+    thresholds: Thresholds,
+    *,
+    height: int,
+    width: int,
+    pixel_spacing_mm: float | None = None,
+) -> list[FrameComparison]:
+    """One comparison per frame, in frame order."""
+    return [
+        compare_frame(
+            frame,
+            readings_a.get(frame),
+            readings_b.get(frame),
+            thresholds,
+            height=height,
+            width=width,
+            pixel_spacing_mm=pixel_spacing_mm,
+        )
+        for frame in range(frames)
+    ]
+
+
+def summarize(comparisons) -> dict[str, int]:
+    """Counts of the six protocol states (every key present)."""
+    counts = {state: 0 for state in (CONFIRMED, DISAGREEMENT, SINGLE_A, SINGLE_B, UNLABELED, CONFIRMED_ABSENT)}
+    for item in comparisons:
+        counts[item.status] = counts.get(item.status, 0) + 1
+    return counts
+
+
+# --- review -----------------------------------------------------------------------
+@dataclass(frozen=True)
+class Proposal:
+    """A tracker's suggestion for a frame: never a label until a reviewer accepts it."""
+
+    box: Box
+    confidence: float
+    model_version: str
+    flags: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class ReviewOutcome:
+    status: str  # adjudicated or second_reader
+    box: Box | None
+    visible: bool
+    source: str  # consensus, annotator_a, annotator_b, proposal, reviewer
+
+
+def _same_person(left: str | None, right: str | None) -> bool:
+    return bool(left) and bool(right) and left.strip().casefold() == right.strip().casefold()
+
+
+def review_outcome(
+    comparison: FrameComparison,
+    action: str,
+    reviewer: str,
+    *,
+    box: Box | None = None,
+    proposal: Proposal | None = None,
+    annotator_a: str | None = None,
+    annotator_b: str | None = None,
+    height: int | None = None,
+    width: int | None = None,
+) -> ReviewOutcome:
+    """What a reviewer's action makes of a frame; BadInputError when the action is impossible."""
+    where = f"frame {comparison.frame}"
+    if not reviewer or not reviewer.strip():
+        raise BadInputError("a review decision needs the reviewer's name", where)
+    if action not in REVIEW_ACTIONS:
+        raise BadInputError(f"unknown review action {action!r}; known: {', '.join(REVIEW_ACTIONS)}", where)
+    if action != DRAW and box is not None:
+        raise BadInputError(f"action {action} takes no box (use draw)", where)
+
+    if action == ACCEPT_A:
+        if comparison.a is None:
+            raise BadInputError("annotator A drew no box on this frame", where)
+        return ReviewOutcome(ADJUDICATED, comparison.a, True, "annotator_a")
+    if action == ACCEPT_B:
+        if comparison.b is None:
+            raise BadInputError("annotator B drew no box on this frame", where)
+        return ReviewOutcome(ADJUDICATED, comparison.b, True, "annotator_b")
+    if action == ACCEPT_CONSENSUS:
+        if comparison.consensus is None:
+            raise BadInputError("there is no consensus: both annotators must have drawn a box", where)
+        return ReviewOutcome(ADJUDICATED, comparison.consensus, True, "consensus")
+    if action == ACCEPT_PROPOSAL:
+        if proposal is None:
+            raise BadInputError("there is no tracker proposal for this frame", where)
+        return ReviewOutcome(ADJUDICATED, proposal.box, True, "proposal")
+    if action == DRAW:
+        if box is None:
+            raise BadInputError("draw needs a box", where)
+        if height is not None and width is not None and box.clipped(width, height) is None:
+            raise BadInputError(f"box {box.as_list(1)} lies outside the {width}x{height} frame", where)
+        return ReviewOutcome(ADJUDICATED, box, True, "reviewer")
+    if action == NOT_VISIBLE:
+        return ReviewOutcome(ADJUDICATED, None, False, "reviewer")
+
+    # confirm: a second, different person confirms the one reading there is.
+    if comparison.status == SINGLE_A:
+        reader, annotator, confirmed_box = "annotator_a", annotator_a, comparison.a
+    elif comparison.status == SINGLE_B:
+        reader, annotator, confirmed_box = "annotator_b", annotator_b, comparison.b
+    elif comparison.status == UNLABELED and comparison.a_file != comparison.b_file:
+        reader = "annotator_a" if comparison.a_file else "annotator_b"
+        annotator = annotator_a if comparison.a_file else annotator_b
+        confirmed_box = None
+    else:
+        raise BadInputError(f"confirm needs exactly one reading; this frame is {comparison.status}", where)
+    if _same_person(reviewer, annotator):
+        raise BadInputError(f"{reviewer} made this reading and cannot confirm it: a second reader must", where)
+    return ReviewOutcome(SECOND_READER, confirmed_box, confirmed_box is not None, reader)
