@@ -17,7 +17,6 @@ rename), so synthetic annotators and the LabelMe exporter write what LabelMe wri
 from __future__ import annotations
 
 import base64
-import binascii
 import hashlib
 import io
 import json
@@ -25,7 +24,6 @@ import math
 import os
 import posixpath
 import re
-import stat
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -34,10 +32,10 @@ from typing import Any, Iterable, Mapping, Sequence
 from annotations.boxes import Box
 from annotations.errors import BadInputError
 from annotations.readings import Problem, Reading
+from annotations.safe_paths import is_within, read_bytes_within, unsafe_relative_path_reason
 
 MAX_FILE_BYTES = 256 * 1024 * 1024  # a 1024x1024 frame embedded as PNG is a few MiB
 HUGE_FACTOR = 10.0  # coordinates beyond ten image sizes are garbage, not a tip
-MAX_SYMLINK_HOPS = 16
 
 FLAG_SEVERAL_TIP_BOXES = "several_tip_boxes"
 FLAG_BOX_OUTSIDE_IMAGE = "box_outside_image"
@@ -45,9 +43,8 @@ FLAG_IGNORED_TIP_SHAPE = "ignored_tip_shape"  # a tip label drawn as a line, mas
 
 TIP_SHAPE_TYPES = ("rectangle", "point", "circle", "polygon")
 
-_DRIVE_PATH = re.compile(r"^[A-Za-z]:")  # C:\x.png, C:x.png, C:/x.png
-_URL = re.compile(r"^[A-Za-z][A-Za-z0-9+.-]*://")
 _INTEGER = re.compile(r"\d+")
+_MISSING = object()
 
 
 # --- records ----------------------------------------------------------------------------
@@ -106,10 +103,10 @@ def read_labelme_file(
     path = Path(path)
     folder_real = Path(os.path.realpath(os.path.abspath(path.parent)))
     root_real = folder_real.parent if root is None else Path(os.path.realpath(root))
-    if not _is_within(folder_real, root_real):
+    if not is_within(folder_real, root_real):
         raise BadInputError(f"the file's folder is outside {root_real}", path)
     tip_labels = _tip_label_set(labels, aliases)
-    data = _read_bytes_inside(folder_real / path.name, root_real, path)
+    data = read_bytes_within(folder_real / path.name, root_real, path, MAX_FILE_BYTES)
     return _parse(data, path, folder_real, root_real, height, width, tip_labels, point_box_size)
 
 
@@ -150,9 +147,6 @@ def _parse(
     )
 
 
-_MISSING = object()
-
-
 def _decode_json(data: bytes, path: Path) -> dict:
     if not data.strip():
         raise BadInputError("empty file, not a LabelMe JSON file", path)
@@ -177,29 +171,10 @@ def _checked_image_path(raw: dict, path: Path, folder_real: Path, root_real: Pat
     value = raw["imagePath"]
     if not isinstance(value, str):
         raise BadInputError(f"'imagePath' must be a string, got {_type_name(value)}", path)
-    reason = unsafe_image_path_reason(value, folder_real, root_real)
+    reason = unsafe_relative_path_reason("imagePath", value, folder_real, root_real)
     if reason is not None:
         raise BadInputError(reason, path)
     return value.replace("\\", "/")
-
-
-def unsafe_image_path_reason(image_path: str, folder: Path, root: Path) -> str | None:
-    """Why ``image_path`` (relative to ``folder``) may not be followed, or None when it is safe.
-
-    Decided from the text alone: nothing is opened or looked up. Absolute paths in any
-    spelling (POSIX, Windows drive, UNC, rooted backslash, URL) are refused outright;
-    relative ones must, after normalisation, stay inside ``root``.
-    """
-    shown = _shown(image_path, limit=240)
-    if "\x00" in image_path:
-        return f"imagePath {shown} contains a NUL character"
-    if image_path.startswith(("/", "\\")) or _DRIVE_PATH.match(image_path) or _URL.match(image_path):
-        return f"imagePath {shown} is an absolute path; only paths relative to the JSON file are followed"
-    relative_folder = Path(os.path.relpath(folder, root)).as_posix()
-    joined = posixpath.normpath(posixpath.join(relative_folder, image_path.replace("\\", "/")))
-    if joined == ".." or joined.startswith("../"):
-        return f"imagePath {shown} leads outside the annotator folder's parent ({root.name or root})"
-    return None
 
 
 def _image_size(raw: dict, path: Path) -> tuple[int, int, bool]:
@@ -235,7 +210,7 @@ def _embedded_image_size(image_data: str, path: Path) -> tuple[int, int]:
         data = base64.b64decode(image_data, validate=False)
         with PIL.Image.open(io.BytesIO(data)) as image:
             return image.size
-    except (binascii.Error, ValueError, OSError, PIL.Image.DecompressionBombError) as exc:
+    except Exception as exc:  # PIL raises many kinds for a broken header; any means "not an image"
         raise BadInputError(f"imageData does not decode as an image ({type(exc).__name__})", path) from None
 
 
@@ -426,7 +401,7 @@ def read_annotator_folder(
         relative = f"{given.name}/{name}"
         display_path = given / name
         try:
-            data = _read_bytes_inside(folder_real / name, root_real, display_path)
+            data = read_bytes_within(folder_real / name, root_real, display_path, MAX_FILE_BYTES)
             record = _parse(data, display_path, folder_real, root_real, height, width, tip_labels, point_box_size)
             frame = frame_lookup.frame_of(record.image_path, name)
         except BadInputError as exc:
@@ -480,77 +455,6 @@ class _FrameLookup:
             if numbers:
                 return int(numbers[-1])
         return None
-
-
-# --- opening files without leaving the root -----------------------------------------------
-def _is_within(path: Path, root: Path) -> bool:
-    return path == root or root in path.parents
-
-
-def _resolve_within(path: Path, root: Path) -> Path:
-    """``path`` with every symlink followed, refusing any step that leaves ``root``.
-
-    Like os.path.realpath, but a link target is checked as text before it is looked up,
-    so nothing outside ``root`` is ever opened or even stat'ed. ``root`` must be real.
-    """
-    if not _is_within(Path(os.path.normpath(path)), root):
-        raise BadInputError(f"the file is outside {root}", path)
-    pending = list(Path(os.path.normpath(path)).relative_to(root).parts)
-    current = root
-    hops = 0
-    while pending:
-        part = pending.pop(0)
-        if part in ("", "."):
-            continue
-        if part == "..":
-            if current == root:
-                raise BadInputError(f"a symlink leads outside {root}", path)
-            current = current.parent
-            continue
-        candidate = current / part
-        try:
-            mode = os.lstat(candidate).st_mode
-        except FileNotFoundError:
-            raise BadInputError(f"missing (a symlink points at {candidate.name}, which does not exist)", path) from None
-        if not stat.S_ISLNK(mode):
-            current = candidate
-            continue
-        hops += 1
-        if hops > MAX_SYMLINK_HOPS:
-            raise BadInputError("too many levels of symlinks", path)
-        target = os.readlink(candidate)
-        if os.path.isabs(target):
-            target_path = Path(os.path.normpath(target))
-            if not _is_within(target_path, root):
-                raise BadInputError(f"a symlink points outside {root}: {_shown(target)}", path)
-            pending = list(target_path.relative_to(root).parts) + pending
-            current = root
-        else:
-            pending = list(Path(target).parts) + pending
-    return current
-
-
-def _read_bytes_inside(path: Path, root: Path, shown_path: Path) -> bytes:
-    """The bytes of a regular file that lies (after symlinks) inside ``root``."""
-    try:
-        real = _resolve_within(path, root)
-    except BadInputError as exc:
-        raise BadInputError(exc.reason, shown_path) from None
-    try:
-        # O_NONBLOCK: a FIFO named *.json must not hang the job; fstat below rejects it.
-        fd = os.open(real, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0))
-    except OSError as exc:
-        raise BadInputError(f"cannot open ({exc.strerror or exc})", shown_path) from None
-    with os.fdopen(fd, "rb") as handle:
-        info = os.fstat(handle.fileno())
-        if not stat.S_ISREG(info.st_mode):
-            raise BadInputError("not a regular file", shown_path)
-        if info.st_size > MAX_FILE_BYTES:
-            raise BadInputError(f"file of {info.st_size} bytes is too large for a LabelMe file", shown_path)
-        try:
-            return handle.read(MAX_FILE_BYTES + 1)
-        except OSError as exc:
-            raise BadInputError(f"cannot read ({exc.strerror or exc})", shown_path) from None
 
 
 # --- writing --------------------------------------------------------------------------------
@@ -617,6 +521,9 @@ def write_labelme_file(
     return path
 
 
+write_labelme = write_labelme_file  # the name the helper brief planned
+
+
 # --- small helpers ---------------------------------------------------------------------------
 def _type_name(value: Any) -> str:
     return {dict: "an object", list: "a list", str: "a string", bool: "true/false", type(None): "null"}.get(
@@ -627,3 +534,4 @@ def _type_name(value: Any) -> str:
 def _shown(value: Any, limit: int = 80) -> str:
     text = repr(value)
     return text if len(text) <= limit else text[: limit - 3] + "..."
+
