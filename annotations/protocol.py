@@ -224,7 +224,7 @@ class FrameComparison:
         }
 
 
-def _order_flags(flags) -> tuple[str, ...]:
+def order_flags(flags) -> tuple[str, ...]:
     """Unique flags, most severe first (unknown ones last, alphabetically)."""
     unique = set(flags)
     return tuple(sorted(unique, key=lambda f: (-FLAG_WEIGHTS.get(f, 0.0), f)))
@@ -296,7 +296,7 @@ def compare_frame(
 
     limit, unit = thresholds.center_limit(pixel_spacing_mm)
     distance = distance_mm if unit == "mm" else distance_px
-    ordered = _order_flags(flags)
+    ordered = order_flags(flags)
     return FrameComparison(
         frame=frame,
         status=status,

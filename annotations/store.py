@@ -1,0 +1,918 @@
+"""The workspace: one SQLite file holding cases, readings, review decisions and an audit log.
+
+A workspace is a folder with ``tiptrack.sqlite`` in it (schema and durability in
+``annotations.schema``). The source files it refers to are never modified.
+
+Rules the store keeps:
+
+* Each user action (an import, a decision, an undo, a redo, a batch of proposals) is
+  one transaction, committed before the method returns: what a method acknowledged
+  survives the process being killed.
+* Readings are never overwritten: a changed annotator file supersedes the old reading.
+  A decision stays in force when readings change under it, but it carries the checksums
+  of the readings its reviewer saw; when those differ from the current ones the frame is
+  flagged ``needs_rereview`` (and leaves the flag when a reviewer decides again).
+* Decisions are never deleted; undo marks one as undone and redo brings it back, both
+  recorded in the audit log, which triggers keep append-only.
+* A tracker proposal is a reading of source ``tracker``, never a label: it becomes one
+  only through ``decide(..., action="accept_proposal")``.
+
+One connection is shared by all threads of a process behind a lock (viser runs its
+callbacks in a thread pool); several processes may open the same workspace, SQLite's
+locking serialises their writes (``BEGIN IMMEDIATE``).
+"""
+
+from __future__ import annotations
+
+import getpass
+import json
+import os
+import threading
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Iterable, Sequence
+
+from annotations.boxes import Box
+from annotations.errors import BadInputError, ConflictError
+from annotations.protocol import (
+    ACCEPT_PROPOSAL,
+    CONFIRMED,
+    CONFIRMED_ABSENT,
+    DRAW,
+    FLAG_NEEDS_REREVIEW,
+    FrameComparison,
+    Proposal,
+    Thresholds,
+    order_flags,
+    compare_frame,
+    review_outcome,
+    severity,
+    summarize,
+)
+from annotations.readings import Problem, Reading
+from annotations.reconciled import FrameLabel, ReconciledCase
+from annotations.schema import DATABASE_NAME, connect, migrate
+
+ANNOTATORS = ("annotator_a", "annotator_b")
+
+
+# --- records handed out -------------------------------------------------------------
+@dataclass(frozen=True)
+class CaseInfo:
+    name: str
+    sequence_path: str
+    a_dir: str
+    b_dir: str
+    annotator_a: str
+    annotator_b: str
+    frames: int
+    height: int
+    width: int
+    pixel_spacing_mm: float | None
+    spacing_source: str | None
+    frame_time_ms: float | None
+    thresholds: Thresholds
+    labels: tuple[str, ...]
+    problems: tuple[Problem, ...]
+
+
+@dataclass(frozen=True)
+class SequenceFacts:
+    """What the store needs to know of a sequence (from ``Sequence``, or given directly)."""
+
+    path: str
+    frames: int
+    height: int
+    width: int
+    pixel_spacing_mm: float | None = None
+    spacing_source: str | None = None
+    frame_time_ms: float | None = None
+    frame_keys: tuple[str, ...] | None = None  # one per frame; default "frame_NNNN"
+
+
+@dataclass(frozen=True)
+class FrameState:
+    """Everything a reviewer sees of one frame, at one revision."""
+
+    frame: int
+    status: str  # protocol state, or adjudicated / second_reader once reviewed
+    box: Box | None  # the final label (None: absent, or not decided yet)
+    a: Box | None
+    b: Box | None
+    consensus: Box | None  # mean of A and B whenever both drew a box
+    proposal: Proposal | None
+    flags: tuple[str, ...]
+    severity: float
+    revision: int
+    decided_by: str | None
+    reason: str | None
+    frame_key: str
+    visible: bool  # False when the label says "no tip visible"
+    source: str  # where the final label came from: consensus, annotator_a/b, proposal, reviewer, none
+    protocol_status: str  # the state before review
+    action: str | None = None  # the decision in force, if any
+    decision_id: int | None = None
+    center_distance_px: float | None = None
+    center_distance_mm: float | None = None
+    iou: float | None = None
+
+    @property
+    def needs_rereview(self) -> bool:
+        return FLAG_NEEDS_REREVIEW in self.flags
+
+
+@dataclass(frozen=True)
+class AuditEntry:
+    id: int
+    at: str
+    who: str
+    action: str
+    case: str | None
+    frame: int | None
+    before: object
+    after: object
+
+
+@dataclass
+class ImportResult:
+    case: str
+    created: bool
+    frames: int
+    pixel_spacing_mm: float | None
+    thresholds: Thresholds
+    readings_added: int = 0
+    readings_updated: int = 0
+    readings_removed: int = 0
+    changed_frames: list[int] = field(default_factory=list)
+    needs_rereview: list[int] = field(default_factory=list)  # frames whose decision saw other readings
+    summary: dict[str, int] = field(default_factory=dict)
+    problems: list[Problem] = field(default_factory=list)
+
+    @property
+    def changed(self) -> bool:
+        return self.created or bool(self.readings_added or self.readings_updated or self.readings_removed)
+
+
+# --- helpers ------------------------------------------------------------------------
+def _now() -> str:
+    return datetime.now(timezone.utc).isoformat(timespec="milliseconds")
+
+
+def _box_json(box: Box | None) -> str | None:
+    return None if box is None else json.dumps(box.as_list())
+
+
+def _box_from_json(text: str | None) -> Box | None:
+    return None if text is None else Box.from_list(json.loads(text))
+
+
+def _boxes_json(boxes: Iterable[Box]) -> str:
+    return json.dumps([box.as_list() for box in boxes])
+
+
+def _default_user() -> str:
+    try:
+        return getpass.getuser()
+    except Exception:  # no login name in some containers
+        return "unknown"
+
+
+def _reading_record(row) -> dict:
+    return {"file": row["file"], "checksum": row["checksum"], "boxes": json.loads(row["boxes"]), "flags": json.loads(row["flags"])}
+
+
+# --- the workspace ------------------------------------------------------------------
+class Workspace:
+    def __init__(self, folder: Path, connection):
+        self.folder = folder
+        self.path = folder / DATABASE_NAME
+        self._connection = connection
+        self._lock = threading.RLock()
+
+    # --- opening ------------------------------------------------------------------
+    @classmethod
+    def open(cls, folder: str | os.PathLike, create: bool = False) -> "Workspace":
+        folder = Path(folder)
+        database = folder / DATABASE_NAME
+        if not database.exists():
+            if not create:
+                raise BadInputError("not a tiptrack workspace (no tiptrack.sqlite; import a case first)", folder)
+            if folder.exists() and not folder.is_dir():
+                raise BadInputError("workspace path exists and is not a folder", folder)
+            folder.mkdir(parents=True, exist_ok=True)
+        try:
+            connection = connect(database)
+            migrate(connection, database)
+        except BadInputError:
+            raise
+        except Exception as exc:  # sqlite3.DatabaseError: not a database, locked for good, ...
+            raise BadInputError(f"cannot open the workspace database ({exc})", database) from None
+        return cls(folder, connection)
+
+    def close(self) -> None:
+        with self._lock:
+            self._connection.close()
+
+    def __enter__(self) -> "Workspace":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    @contextmanager
+    def _transaction(self):
+        """One user action: BEGIN IMMEDIATE ... COMMIT, rolled back on any error."""
+        with self._lock:
+            connection = self._connection
+            connection.execute("BEGIN IMMEDIATE")
+            try:
+                yield connection
+            except BaseException:
+                connection.execute("ROLLBACK")
+                raise
+            connection.execute("COMMIT")
+
+    @contextmanager
+    def _reading(self):
+        """A consistent snapshot for a read-only query."""
+        with self._lock:
+            connection = self._connection
+            connection.execute("BEGIN")
+            try:
+                yield connection
+            finally:
+                connection.execute("COMMIT")
+
+    def _audit(self, connection, who: str, action: str, case: str | None, frame: int | None, before=None, after=None) -> None:
+        connection.execute(
+            "INSERT INTO audit_log (at, who, action, case_name, frame, before, after) VALUES (?, ?, ?, ?, ?, ?, ?)",
+            (
+                _now(),
+                who,
+                action,
+                case,
+                frame,
+                None if before is None else json.dumps(before, sort_keys=True),
+                None if after is None else json.dumps(after, sort_keys=True),
+            ),
+        )
+
+    # --- cases --------------------------------------------------------------------
+    def cases(self) -> list[CaseInfo]:
+        with self._reading() as connection:
+            rows = connection.execute("SELECT * FROM cases ORDER BY name").fetchall()
+        return [self._case_info(row) for row in rows]
+
+    def case(self, name: str) -> CaseInfo:
+        with self._reading() as connection:
+            return self._case_info(self._case_row(connection, name))
+
+    @staticmethod
+    def _case_info(row) -> CaseInfo:
+        return CaseInfo(
+            name=row["name"],
+            sequence_path=row["sequence_path"],
+            a_dir=row["a_dir"],
+            b_dir=row["b_dir"],
+            annotator_a=row["annotator_a"],
+            annotator_b=row["annotator_b"],
+            frames=row["frames"],
+            height=row["height"],
+            width=row["width"],
+            pixel_spacing_mm=row["pixel_spacing_mm"],
+            spacing_source=row["spacing_source"],
+            frame_time_ms=row["frame_time_ms"],
+            thresholds=Thresholds.from_options(json.loads(row["thresholds"])),
+            labels=tuple(json.loads(row["labels"])),
+            problems=tuple(Problem(**item) for item in json.loads(row["problems"])),
+        )
+
+    @staticmethod
+    def _case_row(connection, name: str):
+        row = connection.execute("SELECT * FROM cases WHERE name = ?", (name,)).fetchone()
+        if row is None:
+            raise BadInputError(f"no case named {name!r} in this workspace", "case")
+        return row
+
+    # --- import -------------------------------------------------------------------
+    def import_case(
+        self,
+        name: str,
+        sequence_path: str | os.PathLike,
+        a_dir: str | os.PathLike,
+        b_dir: str | os.PathLike,
+        thresholds: Thresholds | None = None,
+        labels: Sequence[str] = ("tip",),
+        pixel_spacing_mm: float | None = None,
+        *,
+        annotator_a: str | None = None,
+        annotator_b: str | None = None,
+        imported_by: str | None = None,
+    ) -> ImportResult:
+        """Add a case, or bring it up to date with its files (idempotent).
+
+        ``annotator_a``/``annotator_b`` name the people behind the folders (default: the
+        folder names); a second reader must be someone else. ``thresholds`` None keeps a
+        re-imported case's thresholds (defaults for a new case).
+        """
+        from annotations.labelme_io import read_annotator_folder
+        from annotations.sequence import open_sequence
+
+        sequence = open_sequence(sequence_path, pixel_spacing_mm=pixel_spacing_mm)
+        try:
+            facts = SequenceFacts(
+                path=str(Path(sequence_path).resolve()),
+                frames=len(sequence),
+                height=sequence.height,
+                width=sequence.width,
+                pixel_spacing_mm=sequence.pixel_spacing_mm,
+                spacing_source=sequence.spacing_source,
+                frame_time_ms=sequence.frame_time_ms,
+                frame_keys=tuple(sequence.frame_key(i) for i in range(len(sequence))),
+            )
+            frame_names = sequence.frame_names
+        finally:
+            sequence.close()
+        folders = []
+        for folder in (a_dir, b_dir):
+            folders.append(
+                read_annotator_folder(
+                    folder, frames=facts.frames, height=facts.height, width=facts.width, labels=tuple(labels), frame_names=frame_names
+                )
+            )
+        return self.import_readings(
+            name,
+            facts,
+            folders[0].readings,
+            folders[1].readings,
+            a_dir=str(Path(a_dir).resolve()),
+            b_dir=str(Path(b_dir).resolve()),
+            problems=list(folders[0].problems) + list(folders[1].problems),
+            thresholds=thresholds,
+            labels=labels,
+            annotator_a=annotator_a or Path(a_dir).resolve().name,
+            annotator_b=annotator_b or Path(b_dir).resolve().name,
+            imported_by=imported_by,
+        )
+
+    def import_readings(
+        self,
+        name: str,
+        facts: SequenceFacts,
+        readings_a: dict[int, Reading],
+        readings_b: dict[int, Reading],
+        *,
+        a_dir: str,
+        b_dir: str,
+        problems: Sequence[Problem] = (),
+        thresholds: Thresholds | None = None,
+        labels: Sequence[str] = ("tip",),
+        annotator_a: str = "annotator_a",
+        annotator_b: str = "annotator_b",
+        imported_by: str | None = None,
+    ) -> ImportResult:
+        """``import_case`` once the files are read: the store's half of an import."""
+        if not name or not str(name).strip():
+            raise BadInputError("a case needs a name", "case")
+        who = imported_by or _default_user()
+        keys = facts.frame_keys or tuple(f"frame_{i:04d}" for i in range(facts.frames))
+        if len(keys) != facts.frames:
+            raise BadInputError(f"{len(keys)} frame keys for {facts.frames} frames", facts.path)
+        problems_json = json.dumps([p.to_dict() for p in problems])
+        labels_json = json.dumps(list(labels))
+        with self._transaction() as connection:
+            row = connection.execute("SELECT * FROM cases WHERE name = ?", (name,)).fetchone()
+            created = row is None
+            now = _now()
+            if created:
+                used = thresholds or Thresholds()
+                cursor = connection.execute(
+                    "INSERT INTO cases (name, sequence_path, a_dir, b_dir, annotator_a, annotator_b, frames, height, width, "
+                    "pixel_spacing_mm, spacing_source, frame_time_ms, thresholds, labels, problems, created_at, updated_at) "
+                    "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                    (
+                        name, facts.path, a_dir, b_dir, annotator_a, annotator_b, facts.frames, facts.height, facts.width,
+                        facts.pixel_spacing_mm, facts.spacing_source, facts.frame_time_ms, json.dumps(used.to_dict()),
+                        labels_json, problems_json, now, now,
+                    ),
+                )
+                case_id = cursor.lastrowid
+                connection.executemany(
+                    "INSERT INTO frames (case_id, frame, frame_key) VALUES (?, ?, ?)",
+                    [(case_id, i, keys[i]) for i in range(facts.frames)],
+                )
+            else:
+                case_id = row["id"]
+                if row["frames"] != facts.frames or (row["height"], row["width"]) != (facts.height, facts.width):
+                    raise BadInputError(
+                        f"case {name!r} has {row['frames']} frames of {row['width']}x{row['height']}, this sequence "
+                        f"{facts.frames} of {facts.width}x{facts.height}; import it under another name",
+                        facts.path,
+                    )
+                used = thresholds or Thresholds.from_options(json.loads(row["thresholds"]))
+                self._update_case(connection, row, who, dict(
+                    sequence_path=facts.path, a_dir=a_dir, b_dir=b_dir, annotator_a=annotator_a, annotator_b=annotator_b,
+                    pixel_spacing_mm=facts.pixel_spacing_mm, spacing_source=facts.spacing_source,
+                    frame_time_ms=facts.frame_time_ms, thresholds=json.dumps(used.to_dict()), labels=labels_json,
+                    problems=problems_json,
+                ))
+            result = ImportResult(
+                case=name, created=created, frames=facts.frames, pixel_spacing_mm=facts.pixel_spacing_mm,
+                thresholds=used, problems=list(problems),
+            )
+            frame_rows = connection.execute(
+                "SELECT id, frame, frame_key FROM frames WHERE case_id = ? ORDER BY frame", (case_id,)
+            ).fetchall()
+            for frame_row in frame_rows:
+                if frame_row["frame_key"] != keys[frame_row["frame"]]:
+                    connection.execute("UPDATE frames SET frame_key = ? WHERE id = ?", (keys[frame_row["frame"]], frame_row["id"]))
+                self._import_frame(connection, name, frame_row, readings_a, readings_b, who, result, now)
+            if created:
+                self._audit(connection, who, "import_case", name, None, None, {
+                    "sequence_path": facts.path, "a_dir": a_dir, "b_dir": b_dir, "frames": facts.frames,
+                    "readings": result.readings_added, "thresholds": used.to_dict(),
+                })
+            elif result.changed:
+                self._audit(connection, who, "reimport_case", name, None, None, {
+                    "readings_added": result.readings_added, "readings_updated": result.readings_updated,
+                    "readings_removed": result.readings_removed, "needs_rereview": result.needs_rereview,
+                })
+        result.summary = summarize(self._comparisons(name))
+        return result
+
+    def _update_case(self, connection, row, who: str, values: dict) -> None:
+        changed = {key: value for key, value in values.items() if row[key] != value}
+        if not changed:
+            return
+        assignments = ", ".join(f"{key} = ?" for key in changed)
+        connection.execute(f"UPDATE cases SET {assignments}, updated_at = ? WHERE id = ?", (*changed.values(), _now(), row["id"]))
+        if set(changed) - {"problems"}:
+            self._audit(connection, who, "update_case", row["name"], None,
+                        {key: row[key] for key in changed if key != "problems"},
+                        {key: value for key, value in changed.items() if key != "problems"})
+
+    def _import_frame(self, connection, case: str, frame_row, readings_a, readings_b, who, result: ImportResult, now) -> None:
+        frame_id, frame = frame_row["id"], frame_row["frame"]
+        before, after = {}, {}
+        for source, readings in zip(ANNOTATORS, (readings_a, readings_b)):
+            new = readings.get(frame)
+            current = connection.execute(
+                "SELECT * FROM readings WHERE frame_id = ? AND source = ? AND superseded_at IS NULL", (frame_id, source)
+            ).fetchone()
+            new_record = None if new is None else {
+                "file": new.file, "checksum": new.checksum, "boxes": [b.as_list() for b in new.boxes], "flags": list(new.flags),
+            }
+            old_record = None if current is None else _reading_record(current)
+            if new_record == old_record:
+                continue
+            if current is not None:
+                connection.execute("UPDATE readings SET superseded_at = ? WHERE id = ?", (now, current["id"]))
+            if new is not None:
+                connection.execute(
+                    "INSERT INTO readings (frame_id, source, file, checksum, boxes, flags, created_at) VALUES (?, ?, ?, ?, ?, ?, ?)",
+                    (frame_id, source, new.file, new.checksum, _boxes_json(new.boxes), json.dumps(list(new.flags)), now),
+                )
+            if current is None:
+                result.readings_added += 1
+            elif new is None:
+                result.readings_removed += 1
+            else:
+                result.readings_updated += 1
+            before[source], after[source] = old_record, new_record
+        if not after:
+            return
+        connection.execute("UPDATE frames SET revision = revision + 1 WHERE id = ?", (frame_id,))
+        if not result.created:
+            result.changed_frames.append(frame)
+            decision = self._current_decision(connection, frame_id)
+            stale = decision is not None and json.loads(decision["basis"]) != self._basis(connection, frame_id)
+            if stale:
+                result.needs_rereview.append(frame)
+            self._audit(connection, who, "reading_changed", case, frame, before, dict(after, needs_rereview=stale))
+
+    # --- reading the state --------------------------------------------------------
+    @staticmethod
+    def _current_decision(connection, frame_id: int):
+        return connection.execute(
+            "SELECT * FROM decisions WHERE frame_id = ? AND undone_at IS NULL ORDER BY id DESC LIMIT 1", (frame_id,)
+        ).fetchone()
+
+    @staticmethod
+    def _basis(connection, frame_id: int) -> dict:
+        """Checksums of the current annotator readings: what a decision is based on."""
+        basis = {source: None for source in ANNOTATORS}
+        for row in connection.execute(
+            "SELECT source, checksum FROM readings WHERE frame_id = ? AND source IN ('annotator_a', 'annotator_b') "
+            "AND superseded_at IS NULL",
+            (frame_id,),
+        ):
+            basis[row["source"]] = row["checksum"]
+        return basis
+
+    @staticmethod
+    def _reading_from_row(row, frame: int) -> Reading:
+        return Reading(
+            frame=frame,
+            file=row["file"] or "",
+            checksum=row["checksum"] or "",
+            boxes=tuple(Box.from_list(b) for b in json.loads(row["boxes"])),
+            flags=tuple(json.loads(row["flags"])),
+        )
+
+    def _frame_rows(self, connection, case_row, frame: int | None = None):
+        """(frame row, A reading, B reading, tracker row, current decision, basis) per frame."""
+        query = "SELECT * FROM frames WHERE case_id = ?" + (" AND frame = ?" if frame is not None else "") + " ORDER BY frame"
+        params = (case_row["id"],) if frame is None else (case_row["id"], frame)
+        frames = connection.execute(query, params).fetchall()
+        if frame is not None and not frames:
+            raise BadInputError(f"case {case_row['name']!r} has no frame {frame} (frames 0..{case_row['frames'] - 1})", "frame")
+        ids = [row["id"] for row in frames]
+        readings: dict[int, dict[str, object]] = {i: {} for i in ids}
+        decisions: dict[int, object] = {}
+        for chunk_start in range(0, len(ids), 500):
+            chunk = ids[chunk_start:chunk_start + 500]
+            marks = ",".join("?" * len(chunk))
+            for row in connection.execute(
+                f"SELECT * FROM readings WHERE frame_id IN ({marks}) AND superseded_at IS NULL "
+                "AND source IN ('annotator_a', 'annotator_b', 'tracker') ORDER BY id", chunk
+            ):
+                readings[row["frame_id"]][row["source"]] = row
+            for row in connection.execute(
+                f"SELECT * FROM decisions WHERE frame_id IN ({marks}) AND undone_at IS NULL ORDER BY id", chunk
+            ):
+                decisions[row["frame_id"]] = row  # the latest in force wins
+        for row in frames:
+            yield row, readings[row["id"]], decisions.get(row["id"])
+
+    def _state(self, case_row, thresholds: Thresholds, frame_row, readings: dict, decision) -> FrameState:
+        frame = frame_row["frame"]
+        a = readings.get("annotator_a")
+        b = readings.get("annotator_b")
+        comparison = compare_frame(
+            frame,
+            None if a is None else self._reading_from_row(a, frame),
+            None if b is None else self._reading_from_row(b, frame),
+            thresholds,
+            height=case_row["height"],
+            width=case_row["width"],
+            pixel_spacing_mm=case_row["pixel_spacing_mm"],
+        )
+        tracker = readings.get("tracker")
+        proposal, tracker_flags = None, ()
+        if tracker is not None:
+            tracker_flags = tuple(json.loads(tracker["flags"]))
+            boxes = json.loads(tracker["boxes"])
+            if boxes:
+                proposal = Proposal(Box.from_list(boxes[0]), tracker["confidence"], tracker["model_version"], tracker_flags)
+        flags = list(comparison.flags) + list(tracker_flags)
+        limit, unit = thresholds.center_limit(case_row["pixel_spacing_mm"])
+        distance = comparison.center_distance_mm if unit == "mm" else comparison.center_distance_px
+
+        common = dict(
+            frame=frame, a=comparison.a, b=comparison.b, consensus=comparison.consensus, proposal=proposal,
+            revision=frame_row["revision"], frame_key=frame_row["frame_key"], protocol_status=comparison.status,
+            center_distance_px=comparison.center_distance_px, center_distance_mm=comparison.center_distance_mm,
+            iou=comparison.iou,
+        )
+        if decision is None:
+            ordered = order_flags(flags)
+            return FrameState(
+                status=comparison.status,
+                box=comparison.box,
+                flags=ordered,
+                severity=severity(ordered, distance, limit),
+                decided_by=None,
+                reason=None,
+                visible=comparison.status != CONFIRMED_ABSENT,
+                source="consensus" if comparison.status == CONFIRMED else "none",
+                **common,
+            )
+        stale = json.loads(decision["basis"]) != {
+            "annotator_a": None if a is None else a["checksum"],
+            "annotator_b": None if b is None else b["checksum"],
+        }
+        if stale:
+            flags.append(FLAG_NEEDS_REREVIEW)
+        ordered = order_flags(flags)
+        return FrameState(
+            status=decision["status"],
+            box=_box_from_json(decision["box"]),
+            flags=ordered,
+            # A decision settles the frame's flags until the readings change under it.
+            severity=severity(ordered, distance, limit) if stale else 0.0,
+            decided_by=decision["reviewer"],
+            reason=decision["reason"],
+            visible=bool(decision["visible"]),
+            source=decision["source"],
+            action=decision["action"],
+            decision_id=decision["id"],
+            **common,
+        )
+
+    def frame_states(self, case: str) -> list[FrameState]:
+        with self._reading() as connection:
+            case_row = self._case_row(connection, case)
+            thresholds = Thresholds.from_options(json.loads(case_row["thresholds"]))
+            return [self._state(case_row, thresholds, *item) for item in self._frame_rows(connection, case_row)]
+
+    def frame_state(self, case: str, frame: int) -> FrameState:
+        with self._reading() as connection:
+            return self._frame_state_in(connection, case, frame)
+
+    def _frame_state_in(self, connection, case: str, frame: int) -> FrameState:
+        case_row = self._case_row(connection, case)
+        thresholds = Thresholds.from_options(json.loads(case_row["thresholds"]))
+        (item,) = list(self._frame_rows(connection, case_row, frame))
+        return self._state(case_row, thresholds, *item)
+
+    def review_queue(self, case: str) -> list[FrameState]:
+        """Frames that need a reviewer, most severe first (then in frame order)."""
+        states = [state for state in self.frame_states(case) if state.severity > 0]
+        return sorted(states, key=lambda state: (-state.severity, state.frame))
+
+    def _comparisons(self, case: str) -> list[FrameComparison]:
+        """The protocol's verdicts, ignoring review (what ``reconcile`` would say)."""
+        with self._reading() as connection:
+            case_row = self._case_row(connection, case)
+            thresholds = Thresholds.from_options(json.loads(case_row["thresholds"]))
+            result = []
+            for frame_row, readings, _ in self._frame_rows(connection, case_row):
+                a, b = readings.get("annotator_a"), readings.get("annotator_b")
+                frame = frame_row["frame"]
+                result.append(compare_frame(
+                    frame,
+                    None if a is None else self._reading_from_row(a, frame),
+                    None if b is None else self._reading_from_row(b, frame),
+                    thresholds, height=case_row["height"], width=case_row["width"],
+                    pixel_spacing_mm=case_row["pixel_spacing_mm"],
+                ))
+            return result
+
+    def comparisons(self, case: str) -> list[FrameComparison]:
+        return self._comparisons(case)
+
+    # --- review -------------------------------------------------------------------
+    @staticmethod
+    def _state_record(state: FrameState) -> dict:
+        return {
+            "status": state.status,
+            "box": None if state.box is None else state.box.as_list(),
+            "visible": state.visible,
+            "source": state.source,
+            "decided_by": state.decided_by,
+            "decision_id": state.decision_id,
+            "revision": state.revision,
+        }
+
+    def decide(
+        self,
+        case: str,
+        frame: int,
+        reviewer: str,
+        action: str,
+        box: Box | None = None,
+        reason: str | None = None,
+        expected_revision: int | None = None,
+    ) -> FrameState:
+        """Record one review decision; returns the frame's new state (``decision_id`` set).
+
+        ConflictError when ``expected_revision`` is given and the frame changed since;
+        BadInputError when the action is impossible on this frame.
+        """
+        with self._transaction() as connection:
+            state = self._frame_state_in(connection, case, frame)
+            if expected_revision is not None and expected_revision != state.revision:
+                raise ConflictError(
+                    f"frame {frame} changed since you saw it (revision {expected_revision}, now {state.revision}: "
+                    f"{state.status}{', by ' + state.decided_by if state.decided_by else ''})",
+                    f"case {case}",
+                )
+            case_row = self._case_row(connection, case)
+            comparison = self._comparison_in(connection, case_row, frame)
+            outcome = review_outcome(
+                comparison, action, reviewer, box=box, proposal=state.proposal,
+                annotator_a=case_row["annotator_a"], annotator_b=case_row["annotator_b"],
+                height=case_row["height"], width=case_row["width"],
+            )
+            frame_id = connection.execute(
+                "SELECT id FROM frames WHERE case_id = ? AND frame = ?", (case_row["id"], frame)
+            ).fetchone()["id"]
+            now = _now()
+            reading_id = None
+            if action == DRAW:
+                reading_id = connection.execute(
+                    "INSERT INTO readings (frame_id, source, boxes, reviewer, created_at) VALUES (?, 'reviewer', ?, ?, ?)",
+                    (frame_id, _boxes_json([box]), reviewer, now),
+                ).lastrowid
+            elif action == ACCEPT_PROPOSAL:
+                reading_id = connection.execute(
+                    "SELECT id FROM readings WHERE frame_id = ? AND source = 'tracker' AND superseded_at IS NULL "
+                    "ORDER BY id DESC LIMIT 1", (frame_id,)
+                ).fetchone()["id"]
+            # A new decision ends the reviewer's redo chain in this case.
+            connection.execute(
+                "UPDATE decisions SET redo_closed = 1 WHERE reviewer = ? AND undone_at IS NOT NULL AND redo_closed = 0 "
+                "AND frame_id IN (SELECT id FROM frames WHERE case_id = ?)",
+                (reviewer, case_row["id"]),
+            )
+            decision_id = connection.execute(
+                "INSERT INTO decisions (frame_id, reviewer, action, status, box, visible, source, reason, reading_id, basis, "
+                "created_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                (
+                    frame_id, reviewer, action, outcome.status, _box_json(outcome.box), int(outcome.visible), outcome.source,
+                    reason, reading_id, json.dumps(self._basis(connection, frame_id)), now,
+                ),
+            ).lastrowid
+            connection.execute("UPDATE frames SET revision = revision + 1 WHERE id = ?", (frame_id,))
+            new_state = self._frame_state_in(connection, case, frame)
+            self._audit(connection, reviewer, "decide", case, frame, self._state_record(state),
+                        dict(self._state_record(new_state), action=action, reason=reason))
+        return new_state
+
+    def _comparison_in(self, connection, case_row, frame: int) -> FrameComparison:
+        thresholds = Thresholds.from_options(json.loads(case_row["thresholds"]))
+        (item,) = list(self._frame_rows(connection, case_row, frame))
+        frame_row, readings, _ = item
+        a, b = readings.get("annotator_a"), readings.get("annotator_b")
+        return compare_frame(
+            frame,
+            None if a is None else self._reading_from_row(a, frame),
+            None if b is None else self._reading_from_row(b, frame),
+            thresholds, height=case_row["height"], width=case_row["width"], pixel_spacing_mm=case_row["pixel_spacing_mm"],
+        )
+
+    def undo(self, case: str, reviewer: str) -> FrameState | None:
+        """Take back the reviewer's latest decision in force in this case (None: nothing to undo).
+
+        ConflictError when someone else has decided that frame since.
+        """
+        with self._transaction() as connection:
+            case_row = self._case_row(connection, case)
+            decision = connection.execute(
+                "SELECT d.*, f.frame AS frame FROM decisions d JOIN frames f ON f.id = d.frame_id "
+                "WHERE f.case_id = ? AND d.reviewer = ? AND d.undone_at IS NULL ORDER BY d.id DESC LIMIT 1",
+                (case_row["id"], reviewer),
+            ).fetchone()
+            if decision is None:
+                return None
+            frame = decision["frame"]
+            current = self._current_decision(connection, decision["frame_id"])
+            if current["id"] != decision["id"]:
+                raise ConflictError(
+                    f"frame {frame} was decided again by {current['reviewer']} after your decision; undo there is theirs",
+                    f"case {case}",
+                )
+            before = self._frame_state_in(connection, case, frame)
+            connection.execute("UPDATE frames SET revision = revision + 1 WHERE id = ?", (decision["frame_id"],))
+            sequence = connection.execute("SELECT COALESCE(MAX(undo_seq), 0) + 1 FROM decisions").fetchone()[0]
+            connection.execute(
+                "UPDATE decisions SET undone_at = ?, undo_seq = ?, undo_revision = ? WHERE id = ?",
+                (_now(), sequence, before.revision + 1, decision["id"]),
+            )
+            after = self._frame_state_in(connection, case, frame)
+            self._audit(connection, reviewer, "undo", case, frame, self._state_record(before),
+                        dict(self._state_record(after), undone_decision=decision["id"]))
+        return after
+
+    def redo(self, case: str, reviewer: str) -> FrameState | None:
+        """Bring back the reviewer's most recently undone decision (None: nothing to redo).
+
+        ConflictError when the frame changed since the undo.
+        """
+        with self._transaction() as connection:
+            case_row = self._case_row(connection, case)
+            decision = connection.execute(
+                "SELECT d.*, f.frame AS frame, f.revision AS revision FROM decisions d JOIN frames f ON f.id = d.frame_id "
+                "WHERE f.case_id = ? AND d.reviewer = ? AND d.undone_at IS NOT NULL AND d.redo_closed = 0 "
+                "ORDER BY d.undo_seq DESC LIMIT 1",
+                (case_row["id"], reviewer),
+            ).fetchone()
+            if decision is None:
+                return None
+            frame = decision["frame"]
+            if decision["revision"] != decision["undo_revision"]:
+                connection.execute("UPDATE decisions SET redo_closed = 1 WHERE id = ?", (decision["id"],))
+                self._audit(connection, reviewer, "redo_refused", case, frame, None, {"decision": decision["id"]})
+                # Commit the closed redo chain, then tell the reviewer.
+                conflict = ConflictError(f"frame {frame} changed since your undo; decide it again", f"case {case}")
+            else:
+                conflict = None
+                before = self._frame_state_in(connection, case, frame)
+                connection.execute("UPDATE decisions SET undone_at = NULL, undo_seq = NULL WHERE id = ?", (decision["id"],))
+                connection.execute("UPDATE frames SET revision = revision + 1 WHERE id = ?", (decision["frame_id"],))
+                after = self._frame_state_in(connection, case, frame)
+                self._audit(connection, reviewer, "redo", case, frame, self._state_record(before),
+                            dict(self._state_record(after), redone_decision=decision["id"]))
+        if conflict is not None:
+            raise conflict
+        return after
+
+    # --- tracker proposals --------------------------------------------------------
+    def store_proposals(self, case: str, model_version: str, proposals: Iterable) -> int:
+        """Store tracker proposals ``(frame, Box | None, confidence, flags)``; returns how many changed.
+
+        Each replaces the frame's previous proposal; flags (low_confidence, tracker_deviation,
+        forward_backward_disagreement, ...) join the frame's flags. Never a label.
+        """
+        if not model_version:
+            raise BadInputError("proposals need the tracker's model version", "proposals")
+        stored = 0
+        with self._transaction() as connection:
+            case_row = self._case_row(connection, case)
+            frame_ids = {
+                row["frame"]: row["id"]
+                for row in connection.execute("SELECT id, frame FROM frames WHERE case_id = ?", (case_row["id"],))
+            }
+            now = _now()
+            for item in proposals:
+                frame, box, confidence, flags = item
+                if frame not in frame_ids:
+                    raise BadInputError(f"proposal for frame {frame}, the case has frames 0..{case_row['frames'] - 1}", "proposals")
+                if confidence is not None and not 0.0 <= float(confidence) <= 1.0:
+                    raise BadInputError(f"confidence {confidence} is outside [0, 1] (frame {frame})", "proposals")
+                record = {
+                    "boxes": [] if box is None else [box.as_list()],
+                    "confidence": None if confidence is None else float(confidence),
+                    "model_version": model_version,
+                    "flags": list(order_flags(flags or ())),
+                }
+                current = connection.execute(
+                    "SELECT * FROM readings WHERE frame_id = ? AND source = 'tracker' AND superseded_at IS NULL",
+                    (frame_ids[frame],),
+                ).fetchone()
+                if current is not None:
+                    old = {
+                        "boxes": json.loads(current["boxes"]), "confidence": current["confidence"],
+                        "model_version": current["model_version"], "flags": json.loads(current["flags"]),
+                    }
+                    if old == record:
+                        continue
+                    connection.execute("UPDATE readings SET superseded_at = ? WHERE id = ?", (now, current["id"]))
+                connection.execute(
+                    "INSERT INTO readings (frame_id, source, boxes, flags, model_version, confidence, created_at) "
+                    "VALUES (?, 'tracker', ?, ?, ?, ?, ?)",
+                    (frame_ids[frame], json.dumps(record["boxes"]), json.dumps(record["flags"]), model_version,
+                     record["confidence"], now),
+                )
+                connection.execute("UPDATE frames SET revision = revision + 1 WHERE id = ?", (frame_ids[frame],))
+                stored += 1
+            if stored:
+                self._audit(connection, model_version, "store_proposals", case, None, None,
+                            {"model_version": model_version, "frames": stored})
+        return stored
+
+    # --- views for exporters and reports ------------------------------------------
+    def reconciled_cases(self) -> list[ReconciledCase]:
+        result = []
+        for info in self.cases():
+            labels = []
+            for state in self.frame_states(info.name):
+                labels.append(FrameLabel(
+                    frame=state.frame,
+                    status=state.status,
+                    box=state.box,
+                    visible=state.visible,
+                    frame_key=state.frame_key,
+                    source=state.source,
+                    reviewer=state.decided_by,
+                    reason=state.reason,
+                    flags=state.flags,
+                ))
+            result.append(ReconciledCase(
+                name=info.name,
+                sequence_path=info.sequence_path,
+                frames=info.frames,
+                height=info.height,
+                width=info.width,
+                pixel_spacing_mm=info.pixel_spacing_mm,
+                spacing_source=info.spacing_source,
+                frame_time_ms=info.frame_time_ms,
+                labels=tuple(labels),
+                thresholds=info.thresholds.to_dict(),
+            ))
+        return result
+
+    def audit_log(self, case: str | None = None) -> list[AuditEntry]:
+        with self._reading() as connection:
+            if case is None:
+                rows = connection.execute("SELECT * FROM audit_log ORDER BY id").fetchall()
+            else:
+                rows = connection.execute("SELECT * FROM audit_log WHERE case_name = ? ORDER BY id", (case,)).fetchall()
+        return [
+            AuditEntry(
+                id=row["id"], at=row["at"], who=row["who"], action=row["action"], case=row["case_name"], frame=row["frame"],
+                before=None if row["before"] is None else json.loads(row["before"]),
+                after=None if row["after"] is None else json.loads(row["after"]),
+            )
+            for row in rows
+        ]
+
+    def row_counts(self) -> dict[str, int]:
+        """Rows per table (for tests and diagnostics)."""
+        with self._reading() as connection:
+            return {
+                table: connection.execute(f"SELECT COUNT(*) FROM {table}").fetchone()[0]
+                for table in ("cases", "frames", "readings", "decisions", "audit_log")
+            }
