@@ -29,6 +29,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
+import natsort
+
 from annotations.boxes import Box
 from annotations.errors import BadInputError
 from annotations.readings import Problem, Reading
@@ -377,8 +379,6 @@ def read_annotator_folder(
     unreadable folder raises BadInputError. Problem and Reading name files relative to the
     folder's parent (``annotator_b/frame_0031.json``).
     """
-    import natsort
-
     given = Path(os.path.abspath(folder))
     if not given.exists():
         raise BadInputError("annotator folder does not exist", folder)

@@ -43,12 +43,16 @@ def _audit(event: str, args: tuple) -> None:
 sys.addaudithook(_audit)
 
 
+_CODE_FOLDERS = {Path(sys.prefix).resolve(), Path(sys.base_prefix).resolve(), Path(__file__).resolve().parents[2]}
+
+
 def recording_opens(function, *args, **kwargs):
+    """Call function; also return every file it opened, except Python code an import may load."""
     global _OPENED
     _OPENED = []
     try:
         result = function(*args, **kwargs)
-        return result, list(_OPENED)
+        return result, [name for name in _OPENED if not any(Path(name).resolve().is_relative_to(code) for code in _CODE_FOLDERS)]
     finally:
         _OPENED = None
 
@@ -498,3 +502,23 @@ def test_empty_folder_has_no_readings_and_no_problems(case):
     result = read(case)
     assert result.readings == {} and result.problems == []
     assert result.folder == case / "annotator_a"
+
+
+# --- older and foreign spellings of the format -------------------------------------------------
+def test_byte_order_mark_and_old_files_without_shape_type_are_read(case):
+    old_polygon = {"label": "tip", "points": [[10, 10], [20, 12], [14, 25]], "line_color": None, "fill_color": None}
+    write_raw(case, "frame_0001.json", b"\xef\xbb\xbf" + labelme_json([old_polygon]).encode())
+    result = read(case)
+    assert result.problems == []
+    assert result.readings[1].box == Box(10, 10, 20, 25)
+
+
+def test_size_is_taken_from_embedded_image_data_when_not_declared(case):
+    import base64
+
+    document = {"shapes": [], "imagePath": "frame_0001.png", "imageData": base64.b64encode(png_bytes()).decode()}
+    write_raw(case, "frame_0001.json", json.dumps(document))
+    write_raw(case, "frame_0002.json", json.dumps({**document, "imageData": base64.b64encode(png_bytes(20, 20)).decode()}))
+    result = read(case)
+    assert list(result.readings) == [1]
+    assert only_problem(result, "annotator_a/frame_0002.json") == "imageHeight 20 does not match the sequence (48); imageWidth 20 does not match the sequence (64)"
