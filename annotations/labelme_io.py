@@ -45,7 +45,7 @@ FLAG_IGNORED_TIP_SHAPE = "ignored_tip_shape"  # a tip label drawn as a line, mas
 
 TIP_SHAPE_TYPES = ("rectangle", "point", "circle", "polygon")
 
-_INTEGER = re.compile(r"\d+")
+_INTEGER = re.compile(r"[0-9]+")
 _MISSING = object()
 
 
