@@ -45,6 +45,13 @@ class Box:
         return cls(x, y, x + width, y + height)
 
     @classmethod
+    def from_normalized_cxcywh(
+        cls, cx: float, cy: float, width: float, height: float, image_width: int, image_height: int
+    ) -> "Box":
+        """The inverse of ``as_normalized_cxcywh`` (YOLO label lines)."""
+        return cls.from_center(cx * image_width, cy * image_height, width * image_width, height * image_height)
+
+    @classmethod
     def from_list(cls, values: Sequence[float]) -> "Box":
         if len(values) != 4:
             raise ValueError(f"a box has four numbers [x1, y1, x2, y2], got {list(values)}")

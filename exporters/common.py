@@ -1,0 +1,434 @@
+"""What every export format shares: the atomic export folder, the selection rule, the
+case-level splits, the decision CSV and the manifest.
+
+Selection rule (the same for every format):
+
+- A frame whose label is *trusted* (double-confirmed, adjudicated, or confirmed by a
+  second reader; ``FrameLabel.trusted``) is exported as a label: a ``box`` when the tip
+  is visible, else ``absent`` (a trusted "no tip in this frame").
+- Any other frame is left out of the label files. With ``include_unconfirmed`` it is
+  added with its status: as a ``box`` when it has one, else as ``unconfirmed`` (an image
+  with its status but no box). Formats with no place for a status (YOLO) leave the
+  ``unconfirmed`` frames out even then, because an image without boxes would read as
+  "no tip here". GOT-10k keeps every frame of a sequence (trackers need them in order)
+  and marks the ones without a trusted box, see ``exporters.got10k``.
+
+Export folder: everything is written into a hidden sibling folder
+``.OUT.partial-XXXX`` and renamed to ``OUT`` only when complete, so ``OUT`` is either
+the whole export or absent. An existing, non-empty ``OUT`` is refused unless
+``overwrite`` is set; then the old folder is replaced only after the new one is complete.
+"""
+
+from __future__ import annotations
+
+import csv
+import datetime as _dt
+import hashlib
+import io
+import json
+import os
+import random
+import shutil
+import tempfile
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Iterator, Sequence
+
+import numpy as np
+
+from annotations.atomic import write_json_atomic
+from annotations.errors import BadInputError, TiptrackError
+from annotations.reconciled import FrameLabel, ReconciledCase
+from exporters.deidentify import Deidentifier, find_leaks, identifying_values
+
+SPLITS = ("train", "val", "test")
+CATEGORY_NAME = "tip"
+
+# Frame roles in an export.
+BOX = "box"
+ABSENT = "absent"
+UNCONFIRMED = "unconfirmed"
+
+
+@dataclass(frozen=True)
+class ExportOptions:
+    include_unconfirmed: bool = False
+    deidentify: bool = False
+    split_fractions: tuple[float, float, float] = (0.7, 0.15, 0.15)
+    seed: int = 0
+    overwrite: bool = False
+    pseudonym_key: str | None = None  # same key -> same pseudonyms; never written out
+
+    def __post_init__(self) -> None:
+        fractions = tuple(float(f) for f in self.split_fractions)
+        if len(fractions) != 3 or any(f < 0 for f in fractions) or abs(sum(fractions) - 1.0) > 1e-6:
+            raise BadInputError(
+                f"split fractions must be three non-negative numbers that sum to 1, got {list(self.split_fractions)}",
+                "--split",
+            )
+        object.__setattr__(self, "split_fractions", fractions)
+
+
+def parse_split_argument(text: str) -> tuple[float, float, float]:
+    """``TRAIN,VAL,TEST`` as given on the command line, e.g. ``0.7,0.15,0.15``."""
+    try:
+        values = tuple(float(p) for p in text.split(","))
+    except ValueError:
+        raise BadInputError(f"expected TRAIN,VAL,TEST fractions such as 0.7,0.15,0.15, got {text!r}", "--split") from None
+    if len(values) != 3:
+        raise BadInputError(f"expected three fractions TRAIN,VAL,TEST, got {text!r}", "--split")
+    return values  # type: ignore[return-value]
+
+
+def frame_role(label: FrameLabel, include_unconfirmed: bool) -> str | None:
+    """How the selection rule exports ``label``: BOX, ABSENT, UNCONFIRMED or None (left out)."""
+    if label.trusted:
+        return BOX if (label.box is not None and label.visible) else ABSENT
+    if not include_unconfirmed:
+        return None
+    return BOX if (label.box is not None and label.visible) else UNCONFIRMED
+
+
+# --- splits -----------------------------------------------------------------------
+def assign_splits(groups: dict[str, str], fractions: Sequence[float], seed: int) -> dict[str, str]:
+    """Split cases by patient: ``groups`` maps case name -> patient key; all cases of one
+    patient land in the same split. Deterministic for a seed (order of input irrelevant).
+
+    Group counts per split follow the fractions by largest remainder; when there are at
+    least as many patients as splits with a positive fraction, each such split gets one.
+    """
+    patients = sorted(set(groups.values()))
+    random.Random(seed).shuffle(patients)
+    counts = _split_counts(len(patients), fractions)
+    split_of_patient: dict[str, str] = {}
+    start = 0
+    for split, count in zip(SPLITS, counts):
+        for patient in patients[start : start + count]:
+            split_of_patient[patient] = split
+        start += count
+    return {case: split_of_patient[patient] for case, patient in groups.items()}
+
+
+def _split_counts(total: int, fractions: Sequence[float]) -> list[int]:
+    exact = [total * f for f in fractions]
+    counts = [int(e) for e in exact]
+    by_remainder = sorted(range(len(exact)), key=lambda i: (exact[i] - counts[i], -i), reverse=True)
+    for i in by_remainder[: total - sum(counts)]:
+        counts[i] += 1
+    wanted = [i for i, f in enumerate(fractions) if f > 0]
+    if total >= len(wanted):
+        for i in wanted:
+            if counts[i] == 0:
+                donor = max(range(len(counts)), key=lambda j: counts[j])
+                counts[donor] -= 1
+                counts[i] += 1
+    return counts
+
+
+# --- the plan: cases as they will appear in the export ----------------------------
+@dataclass
+class PlannedCase:
+    case: ReconciledCase
+    name: str  # as written in the export (a pseudonym when de-identified)
+    split: str
+    identifying: frozenset[str]  # identifying values of its header (for scrubbing)
+    labels: dict[int, FrameLabel]
+
+    def label(self, frame: int) -> FrameLabel:
+        found = self.labels.get(frame)
+        if found is not None:
+            return found
+        return FrameLabel(frame=frame, status="unlabeled", box=None, visible=False, frame_key=f"frame:{frame}", source="none")
+
+
+@dataclass
+class ExportContext:
+    """Handed to a format writer: where to write, which cases, and the bookkeeping."""
+
+    root: Path  # the temporary folder being filled
+    final_path: Path  # where it will appear
+    format: str
+    options: ExportOptions
+    cases: list[PlannedCase]
+    deid: Deidentifier
+    exported: dict[tuple[str, int], str] = field(default_factory=dict)  # (case, frame) -> role written
+
+    def role(self, planned: PlannedCase, frame: int) -> str | None:
+        return frame_role(planned.label(frame), self.options.include_unconfirmed)
+
+    def record(self, planned: PlannedCase, frame: int, role: str) -> None:
+        self.exported[(planned.name, frame)] = role
+
+    def path(self, relative: str) -> Path:
+        path = self.root / relative
+        path.parent.mkdir(parents=True, exist_ok=True)
+        return path
+
+    def write_png(self, relative: str, image: np.ndarray) -> None:
+        write_png(self.path(relative), image)
+
+    def write_text(self, relative: str, text: str) -> None:
+        self.path(relative).write_text(text, encoding="utf-8", newline="\n")
+
+    def write_json(self, relative: str, obj) -> None:
+        write_json_atomic(self.path(relative), obj)
+
+    def label_attributes(self, planned: PlannedCase, label: FrameLabel) -> dict:
+        """Status and provenance of a label, de-identified when asked."""
+        return {
+            "status": label.status,
+            "trusted": label.trusted,
+            "source": label.source,
+            "reviewer": self.deid.reviewer(label.reviewer),
+            "reason": self.deid.free_text(label.reason, planned.identifying),
+            "flags": list(label.flags),
+        }
+
+    def frame_key(self, label: FrameLabel) -> str:
+        return self.deid.frame_key(label.frame_key)
+
+    def sequence_info(self, planned: PlannedCase) -> dict:
+        case = planned.case
+        info = {
+            "name": planned.name,
+            "split": planned.split,
+            "frames": case.frames,
+            "height": case.height,
+            "width": case.width,
+            "pixel_spacing_mm": case.pixel_spacing_mm,
+            "spacing_source": case.spacing_source,
+            "frame_time_ms": case.frame_time_ms,
+        }
+        if not self.deid.enabled:
+            info["source"] = str(case.sequence_path)
+        return info
+
+
+def write_png(path: str | os.PathLike, image: np.ndarray) -> None:
+    """A pixel-only PNG: OpenCV writes IHDR, IDAT and IEND, no text or time chunks."""
+    import cv2
+
+    if image.dtype != np.uint8 or image.ndim != 2:
+        raise ValueError(f"expected a 2-D uint8 frame, got {image.dtype} {image.shape}")
+    ok, encoded = cv2.imencode(".png", image)
+    if not ok:
+        raise TiptrackError("could not encode a frame as PNG", path)
+    Path(path).write_bytes(encoded.tobytes())
+
+
+def iter_frames(planned: PlannedCase, frames: Sequence[int]) -> Iterator[tuple[int, np.ndarray]]:
+    """The display frames (uint8, as reviewers saw them) of a case's source sequence."""
+    from annotations.sequence import open_sequence
+
+    sequence = open_sequence(planned.case.sequence_path)
+    try:
+        for index in frames:
+            yield index, sequence.frame(index)
+    finally:
+        sequence.close()
+
+
+def _read_header(case: ReconciledCase):
+    from annotations.sequence import open_sequence
+
+    sequence = open_sequence(case.sequence_path)
+    try:
+        return sequence.header()
+    finally:
+        sequence.close()
+
+
+def plan_cases(cases: Sequence[ReconciledCase], options: ExportOptions, deid: Deidentifier) -> list[PlannedCase]:
+    if not cases:
+        raise BadInputError("nothing to export: the workspace has no cases")
+    names = [c.name for c in cases]
+    if len(set(names)) != len(names):
+        raise BadInputError("two cases have the same name", ", ".join(sorted({n for n in names if names.count(n) > 1})))
+    headers = {c.name: _read_header(c) for c in cases}
+    # Cases of one patient stay together; without a PatientID each case is its own patient.
+    groups = {}
+    for case in cases:
+        patient_id = str(getattr(headers[case.name], "PatientID", "") or "").strip() if headers[case.name] is not None else ""
+        groups[case.name] = f"patient:{patient_id}" if patient_id else f"case:{case.name}"
+    splits = assign_splits(groups, options.split_fractions, options.seed)
+    planned = []
+    taken: set[str] = set()
+    for case in cases:
+        name = deid.case_name(case.name)
+        base, suffix = name, 2
+        while name in taken:  # two names that became equal once made file-safe
+            name, suffix = f"{base}_{suffix}", suffix + 1
+        taken.add(name)
+        planned.append(
+            PlannedCase(
+                case=case,
+                name=name,
+                split=splits[case.name],
+                identifying=identifying_values(headers[case.name]),
+                labels={label.frame: label for label in case.labels},
+            )
+        )
+    return planned
+
+
+# --- bookkeeping files written with every format -----------------------------------
+DECISION_COLUMNS = (
+    "case", "split", "frame", "frame_key", "status", "trusted", "visible", "box",
+    "source", "reviewer", "reason", "flags", "exported",
+)
+
+
+def decisions_csv(context: ExportContext) -> str:
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(DECISION_COLUMNS)
+    for planned in context.cases:
+        for frame in range(planned.case.frames):
+            label = planned.label(frame)
+            attributes = context.label_attributes(planned, label)
+            writer.writerow([
+                planned.name,
+                planned.split,
+                frame,
+                context.frame_key(label),
+                label.status,
+                int(label.trusted),
+                int(label.visible),
+                json.dumps(label.box.as_list(4)) if label.box is not None else "",
+                label.source,
+                attributes["reviewer"] or "",
+                attributes["reason"] or "",
+                ";".join(label.flags),
+                context.exported.get((planned.name, frame), ""),
+            ])
+    return buffer.getvalue()
+
+
+def _thresholds(cases: Sequence[PlannedCase]):
+    distinct = {json.dumps(p.case.thresholds, sort_keys=True) for p in cases}
+    if len(distinct) == 1:
+        return cases[0].case.thresholds
+    return {p.name: p.case.thresholds for p in cases}
+
+
+def build_manifest(context: ExportContext) -> dict:
+    from app import __version__
+
+    status_counts: Counter = Counter()
+    per_split = {split: {"cases": 0, "frames": 0, BOX: 0, ABSENT: 0, UNCONFIRMED: 0} for split in SPLITS}
+    for planned in context.cases:
+        per_split[planned.split]["cases"] += 1
+        per_split[planned.split]["frames"] += planned.case.frames
+        for frame in range(planned.case.frames):
+            status_counts[planned.label(frame).status] += 1
+            role = context.exported.get((planned.name, frame))
+            if role:
+                per_split[planned.split][role] += 1
+    exported = Counter(context.exported.values())
+    files = {}
+    for path in sorted(context.root.rglob("*")):
+        if path.is_file() and path.name != "manifest.json":
+            files[path.relative_to(context.root).as_posix()] = sha256_file(path)
+    return {
+        "tool": "tiptrack",
+        "version": __version__,
+        "format": context.format,
+        "created": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "options": {
+            "include_unconfirmed": context.options.include_unconfirmed,
+            "deidentify": context.options.deidentify,
+            "split_fractions": list(context.options.split_fractions),
+            "seed": context.options.seed,
+        },
+        "categories": {"0" if context.format == "yolo" else "1": CATEGORY_NAME},
+        "thresholds": _thresholds(context.cases),
+        "status_counts": dict(sorted(status_counts.items())),
+        "exported": {BOX: exported.get(BOX, 0), ABSENT: exported.get(ABSENT, 0), UNCONFIRMED: exported.get(UNCONFIRMED, 0)},
+        "splits": per_split,
+        "cases": [context.sequence_info(p) for p in context.cases],
+        "files": files,
+    }
+
+
+def sha256_file(path: str | os.PathLike) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+# --- the driver ---------------------------------------------------------------------
+@dataclass(frozen=True)
+class ExportResult:
+    path: Path
+    manifest: dict
+
+
+FormatWriter = Callable[[ExportContext], None]
+
+
+def run_export(
+    cases: Sequence[ReconciledCase],
+    out: str | os.PathLike,
+    options: ExportOptions,
+    format_name: str,
+    write_format: FormatWriter,
+) -> ExportResult:
+    """Plan, let ``write_format`` fill a temporary folder, add the shared files, rename."""
+    out = Path(out).absolute()
+    if out.exists() and not (out.is_dir() and not any(out.iterdir())) and not options.overwrite:
+        raise BadInputError("the export folder already exists; choose a new --out or pass --overwrite", out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    temporary = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=out.parent))
+    try:
+        deid = Deidentifier(options.deidentify, options.pseudonym_key)
+        context = ExportContext(
+            root=temporary,
+            final_path=out,
+            format=format_name,
+            options=options,
+            cases=plan_cases(cases, options, deid),
+            deid=deid,
+        )
+        write_format(context)
+        context.write_json("splits.json", {
+            "seed": options.seed,
+            "fractions": dict(zip(SPLITS, options.split_fractions)),
+            "grouping": "patient (PatientID) where the header has one, else case",
+            **{split: [p.name for p in context.cases if p.split == split] for split in SPLITS},
+        })
+        context.write_text("decisions.csv", decisions_csv(context))
+        manifest = build_manifest(context)
+        context.write_json("manifest.json", manifest)
+        if options.deidentify:
+            identifying = frozenset().union(*(p.identifying for p in context.cases))
+            leaks = find_leaks(temporary, identifying)
+            if leaks:
+                raise TiptrackError(
+                    f"de-identification check failed: an identifying value would be exported in {len(leaks)} file(s), "
+                    f"first {leaks[0]}; nothing was written",
+                    out,
+                )
+        _move_into_place(temporary, out)
+    except BaseException:
+        shutil.rmtree(temporary, ignore_errors=True)
+        raise
+    return ExportResult(path=out, manifest=manifest)
+
+
+def _move_into_place(temporary: Path, out: Path) -> None:
+    if not out.exists():
+        os.rename(temporary, out)
+        return
+    # Keep the old export until the new one is in place (and an empty OUT is just replaced).
+    previous = Path(tempfile.mkdtemp(prefix=f".{out.name}.previous-", dir=out.parent))
+    previous.rmdir()
+    os.rename(out, previous)
+    try:
+        os.rename(temporary, out)
+    except BaseException:
+        os.rename(previous, out)
+        raise
+    shutil.rmtree(previous, ignore_errors=True)

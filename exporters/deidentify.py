@@ -1,0 +1,160 @@
+"""De-identification of exports (``tiptrack export --deidentify``).
+
+What a de-identified export holds, and why it cannot leak:
+
+- The DICOM header is anonymized with ``dicomanonymizer`` (the DICOM PS3.15 Annex E
+  basic profile, maintained by Kitware), never with a hand-made tag list. The values the
+  profile removes or replaces are the *identifying values* of that case; they are used
+  to scrub free text (review reasons) and to check the finished export.
+- Case names, frame keys (SOPInstanceUID or source file name) and reviewer names are
+  replaced by pseudonyms: an HMAC-SHA256 of the original under a key. The key is random
+  for every export unless the caller gives one (``--pseudonym-key``) to get the same
+  pseudonyms across exports; it is never written into the export, so a pseudonym cannot
+  be reversed by hashing guessed patient IDs.
+- Source paths are never written (a path often carries the patient's name or ID).
+- Images are written as pixel-only PNGs (no text chunks), see ``common.write_png``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import copy
+import hashlib
+import hmac
+import io
+import os
+import re
+from typing import Iterable
+
+from pydicom.dataset import Dataset
+
+# Value representations whose values can carry text a person could be identified by.
+_TEXT_VRS = frozenset({"AE", "AS", "CS", "DA", "DS", "DT", "IS", "LO", "LT", "PN", "SH", "ST", "TM", "UC", "UI", "UR", "UT"})
+# Shorter values ("M", "XA", "72") are not identifying on their own and would match everywhere.
+_MIN_VALUE_LENGTH = 3
+REMOVED = "[removed]"
+
+
+def anonymized_header(header: Dataset) -> Dataset:
+    """A copy of ``header`` after the PS3.15 basic profile (the original is untouched)."""
+    anonymized = copy.deepcopy(header)
+    # The library prints a line for every tag it cannot get; that is not for our users.
+    with contextlib.redirect_stdout(io.StringIO()):
+        from dicomanonymizer import anonymize_dataset
+
+        anonymize_dataset(anonymized, delete_private_tags=True)
+    return anonymized
+
+
+def identifying_values(header: Dataset | None) -> frozenset[str]:
+    """Every text value that the basic profile removes or replaces in ``header``.
+
+    Person names also contribute their components (``Family^Given`` -> both parts),
+    since free text rarely spells a name in DICOM's caret form.
+    """
+    if header is None:
+        return frozenset()
+    values: set[str] = set()
+    _collect_changed(header, anonymized_header(header), values)
+    return frozenset(v for v in values if len(v) >= _MIN_VALUE_LENGTH)
+
+
+def _collect_changed(original: Dataset, anonymized: Dataset | None, into: set[str]) -> None:
+    for element in original:
+        if element.tag == 0x7FE00010:  # pixel data
+            continue
+        kept = None if anonymized is None else anonymized.get(element.tag)
+        if element.VR == "SQ":
+            kept_items = list(kept.value) if kept is not None and kept.VR == "SQ" else []
+            for index, item in enumerate(element.value):
+                _collect_changed(item, kept_items[index] if index < len(kept_items) else None, into)
+            continue
+        if element.VR not in _TEXT_VRS:
+            continue
+        if kept is not None and kept.value == element.value:
+            continue
+        into.update(_text_values(element.value, element.VR))
+
+
+def _text_values(value, vr: str) -> Iterable[str]:
+    items = value if isinstance(value, (list, tuple)) or type(value).__name__ == "MultiValue" else [value]
+    for item in items:
+        text = str(item).strip()
+        if not text:
+            continue
+        yield text
+        if vr == "PN":
+            for part in re.split(r"[\^=]", text):
+                if part.strip():
+                    yield part.strip()
+
+
+class Deidentifier:
+    """Turns what an export would write into what a de-identified export may write.
+
+    With ``enabled=False`` every method returns its input (apart from making case names
+    safe as file names), so exporters call it unconditionally.
+    """
+
+    def __init__(self, enabled: bool, key: str | bytes | None = None):
+        self.enabled = enabled
+        if key is None:
+            key = os.urandom(32)
+        self._key = key.encode("utf-8") if isinstance(key, str) else bytes(key)
+
+    def pseudonym(self, kind: str, original: str, length: int = 12) -> str:
+        digest = hmac.new(self._key, f"{kind}\0{original}".encode("utf-8"), hashlib.sha256).hexdigest()
+        return f"{kind}_{digest[:length]}"
+
+    def case_name(self, name: str) -> str:
+        return self.pseudonym("case", name) if self.enabled else safe_file_name(name)
+
+    def frame_key(self, key: str) -> str:
+        return self.pseudonym("frame", key, length=16) if self.enabled else key
+
+    def reviewer(self, name: str | None) -> str | None:
+        # Reviewers are physicians, and physicians' names are identifying in PS3.15.
+        if name is None or not self.enabled:
+            return name
+        return self.pseudonym("reviewer", name, length=8)
+
+    def free_text(self, text: str | None, identifying: Iterable[str]) -> str | None:
+        """``text`` with every identifying value (any case) replaced by ``[removed]``."""
+        if text is None or not self.enabled:
+            return text
+        for value in sorted(set(identifying), key=len, reverse=True):
+            text = re.sub(re.escape(value), REMOVED, text, flags=re.IGNORECASE)
+        return text
+
+
+def safe_file_name(name: str) -> str:
+    """``name`` reduced to characters every file system and zip tool accepts."""
+    cleaned = re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("._")
+    return cleaned or "case"
+
+
+def find_leaks(root: str | os.PathLike, identifying: Iterable[str]) -> list[str]:
+    """Every file whose name or bytes hold an identifying value (the value is not repeated).
+
+    Used after a de-identified export is written, before it is renamed into place: a
+    leak fails the export instead of shipping it. Values are searched where a chance
+    match is practically impossible: in file names when they have four or more
+    characters, in file contents when they have five or more and a letter, or eight or
+    more (a six-digit time would turn up by chance in a page of sha256 checksums).
+    """
+    values = {v.lower() for v in identifying if v.strip()}
+    in_names = [v for v in values if len(v) >= 4]
+    in_contents = [v.encode("utf-8") for v in values if (len(v) >= 5 and re.search(r"[a-z]", v)) or len(v) >= 8]
+    leaks: list[str] = []
+    for folder, _, files in os.walk(root):
+        for file_name in files:
+            path = os.path.join(folder, file_name)
+            relative = os.path.relpath(path, root)
+            if any(v in relative.lower() for v in in_names):
+                leaks.append(f"{relative} (file name)")
+                continue
+            with open(path, "rb") as handle:
+                data = handle.read().lower()
+            if any(v in data for v in in_contents):
+                leaks.append(relative)
+    return leaks
