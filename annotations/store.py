@@ -35,6 +35,7 @@ from pathlib import Path
 from typing import Iterable, Sequence
 
 from annotations.boxes import Box
+from annotations.case_files import SequenceFacts, read_case_files
 from annotations.errors import BadInputError, ConflictError
 from annotations.protocol import (
     ACCEPT_PROPOSAL,
@@ -76,20 +77,6 @@ class CaseInfo:
     thresholds: Thresholds
     labels: tuple[str, ...]
     problems: tuple[Problem, ...]
-
-
-@dataclass(frozen=True)
-class SequenceFacts:
-    """What the store needs to know of a sequence (from ``Sequence``, or given directly)."""
-
-    path: str
-    frames: int
-    height: int
-    width: int
-    pixel_spacing_mm: float | None = None
-    spacing_source: str | None = None
-    frame_time_ms: float | None = None
-    frame_keys: tuple[str, ...] | None = None  # one per frame; default "frame_NNNN"
 
 
 @dataclass(frozen=True)
@@ -317,43 +304,19 @@ class Workspace:
         folder names); a second reader must be someone else. ``thresholds`` None keeps a
         re-imported case's thresholds (defaults for a new case).
         """
-        from annotations.labelme_io import read_annotator_folder
-        from annotations.sequence import open_sequence
-
-        sequence = open_sequence(sequence_path, pixel_spacing_mm=pixel_spacing_mm)
-        try:
-            facts = SequenceFacts(
-                path=str(Path(sequence_path).resolve()),
-                frames=len(sequence),
-                height=sequence.height,
-                width=sequence.width,
-                pixel_spacing_mm=sequence.pixel_spacing_mm,
-                spacing_source=sequence.spacing_source,
-                frame_time_ms=sequence.frame_time_ms,
-                frame_keys=tuple(sequence.frame_key(i) for i in range(len(sequence))),
-            )
-            frame_names = sequence.frame_names
-        finally:
-            sequence.close()
-        folders = []
-        for folder in (a_dir, b_dir):
-            folders.append(
-                read_annotator_folder(
-                    folder, frames=facts.frames, height=facts.height, width=facts.width, labels=tuple(labels), frame_names=frame_names
-                )
-            )
+        files = read_case_files(sequence_path, a_dir, b_dir, labels=labels, pixel_spacing_mm=pixel_spacing_mm)
         return self.import_readings(
             name,
-            facts,
-            folders[0].readings,
-            folders[1].readings,
-            a_dir=str(Path(a_dir).resolve()),
-            b_dir=str(Path(b_dir).resolve()),
-            problems=list(folders[0].problems) + list(folders[1].problems),
+            files.sequence,
+            files.readings_a,
+            files.readings_b,
+            a_dir=str(files.a_dir),
+            b_dir=str(files.b_dir),
+            problems=files.problems,
             thresholds=thresholds,
             labels=labels,
-            annotator_a=annotator_a or Path(a_dir).resolve().name,
-            annotator_b=annotator_b or Path(b_dir).resolve().name,
+            annotator_a=annotator_a or files.a_dir.name,
+            annotator_b=annotator_b or files.b_dir.name,
             imported_by=imported_by,
         )
 

@@ -1,0 +1,78 @@
+"""A case as it lies on disk: one sequence and two annotators' LabelMe folders, read once.
+
+Shared by ``tiptrack reconcile`` (which only compares) and the workspace import
+(which stores); the files are only read, never modified.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Sequence
+
+from annotations.readings import Problem, Reading
+
+
+@dataclass(frozen=True)
+class SequenceFacts:
+    """What the protocol and the store need to know of a sequence."""
+
+    path: str
+    frames: int
+    height: int
+    width: int
+    pixel_spacing_mm: float | None = None
+    spacing_source: str | None = None
+    frame_time_ms: float | None = None
+    frame_keys: tuple[str, ...] | None = None  # one per frame; default "frame_NNNN"
+
+
+@dataclass
+class CaseFiles:
+    sequence: SequenceFacts
+    a_dir: Path
+    b_dir: Path
+    readings_a: dict[int, Reading] = field(default_factory=dict)
+    readings_b: dict[int, Reading] = field(default_factory=dict)
+    problems: list[Problem] = field(default_factory=list)
+
+
+def read_case_files(
+    sequence_path: str | os.PathLike,
+    a_dir: str | os.PathLike,
+    b_dir: str | os.PathLike,
+    *,
+    labels: Sequence[str] = ("tip",),
+    pixel_spacing_mm: float | None = None,
+) -> CaseFiles:
+    """Open the sequence (its header only) and read both annotator folders against it."""
+    from annotations.labelme_io import read_annotator_folder
+    from annotations.sequence import open_sequence
+
+    with open_sequence(sequence_path, pixel_spacing_mm=pixel_spacing_mm) as sequence:
+        facts = SequenceFacts(
+            path=str(Path(sequence_path).resolve()),
+            frames=len(sequence),
+            height=sequence.height,
+            width=sequence.width,
+            pixel_spacing_mm=sequence.pixel_spacing_mm,
+            spacing_source=sequence.spacing_source,
+            frame_time_ms=sequence.frame_time_ms,
+            frame_keys=tuple(sequence.frame_key(i) for i in range(len(sequence))),
+        )
+        frame_names = sequence.frame_names
+    folders = [
+        read_annotator_folder(
+            folder, frames=facts.frames, height=facts.height, width=facts.width, labels=tuple(labels), frame_names=frame_names
+        )
+        for folder in (a_dir, b_dir)
+    ]
+    return CaseFiles(
+        sequence=facts,
+        a_dir=Path(a_dir).resolve(),
+        b_dir=Path(b_dir).resolve(),
+        readings_a=folders[0].readings,
+        readings_b=folders[1].readings,
+        problems=list(folders[0].problems) + list(folders[1].problems),
+    )
