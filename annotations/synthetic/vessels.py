@@ -1,0 +1,213 @@
+"""A branching coronary tree and its contrast bolus.
+
+The tree grows from the ostium (where the guiding catheter engages) as smooth random
+walks that taper, wiggle more as they thin, and branch at acute angles, the way a left or
+right coronary tree looks in a cine run. It is drawn once, in the heart's reference
+frame, as two maps: projected vessel thickness and distance along the tree from the
+ostium. The bolus is then a cheap per-frame function of the distance map: contrast
+arrives proximal-first, stays while the injection lasts and washes out proximal-first.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+_SUPERSAMPLE = 2
+
+
+@dataclass
+class Segment:
+    points: np.ndarray  # (K, 2) reference coordinates, px
+    radii: np.ndarray  # (K,) px
+    distance: np.ndarray  # (K,) px along the tree from the ostium
+    parent: int | None
+    depth: int
+    children: list[int] = field(default_factory=list)
+
+
+@dataclass
+class VesselTree:
+    segments: list[Segment]
+    thickness: np.ndarray  # (H, W) float32, projected thickness in px
+    distance: np.ndarray  # (H, W) float32, px along the tree; inf off the tree
+
+    def path_to(self, index: int) -> tuple[np.ndarray, np.ndarray]:
+        """Centreline points and radii from the ostium to the end of segment ``index``."""
+        chain = []
+        while index is not None:
+            chain.append(index)
+            index = self.segments[index].parent
+        points, radii = [], []
+        for position, i in enumerate(reversed(chain)):
+            segment = self.segments[i]
+            start = 0 if position == 0 else 1
+            if position + 1 < len(chain):
+                # Stop the parent where the child leaves it.
+                child = self.segments[list(reversed(chain))[position + 1]]
+                stop = int(np.argmin(np.hypot(*(segment.points - child.points[0]).T))) + 1
+            else:
+                stop = len(segment.points)
+            points.append(segment.points[start:stop])
+            radii.append(segment.radii[start:stop])
+        return np.concatenate(points), np.concatenate(radii)
+
+    def wire_paths(self, min_length: float) -> list[int]:
+        """Segments whose path from the ostium is long and wide enough for a guidewire."""
+        good = []
+        for index, segment in enumerate(self.segments):
+            if segment.depth <= 2 and segment.distance[-1] >= min_length:
+                good.append(index)
+        return good
+
+
+def _grow(rng: np.random.Generator, start: np.ndarray, heading: float, radius: float,
+          length: float, bounds: tuple[float, float], scale: float, curl: float) -> tuple[np.ndarray, np.ndarray]:
+    step = 2.0 * scale
+    count = max(2, int(length / step))
+    low, high = bounds
+    points = [start.astype(np.float64)]
+    radii = [radius]
+    turn_rate = 0.0
+    wiggle_phase = rng.uniform(0, 2 * np.pi)
+    for k in range(1, count):
+        # Curvature itself wanders smoothly; thin vessels are more tortuous.
+        # Wide vessels curve gently; thin ones are tortuous.
+        thin = 1.0 / max(radius / scale, 0.6)
+        turn_rate = 0.85 * turn_rate + rng.normal(0.0, 0.006 + 0.01 * thin) + curl * 0.002
+        wiggle = 0.06 * thin * np.sin(wiggle_phase + k * 0.35)
+        heading += turn_rate + wiggle
+        point = points[-1] + step * np.array([np.cos(heading), np.sin(heading)])
+        if not (low <= point[0] <= high and low <= point[1] <= high):
+            break
+        points.append(point)
+        radius = max(0.5 * scale, radius * (1.0 - 0.9 / count))
+        radii.append(radius)
+    return np.asarray(points, dtype=np.float32), np.asarray(radii, dtype=np.float32)
+
+
+def grow_tree(rng: np.random.Generator, size: int, ostium: tuple[float, float],
+              main_headings: list[float], margin: float) -> list[Segment]:
+    scale = size / 512.0
+    bounds = (margin, size - margin)
+    segments: list[Segment] = []
+    start, parent, offset = np.asarray(ostium, dtype=np.float32), None, 0.0
+    root_radius = rng.uniform(3.8, 5.0) * scale
+    if len(main_headings) > 1:
+        # A short left main stem before it divides.
+        points, radii = _grow(rng, start, float(np.mean(main_headings)), root_radius * 1.1,
+                              rng.uniform(15, 40) * scale, bounds, scale, curl=0.0)
+        steps = np.hypot(*np.diff(points, axis=0).T)
+        distance = np.concatenate([[0.0], np.cumsum(steps)]).astype(np.float32)
+        segments.append(Segment(points, radii, distance, None, 0))
+        start, parent, offset = points[-1], 0, float(distance[-1])
+    pending = [(start, heading, root_radius, rng.uniform(340, 480) * scale, parent, 0, offset)
+               for heading in main_headings]
+    while pending:
+        start, heading, radius, length, parent, depth, offset = pending.pop(0)
+        points, radii = _grow(rng, start, heading, radius, length, bounds, scale, curl=rng.normal(0, 1))
+        if len(points) < 4:
+            continue
+        steps = np.hypot(*np.diff(points, axis=0).T)
+        distance = offset + np.concatenate([[0.0], np.cumsum(steps)]).astype(np.float32)
+        index = len(segments)
+        segments.append(Segment(points, radii, distance, parent, depth))
+        if parent is not None:
+            segments[parent].children.append(index)
+        if depth >= 3 or len(segments) > 60:
+            continue
+        # Side branches leave at acute angles, alternating sides, spaced along the vessel.
+        position = int(rng.integers(6, 15))
+        side = rng.choice([-1.0, 1.0])
+        while position < len(points) - 6:
+            direction = points[position + 1] - points[position - 1]
+            local_heading = float(np.arctan2(direction[1], direction[0]))
+            branch_radius = float(radii[position]) * rng.uniform(0.5, 0.8)
+            if branch_radius >= 0.5 * scale:
+                pending.append((points[position], local_heading + side * rng.uniform(0.5, 1.1), branch_radius,
+                                float(length * rng.uniform(0.3, 0.6)), index, depth + 1, float(distance[position])))
+            side = -side
+            position += int(rng.integers(10, 28) * (1 + 0.5 * depth))
+    return segments
+
+
+def render_tree(segments: list[Segment], size: int) -> tuple[np.ndarray, np.ndarray]:
+    """Projected thickness (anti-aliased by supersampling) and distance-along-tree maps."""
+    big = size * _SUPERSAMPLE
+    thickness = np.zeros((big, big), np.float32)
+    distance = np.full((size, size), np.inf, np.float32)
+    pieces = []
+    for segment in segments:
+        for k in range(len(segment.points) - 1):
+            radius = float(0.5 * (segment.radii[k] + segment.radii[k + 1]))
+            pieces.append((radius, segment.points[k], segment.points[k + 1], float(segment.distance[k])))
+    # Thin first, so wide parents overwrite their branches at the junctions.
+    pieces.sort(key=lambda piece: piece[0])
+    for radius, a, b, along in pieces:
+        pa = tuple(int(round(v * _SUPERSAMPLE)) for v in a)
+        pb = tuple(int(round(v * _SUPERSAMPLE)) for v in b)
+        width = max(1, int(round(2 * radius * _SUPERSAMPLE)))
+        # Outer band then a denser core: a round vessel projects thicker at its axis.
+        cv2.line(thickness, pa, pb, 1.4 * radius, width)
+        cv2.line(thickness, pa, pb, 2.0 * radius, max(1, width // 2))
+        cv2.line(distance, tuple(int(round(v)) for v in a), tuple(int(round(v)) for v in b),
+                 along, max(1, int(round(2 * radius)) + 1))
+    thickness = cv2.resize(thickness, (size, size), interpolation=cv2.INTER_AREA)
+    thickness = cv2.GaussianBlur(thickness, (0, 0), 0.6)
+    return thickness, distance
+
+
+def build_tree(rng: np.random.Generator, size: int, ostium: tuple[float, float],
+               main_headings: list[float], margin: float) -> VesselTree:
+    segments = grow_tree(rng, size, ostium, main_headings, margin)
+    thickness, distance = render_tree(segments, size)
+    return VesselTree(segments, thickness, distance)
+
+
+@dataclass(frozen=True)
+class Bolus:
+    """Contrast concentration in [0, 1] as a function of frame and distance along the tree."""
+
+    start_frame: float  # contrast reaches the ostium
+    end_frame: float  # injection stops
+    speed: float  # px per frame the front and the wash-out travel
+    fill_frames: float  # rise time at one place
+    wash_frames: float  # fall time at one place
+    peak: float
+
+    @classmethod
+    def random(cls, rng: np.random.Generator, frames: int, frame_time_ms: float, size: int) -> "Bolus":
+        per_second = 1000.0 / frame_time_ms
+        if rng.uniform() < 0.12:  # some runs are plain fluoroscopy, no injection
+            return cls(start_frame=1e9, end_frame=1e9, speed=1.0, fill_frames=1.0, wash_frames=1.0, peak=0.0)
+        start = rng.uniform(-0.2, 0.55) * frames
+        duration = rng.uniform(1.5, 3.5) * per_second
+        return cls(
+            start_frame=float(start), end_frame=float(start + duration),
+            speed=float(rng.uniform(400, 900) * size / 512 / per_second),
+            fill_frames=float(rng.uniform(0.1, 0.25) * per_second),
+            wash_frames=float(rng.uniform(0.4, 1.2) * per_second),
+            peak=float(rng.uniform(0.7, 1.0)),
+        )
+
+    def concentration(self, frame: int, distance: np.ndarray) -> np.ndarray:
+        if self.peak == 0.0:
+            return np.zeros_like(distance)
+        arrival = self.start_frame + distance / self.speed
+        departure = self.end_frame + distance / self.speed
+        rise = np.clip((frame - arrival) / self.fill_frames, 0.0, 1.0)
+        fall = np.exp(-np.maximum(frame - departure, 0.0) / self.wash_frames)
+        return (self.peak * rise * fall).astype(np.float32)
+
+    def injecting(self, frame: int) -> float:
+        """How much contrast fills the catheter lumen at ``frame`` (0..1)."""
+        if self.peak == 0.0:
+            return 0.0
+        lead = 0.3 * self.fill_frames * 4
+        if self.start_frame - lead <= frame <= self.end_frame:
+            return self.peak
+        if frame > self.end_frame:
+            return float(self.peak * np.exp(-(frame - self.end_frame) / (0.5 * self.wash_frames)))
+        return 0.0
