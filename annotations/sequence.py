@@ -63,6 +63,11 @@ def _checked_spacing(value) -> float | None:
 
 
 def _open_file(path: Path, cache_frames: int) -> Sequence:
+    try:
+        if path.stat().st_size == 0:
+            raise BadInputError("file is empty", path)
+    except OSError as exc:
+        raise BadInputError(f"cannot read file: {exc.strerror or exc}", path) from None
     suffix = path.suffix.lower()
     if suffix in VIDEO_EXTENSIONS:
         return VideoSequence(path, cache_frames=cache_frames)

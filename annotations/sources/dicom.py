@@ -49,7 +49,7 @@ class DicomHeader:
     def _describe(self, ds: Dataset, has_pixels: bool) -> None:
         path = self.path
         if not has_pixels:
-            raise BadInputError("DICOM file has no pixel data", path)
+            raise BadInputError("DICOM file has no pixel data (or its header is truncated)", path)
         if "Rows" not in ds or "Columns" not in ds:
             raise BadInputError("DICOM image has no Rows/Columns", path)
         _check_decoder(ds, path)
@@ -71,7 +71,8 @@ class DicomHeader:
             with _quiet():
                 array = pixel_array(source, index=index)
         except Exception as exc:  # decoders raise anything from ValueError to RuntimeError
-            raise BadInputError(f"cannot decode frame {index}: {exc}", self.path) from exc
+            reason = " ".join(str(exc).split())
+            raise BadInputError(f"cannot decode frame {index}, pixel data truncated or corrupt: {reason}", self.path) from exc
         if self.photometric == "PALETTE COLOR":
             array = apply_color_lut(array, self.dataset)
         if array.ndim == 3:
@@ -102,7 +103,8 @@ def _read_header(path: Path) -> tuple[Dataset, bool]:
     except OSError as exc:
         raise BadInputError(f"cannot read file: {exc.strerror or exc}", path) from None
     except Exception as exc:
-        raise BadInputError(f"malformed or truncated DICOM header: {exc}", path) from None
+        reason = " ".join(str(exc).split())
+        raise BadInputError(f"malformed or truncated DICOM header: {reason}", path) from None
     if "TransferSyntaxUID" not in getattr(ds, "file_meta", {}):
         raise BadInputError("DICOM file meta has no TransferSyntaxUID", path)
     return ds, has_pixels

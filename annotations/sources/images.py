@@ -79,7 +79,7 @@ class ImageFolderSequence(Sequence):
                     return np.clip(np.asarray(image), 0, 65535).astype(np.uint16)
                 return np.asarray(image if image.mode == "L" else image.convert("L"))
         except (OSError, ValueError, SyntaxError) as exc:
-            raise BadInputError(f"cannot decode image: {exc}", path) from exc
+            raise BadInputError(f"cannot decode image: {' '.join(str(exc).split())}", path) from exc
 
     def _display_mapping(self) -> DisplayMapping:
         if self.bits_stored <= 8:
@@ -97,7 +97,7 @@ def _probe(path: Path) -> tuple[tuple[int, int], bool]:
         with Image.open(path) as image:
             return image.size, image.mode in _DEEP_MODES
     except (OSError, ValueError, SyntaxError) as exc:
-        raise BadInputError(f"cannot read image: {exc}", path) from None
+        raise BadInputError(f"cannot read image: {' '.join(str(exc).split())}", path) from None
 
 
 def read_sidecar(path: Path) -> Dataset:

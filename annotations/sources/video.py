@@ -19,6 +19,10 @@ from annotations.sources.base import Sequence
 
 VIDEO_EXTENSIONS = (".mp4", ".avi", ".mov")
 
+# FFmpeg prints its own complaints ("moov atom not found") on stderr, which would break
+# the one-line error of the command line; OpenCV reads this on first use of FFmpeg.
+os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
+
 
 class VideoSequence(Sequence):
     kind = "video"
