@@ -230,10 +230,18 @@ def iter_frames(planned: PlannedCase, frames: Sequence[int]) -> Iterator[tuple[i
 
 
 def _read_header(case: ReconciledCase):
+    """The source's DICOM header (or None), after checking it is still the file imported."""
     from annotations.sequence import open_sequence
 
     sequence = open_sequence(case.sequence_path)
     try:
+        found = (len(sequence), sequence.height, sequence.width)
+        if found != (case.frames, case.height, case.width):
+            raise BadInputError(
+                f"case {case.name!r} expects {case.frames} frames of {case.width}x{case.height}, the source has "
+                f"{found[0]} of {found[2]}x{found[1]}; was it changed after import?",
+                case.sequence_path,
+            )
         return sequence.header()
     finally:
         sequence.close()
