@@ -123,4 +123,4 @@ class FieldOfView:
             edge = np.minimum.reduce([x - border, size - border - x, y - border, size - border - y])
             mask = _soft_step(edge, 1.2 * scale)
             vignette = 1.0 - rng.uniform(0.1, 0.3) * (r / (0.7 * size)) ** 2
-        return cls(mask.astype(np.float32), vignette.astype(np.float32))
+        return cls(mask.astype(np.float32), np.clip(vignette, 0.2, 1.0).astype(np.float32))

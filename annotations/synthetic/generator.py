@@ -80,7 +80,8 @@ def generate_case(seed: int, frames: int = 90, size: int = 512, look: str | None
         frame_time_ms = 66.7 if r_case.uniform() < 0.8 else 33.3
     spacing_512 = float(r_case.uniform(0.25, 0.35))
     pixel_spacing_mm = spacing_512 / scale
-    box_size = float(r_case.uniform(9.5, 14.5)) * (1.0 if size >= 384 else max(scale * 1.6, 0.75))
+    # Readers draw the tip box at ~12 +- 3 px whatever the resolution.
+    box_size = float(r_case.uniform(9.5, 14.5))
     box_proximal_shift = float(r_case.uniform(0.0, 0.25))
 
     anatomy = build_anatomy(r_anatomy, size)
@@ -160,9 +161,17 @@ def generate_case(seed: int, frames: int = 90, size: int = 512, look: str | None
         name=f"synthetic-{seed}", seed=int(seed), look=look, frames=images, boxes=boxes, visible=visible,
         pixel_spacing_mm=round(pixel_spacing_mm, 5), frame_time_ms=float(frame_time_ms),
         patient=made_up_patient(r_identity), tip_points=tips, hidden_reasons=reasons,
-        acquisition={"box_size_px": round(box_size, 3), "heart_rate_hz": float(np.mean(np.diff(
-            motion.beat_phases)) * 1000.0 / frame_time_ms) if frames > 1 else 0.0,
-            "tip_segment_mm": round(tip_segment * pixel_spacing_mm, 2)},
+        acquisition={
+            "box_size_px": round(box_size, 3),
+            "heart_rate_hz": round(float(np.mean(np.diff(motion.beat_phases))) * 1000.0 / frame_time_ms, 3)
+            if frames > 1 else 0.0,
+            "tip_segment_mm": round(tip_segment * pixel_spacing_mm, 2),
+            "magnification": round(float(r_case.uniform(1.15, 1.5)), 4),
+            "source_to_detector_mm": round(float(r_case.uniform(950, 1200)), 1),
+            "primary_angle": round(float(r_case.uniform(-45, 45)), 1),
+            "secondary_angle": round(float(r_case.uniform(-35, 35)), 1),
+            "kvp": round(float(r_case.uniform(70, 95))),
+        },
         distractors=catheter_tips,
     )
 

@@ -1,0 +1,75 @@
+"""``tiptrack synth OUT --cases N --frames M --seed S``: a synthetic dataset (cli-contract.md)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from annotations.errors import BadInputError
+
+NAME = "synth"
+HELP = "write synthetic coronary runs with ground-truth tips and two simulated annotators"
+DESCRIPTION = """\
+Generate N synthetic coronary X-ray runs into OUT/case_000, OUT/case_001, ... and an index
+OUT/dataset.json. Each case holds:
+
+  run.dcm              multi-frame XA DICOM (8-bit, calibrated, made-up patient identifiers)
+  frames/frame_0000.png ...   the frames a LabelMe user works on
+  annotator_a/, annotator_b/  LabelMe files of two simulated readers (jitter, misses, gross errors)
+  ground_truth.json    the true tip boxes, their visibility, and every annotator event
+
+Runs show a guiding catheter, a guidewire with a radiopaque tip that advances, pauses and
+retracts along a coronary branch, contrast that fills and washes out, heartbeat and
+breathing, quantum noise and low-dose frames. Each case is written into a temporary folder
+and renamed when complete; the same --seed gives the same dataset."""
+
+LOOK_CHOICES = ("dsa", "fluoro", "mixed")
+
+
+def _positive(kind: type, name: str, minimum: int):
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"{name} must be at least {minimum}, got {value}")
+        return value
+    return parse
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("out", metavar="OUT", help="folder to write the cases into (created if needed)")
+    parser.add_argument("--cases", type=_positive(int, "--cases", 1), default=4,
+                        help="number of cases to generate (default 4)")
+    parser.add_argument("--frames", type=_positive(int, "--frames", 2), default=90,
+                        help="frames per case (default 90)")
+    parser.add_argument("--seed", type=_positive(int, "--seed", 0), default=0,
+                        help="dataset seed; per-case seeds are derived from it (default 0)")
+    parser.add_argument("--size", type=_positive(int, "--size", 64), default=512,
+                        help="frame width and height in pixels, a multiple of 8 (default 512)")
+    parser.add_argument("--look", choices=LOOK_CHOICES, default="mixed",
+                        help="dsa (subtracted), fluoro (unsubtracted) or mixed, alternating (default)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from annotations.synthetic import generate_dataset
+
+    if args.size % 8:
+        raise BadInputError(f"--size must be a multiple of 8, got {args.size}", "command line")
+    started = time.perf_counter()
+
+    def progress(index: int, case_dir, case) -> None:
+        visible = sum(case.visible)
+        print(f"[{index + 1}/{args.cases}] {case_dir}: {case.look}, {len(case.frames)} frames, "
+              f"{case.pixel_spacing_mm:.3f} mm/px, tip visible in {visible}/{len(case.frames)} frames "
+              f"({time.perf_counter() - started:.1f} s)", flush=True)
+
+    try:
+        generate_dataset(args.out, cases=args.cases, frames=args.frames, seed=args.seed, size=args.size,
+                         look=args.look, progress=progress)
+    except OSError as exc:
+        raise BadInputError(f"cannot write the dataset: {exc.strerror or exc}", str(args.out)) from exc
+    print(f"{args.cases} cases -> {args.out}/dataset.json", file=sys.stdout)
+    return 0
