@@ -47,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
             f"{summary['pixel_spacing_mm']} mm/px from {summary['spacing_source']}"
         )
         print(
-            f"{args.sequence}: {kind}, {summary['frames']} frames of {summary['width']}x{summary['height']}, "
+            f"{args.sequence}: {kind}, {summary['frames']} frame(s) of {summary['width']}x{summary['height']}, "
             f"{summary['bits_stored']} bits, {spacing} -> {args.json_out}"
         )
     else:
