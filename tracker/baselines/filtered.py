@@ -37,6 +37,9 @@ MEASUREMENT_GATE = 0.35
 # Heartbeat motion changes the tip's velocity by several px per frame.
 ACCELERATION_STD = 3.0
 TURN_RATE_STD = 0.15  # rad per frame per frame
+# A heartbeat lasts at least ~10 frames at 15 fps: no loop turns faster than 2 pi / 10.
+MAX_TURN_RATE = 0.6  # rad per frame
+VELOCITY_DAMPING = 0.5  # particle filter, per frame
 
 
 def measurement_variance(score: float) -> float:
@@ -125,8 +128,15 @@ _SMALL_TURN = 1e-4
 def coordinated_turn(state: np.ndarray, dt: float = 1.0) -> np.ndarray:
     """Move ``[x, y, vx, vy, omega]`` on a circular arc for ``dt`` frames."""
     x, y, vx, vy, omega = state
-    if abs(omega) < _SMALL_TURN:
-        return np.array([x + vx * dt, y + vy * dt, vx, vy, omega])
+    if abs(omega) < _SMALL_TURN:  # first order in omega: no division by ~0
+        half_dt2 = 0.5 * dt * dt
+        return np.array([
+            x + vx * dt - vy * omega * half_dt2,
+            y + vy * dt + vx * omega * half_dt2,
+            vx - vy * omega * dt,
+            vy + vx * omega * dt,
+            omega,
+        ])
     s, c = math.sin(omega * dt), math.cos(omega * dt)
     return np.array([
         x + (vx * s - vy * (1 - c)) / omega,
@@ -182,11 +192,17 @@ def _initial_turn_covariance() -> np.ndarray:
     return np.diag([1.0, 1.0, 10.0**2, 10.0**2, 0.3**2])
 
 
+def _bounded_turn(state: np.ndarray, dt: float = 1.0) -> np.ndarray:
+    moved = coordinated_turn(state, dt)
+    moved[4] = np.clip(moved[4], -MAX_TURN_RATE, MAX_TURN_RATE)
+    return moved
+
+
 class _TurnEKF(ExtendedKalmanFilter):
     """filterpy's EKF propagates the state with F; ours moves it along the true arc."""
 
     def predict_x(self, u=0) -> None:
-        self.x = coordinated_turn(self.x)
+        self.x = _bounded_turn(self.x)
 
 
 class EKFNCCTracker(FilteredNCCTracker):
@@ -217,7 +233,7 @@ class UKFNCCTracker(FilteredNCCTracker):
 
     def _start(self, x: float, y: float) -> None:
         points = MerweScaledSigmaPoints(n=5, alpha=0.3, beta=2.0, kappa=0.0)
-        ukf = UnscentedKalmanFilter(dim_x=5, dim_z=2, dt=1.0, fx=lambda s, dt: coordinated_turn(s, dt),
+        ukf = UnscentedKalmanFilter(dim_x=5, dim_z=2, dt=1.0, fx=_bounded_turn,
                                     hx=_measure_position, points=points)
         ukf.x = np.array([x, y, 0.0, 0.0, 0.0])
         ukf.P = _initial_turn_covariance()
@@ -241,8 +257,10 @@ class ParticleNCCTracker(FilteredNCCTracker):
 
     name = "ncc+particle"
     particles_count = 300
-    # exp((score - 1) / temperature): a 0.1 drop in score costs a factor e^2.
-    temperature = 0.05
+    # exp((score - best) / temperature): a 0.1 drop in score costs a factor e^3.3.
+    temperature = 0.03
+    # Position jitter beyond the velocity: heartbeat accelerations reach several px per frame^2.
+    position_std = 4.0
 
     def __init__(self, search_radius: int = DEFAULT_SEARCH_RADIUS, context: int = DEFAULT_CONTEXT,
                  weights: str | None = None, device: str = "cpu", seed: int = 0):
@@ -273,8 +291,10 @@ class ParticleNCCTracker(FilteredNCCTracker):
 
     def _predict(self) -> tuple[float, float]:
         p, n = self._particles, self.particles_count
-        p[:, 2:] += self._rng.normal(0, ACCELERATION_STD, (n, 2))
-        p[:, :2] += p[:, 2:] + self._rng.normal(0, 0.5, (n, 2))
+        # Damped velocity: heartbeat motion swings back, and a cloud that coasts
+        # through frames without a match must not fly off on random-walk speeds.
+        p[:, 2:] = VELOCITY_DAMPING * p[:, 2:] + self._rng.normal(0, ACCELERATION_STD, (n, 2))
+        p[:, :2] += p[:, 2:] + self._rng.normal(0, self.position_std, (n, 2))
         mean = np.average(p[:, :2], axis=0, weights=self._weights)
         return float(mean[0]), float(mean[1])
 

@@ -22,7 +22,7 @@ from annotations.boxes import Box
 from tracker.base import Tracker
 
 DEFAULT_SEARCH_RADIUS = 32
-DEFAULT_CONTEXT = 4
+DEFAULT_CONTEXT = 2
 
 
 def crop(frame: np.ndarray, left: int, top: int, width: int, height: int) -> np.ndarray:

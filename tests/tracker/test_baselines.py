@@ -1,0 +1,129 @@
+"""Each classical baseline follows an easy target and loses confidence when it vanishes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from annotations.boxes import Box
+from tracker.baselines.filtered import (
+    EKFNCCTracker,
+    coordinated_turn,
+    coordinated_turn_jacobian,
+)
+from tracker.baselines.ncc import NCCTracker, TemplateMatcher
+from tracker.builder import TRACKER_NAMES, build_tracker
+from tracking_sequences import blob_sequence, center_errors, track
+
+BASELINES = [name for name in TRACKER_NAMES if name != "siamese"]
+NCC_FAMILY = [name for name in BASELINES if name.startswith("ncc")]
+
+# Mean centre error (px) each must stay under on a slow, clean blob. MIL's boosting
+# over coarse patches wanders by a few pixels even here; it still never loses the blob.
+EASY_MEAN_ERROR = {"csrt": 2.0, "kcf": 2.0, "mil": 6.0, "ncc+particle": 1.0}
+
+
+@pytest.fixture(scope="module")
+def slow_blob():
+    return blob_sequence(frames=40)
+
+
+@pytest.mark.parametrize("name", BASELINES)
+def test_each_baseline_follows_a_slow_blob(name, slow_blob):
+    frames, truth = slow_blob
+    boxes, confidences = track(build_tracker(name), frames, truth[0])
+    errors = center_errors(boxes, truth[1:])
+    assert len(boxes) == len(frames) - 1
+    assert errors.mean() < EASY_MEAN_ERROR.get(name, 0.5), errors
+    assert errors.max() < 12.0  # never further than one box from the target
+    assert all(0.0 <= c <= 1.0 for c in confidences)
+    # Confidence is the template's match where the box is: MIL's few-pixel offset shows.
+    assert np.mean(confidences) > (0.15 if name == "mil" else 0.6)
+    # The box keeps the tip's size: trackers report where the tip is, not how big.
+    assert all(abs(b.width - truth[0].width) < 1e-6 and abs(b.height - truth[0].height) < 1e-6 for b in boxes)
+
+
+@pytest.mark.parametrize("name", BASELINES)
+def test_confidence_drops_when_the_target_vanishes(name):
+    frames, truth = blob_sequence(frames=40, vanish_from=25)
+    _, confidences = track(build_tracker(name), frames, truth[0])
+    visible = np.mean(confidences[:23])  # updates 1..23 see the blob
+    gone = np.mean(confidences[25:])  # updates 26.. see only noise
+    assert gone < 0.5 * visible, (visible, gone)
+
+
+def test_ncc_peak_is_refined_below_a_pixel(slow_blob):
+    frames, truth = slow_blob
+    boxes, _ = track(NCCTracker(), frames, truth[0])
+    # An integer-only peak would be off by ~0.4 px on average for these fractional steps.
+    assert center_errors(boxes, truth[1:]).mean() < 0.2
+
+
+def test_ncc_follows_a_fast_heartbeat_loop():
+    """Tips move ~9 px per frame with the heartbeat: the search window must cover that."""
+    frames, truth = blob_sequence(frames=8, size=200, start=(30.0, 30.0), step=(17.0, 11.0))  # 20 px per frame
+    boxes, _ = track(NCCTracker(), frames, truth[0])
+    assert center_errors(boxes, truth[1:]).max() < 1.0
+
+
+def test_template_match_score_map_agrees_with_the_peak(slow_blob):
+    frames, truth = slow_blob
+    matcher = TemplateMatcher(frames[0], truth[0])
+    match = matcher.match(frames[5], truth[4].center, radius=16)
+    assert match.center == pytest.approx(truth[5].center, abs=0.3)
+    # The bilinear lookup at the refined peak is about the peak score, and far off it is low.
+    assert float(match.score_at(*match.center)) == pytest.approx(match.score, abs=0.05)
+    assert float(match.score_at(match.center[0] + 10, match.center[1])) < 0.5
+    assert float(match.score_at(-500.0, -500.0)) == -1.0  # outside the window
+
+
+@pytest.mark.parametrize("omega", [0.0, 1e-6, 0.3, -0.5])
+def test_ekf_jacobian_matches_finite_differences(omega):
+    state = np.array([100.0, 80.0, 6.0, -3.0, omega])
+    jacobian = coordinated_turn_jacobian(state)
+    step = 1e-6
+    numeric = np.column_stack([
+        (coordinated_turn(state + step * unit) - coordinated_turn(state - step * unit)) / (2 * step)
+        for unit in np.eye(5)
+    ])
+    assert jacobian == pytest.approx(numeric, abs=1e-4)
+
+
+def test_ekf_moves_along_an_arc_not_a_line():
+    """The EKF's motion model is nonlinear: a turning state curves, unlike constant velocity."""
+    state = np.array([0.0, 0.0, 10.0, 0.0, 0.5])
+    moved = coordinated_turn(state)
+    assert moved[1] > 1.0  # turned towards +y
+    assert np.hypot(moved[2], moved[3]) == pytest.approx(10.0)  # speed kept, heading rotated
+    tracker = EKFNCCTracker()
+    frames, truth = blob_sequence(frames=3)
+    tracker.init(frames[0], truth[0])
+    tracker._filter.x = state.copy()
+    tracker._predict()
+    assert tracker._filter.x[:2] == pytest.approx(moved[:2])
+
+
+def test_trackers_accept_a_box_at_the_image_border():
+    frames, _ = blob_sequence(frames=5, start=(3.0, 3.0), step=(1.0, 1.0))
+    for name in BASELINES:
+        tracker = build_tracker(name)
+        tracker.init(frames[0], Box.from_center(3.0, 3.0, 12.0))
+        box, confidence = tracker.update(frames[1])
+        assert 0.0 <= confidence <= 1.0
+        assert box.center_distance(Box.from_center(4.0, 4.0, 12.0)) < 6.0, name
+
+
+def test_ncc_follows_a_synthetic_xray_tip():
+    synthetic = pytest.importorskip("annotations.synthetic")
+    case = synthetic.generate_case(2, frames=12, size=256)
+    boxes, confidences = track(NCCTracker(), case.frames, case.boxes[0])
+    errors = center_errors(boxes, case.boxes[1:])
+    assert np.median(errors) < 2.5, errors
+    assert min(confidences) > 0.3
+
+
+def test_unknown_tracker_name_is_bad_input():
+    from annotations.errors import BadInputError
+
+    with pytest.raises(BadInputError, match="unknown tracker"):
+        build_tracker("nope")
