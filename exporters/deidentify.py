@@ -24,12 +24,15 @@ import hmac
 import io
 import os
 import re
+import warnings
 from typing import Iterable
 
 from pydicom.dataset import Dataset
 
-# Value representations whose values can carry text a person could be identified by.
-_TEXT_VRS = frozenset({"AE", "AS", "CS", "DA", "DS", "DT", "IS", "LO", "LT", "PN", "SH", "ST", "TM", "UC", "UI", "UR", "UT"})
+# Value representations whose values can carry text a person could be identified by. Numbers
+# (DS, IS), times, ages and coded strings are left to the profile: as text they identify no
+# one, and short numbers would match exported coordinates by chance.
+_TEXT_VRS = frozenset({"AE", "DA", "DT", "LO", "LT", "PN", "SH", "ST", "UC", "UI", "UR", "UT"})
 # Shorter values ("M", "XA", "72") are not identifying on their own and would match everywhere.
 _MIN_VALUE_LENGTH = 3
 REMOVED = "[removed]"
@@ -39,7 +42,9 @@ def anonymized_header(header: Dataset) -> Dataset:
     """A copy of ``header`` after the PS3.15 basic profile (the original is untouched)."""
     anonymized = copy.deepcopy(header)
     # The library prints a line for every tag it cannot get; that is not for our users.
-    with contextlib.redirect_stdout(io.StringIO()):
+    # pydicom warns about every malformed value it touches (old files have many).
+    with contextlib.redirect_stdout(io.StringIO()), warnings.catch_warnings():
+        warnings.simplefilter("ignore")
         from dicomanonymizer import anonymize_dataset
 
         anonymize_dataset(anonymized, delete_private_tags=True)
@@ -134,27 +139,35 @@ def safe_file_name(name: str) -> str:
 
 
 def find_leaks(root: str | os.PathLike, identifying: Iterable[str]) -> list[str]:
-    """Every file whose name or bytes hold an identifying value (the value is not repeated).
+    """Every file whose name or bytes hold an identifying value verbatim (the value itself
+    is not repeated in the answer, which may end up in a log).
 
     Used after a de-identified export is written, before it is renamed into place: a
-    leak fails the export instead of shipping it. Values are searched where a chance
-    match is practically impossible: in file names when they have four or more
-    characters, in file contents when they have five or more and a letter, or eight or
-    more (a six-digit time would turn up by chance in a page of sha256 checksums).
+    leak fails the export instead of shipping it. Values are searched exactly as the
+    header spells them (generic header words such as "TEST" or "Unknown" then do not
+    collide with the export's own lower-case vocabulary), and only where a chance match
+    is practically impossible: values with a letter and at least four characters (five
+    in file contents), or of eight characters or more with at least four different ones
+    (dates, long IDs; a six-digit time would turn up by chance in a page of checksums).
     """
-    values = {v.lower() for v in identifying if v.strip()}
-    in_names = [v for v in values if len(v) >= 4]
-    in_contents = [v.encode("utf-8") for v in values if (len(v) >= 5 and re.search(r"[a-z]", v)) or len(v) >= 8]
+    def searchable(value: str, shortest_with_letter: int) -> bool:
+        if re.search(r"[A-Za-z]", value) and len(value) >= shortest_with_letter:
+            return True
+        return len(value) >= 8 and len(set(value)) >= 4
+
+    values = {v.strip() for v in identifying if v.strip()}
+    in_names = [v for v in values if searchable(v, 4)]
+    in_contents = [v.encode("utf-8") for v in values if searchable(v, 5)]
     leaks: list[str] = []
     for folder, _, files in os.walk(root):
         for file_name in files:
             path = os.path.join(folder, file_name)
             relative = os.path.relpath(path, root)
-            if any(v in relative.lower() for v in in_names):
+            if any(v in relative for v in in_names):
                 leaks.append(f"{relative} (file name)")
                 continue
             with open(path, "rb") as handle:
-                data = handle.read().lower()
+                data = handle.read()
             if any(v in data for v in in_contents):
                 leaks.append(relative)
     return leaks

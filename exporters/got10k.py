@@ -71,7 +71,7 @@ def meta_info(context: ExportContext, planned) -> str:
         "url: none",
         "begin_frame: 1",
         f"end_frame: {case.frames}",
-        f"anno_fps: {fps:.1f}Hz" if fps else "anno_fps: unknown",
+        f"anno_fps: {fps:.1f}Hz" if fps else "anno_fps: none",
         "object_class: guidewire tip",
         "motion_class: cardiac and respiratory motion",
         "major_class: medical device",
