@@ -248,3 +248,38 @@ def test_index_out_of_range(tmp_path):
                 sequence.frame(index)
             with pytest.raises(IndexError):
                 sequence.raw_frame(index)
+
+
+def test_rgb_secondary_capture_becomes_grey(tmp_path):
+    colour = np.zeros((2, 8, 8, 3), dtype=np.uint8)
+    colour[..., 0], colour[..., 1], colour[..., 2] = 200, 100, 50
+    path = write_dicom(tmp_path / "rgb.dcm", colour, photometric="RGB", sop_class=SecondaryCaptureImageStorage,
+                       modality="OT")
+    with open_sequence(path) as sequence:
+        assert sequence.raw_frame(1).shape == (8, 8)
+        assert abs(int(sequence.frame(1)[0, 0]) - round(0.299 * 200 + 0.587 * 100 + 0.114 * 50)) <= 1
+
+
+def test_palette_colour_is_looked_up_before_grey(tmp_path):
+    indices = np.arange(64, dtype=np.uint8).reshape(1, 8, 8)
+    reversed_table = bytes(range(255, -1, -1))
+    palette = {}
+    for colour in ("Red", "Green", "Blue"):
+        palette[f"{colour}PaletteColorLookupTableDescriptor"] = [256, 0, 8]
+        palette[f"{colour}PaletteColorLookupTableData"] = reversed_table
+    path = write_dicom(tmp_path / "palette.dcm", indices, photometric="PALETTE COLOR", multi_frame=False,
+                       sop_class=SecondaryCaptureImageStorage, modality="OT", **palette)
+    with open_sequence(path) as sequence:
+        np.testing.assert_array_equal(sequence.frame(0), 255 - indices[0])
+
+
+def test_folder_of_dicom_files_without_extension(tmp_path):
+    frames = ramp_frames(3, 8, 8, 255)
+    folder = tmp_path / "pacs"
+    for index in (2, 0, 1):
+        write_dicom(folder / f"{9 - index:08d}", frames[index : index + 1], multi_frame=False, InstanceNumber=index + 1)
+    (folder / "DICOMDIR").write_bytes(b"\0" * 128 + b"DICM")
+    with open_sequence(folder) as sequence:
+        assert sequence.kind == "dicom_folder" and len(sequence) == 3
+        for index in range(3):
+            np.testing.assert_array_equal(sequence.frame(index), frames[index])

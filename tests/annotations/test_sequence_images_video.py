@@ -81,7 +81,7 @@ def test_user_spacing_for_an_image_folder(tmp_path):
         assert sequence.info()["spacing_source"] == "--pixel-spacing-mm"
 
 
-@pytest.mark.parametrize("name, fourcc", [("run.mp4", "mp4v"), ("run.avi", "MJPG")])
+@pytest.mark.parametrize("name, fourcc", [("run.mp4", "mp4v"), ("run.avi", "MJPG"), ("run.mov", "mp4v")])
 def test_video_frames_count_and_random_access(tmp_path, name, fourcc):
     count = 24
     levels = np.linspace(20, 230, count)
