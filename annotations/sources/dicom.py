@@ -44,7 +44,10 @@ class DicomHeader:
         self.path = path
         self.dataset, has_pixels = _read_header(path)
         with _quiet():
-            self._describe(self.dataset, has_pixels)
+            try:
+                self._describe(self.dataset, has_pixels)
+            except (TypeError, ValueError, AttributeError) as exc:
+                raise BadInputError(f"malformed DICOM image header: {_one_line(exc)}", path) from None
 
     def _describe(self, ds: Dataset, has_pixels: bool) -> None:
         path = self.path
@@ -71,8 +74,9 @@ class DicomHeader:
             with _quiet():
                 array = pixel_array(source, index=index)
         except Exception as exc:  # decoders raise anything from ValueError to RuntimeError
-            reason = " ".join(str(exc).split())
-            raise BadInputError(f"cannot decode frame {index}, pixel data truncated or corrupt: {reason}", self.path) from exc
+            raise BadInputError(
+                f"cannot decode frame {index}, pixel data truncated or corrupt: {_one_line(exc)}", self.path
+            ) from exc
         if self.photometric == "PALETTE COLOR":
             array = apply_color_lut(array, self.dataset)
         if array.ndim == 3:
@@ -103,8 +107,7 @@ def _read_header(path: Path) -> tuple[Dataset, bool]:
     except OSError as exc:
         raise BadInputError(f"cannot read file: {exc.strerror or exc}", path) from None
     except Exception as exc:
-        reason = " ".join(str(exc).split())
-        raise BadInputError(f"malformed or truncated DICOM header: {reason}", path) from None
+        raise BadInputError(f"malformed or truncated DICOM header: {_one_line(exc)}", path) from None
     if "TransferSyntaxUID" not in getattr(ds, "file_meta", {}):
         raise BadInputError("DICOM file meta has no TransferSyntaxUID", path)
     return ds, has_pixels
@@ -130,6 +133,10 @@ def _to_grey(array: np.ndarray) -> np.ndarray:
     return np.rint(grey).astype(array.dtype)
 
 
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
+
+
 def _integer(value) -> int | None:
     try:
         return int(value)
@@ -138,8 +145,11 @@ def _integer(value) -> int | None:
 
 
 def read_header_without_pixels(path: Path) -> Dataset:
-    with _quiet():
-        return pydicom.dcmread(path, stop_before_pixels=True)
+    try:
+        with _quiet():
+            return pydicom.dcmread(path, stop_before_pixels=True)
+    except Exception as exc:  # the file changed or vanished since it was opened
+        raise BadInputError(f"cannot read DICOM header: {_one_line(exc)}", path) from None
 
 
 class DicomFileSequence(Sequence):

@@ -164,3 +164,12 @@ def test_dicom_and_images_mixed_in_a_folder(tmp_path):
 def test_bad_user_spacing(tmp_path, spacing):
     path = write_dicom(tmp_path / "run.dcm", ramp_frames(1, 8, 8, 255))
     fails(path, match="pixel spacing", names="--pixel-spacing-mm", pixel_spacing_mm=spacing)
+
+
+def test_malformed_frame_count(tmp_path):
+    path = write_dicom(tmp_path / "run.dcm", ramp_frames(2, 8, 8, 255))
+    ds = dcmread(path)
+    ds["NumberOfFrames"].VR = "LO"
+    ds.NumberOfFrames = "many"
+    ds.save_as(path)
+    fails(path, match="malformed")
