@@ -55,7 +55,7 @@ class MotionModel:
         rate = heart_rate_hz * (1.0 + 0.04 * np.sin(2 * np.pi * seconds / rng.uniform(3, 7) + rng.uniform(0, 6.3)))
         beats = rng.uniform(0, 1) + np.concatenate([[0.0], np.cumsum(rate[1:] * np.diff(seconds))])
         angle = rng.uniform(0, 2 * np.pi)
-        amplitude = rng.uniform(30.0, 48.0) * scale
+        amplitude = rng.uniform(36.0, 56.0) * scale
         translation = (amplitude * np.cos(angle), amplitude * np.sin(angle))
         loop_size = rng.uniform(0.15, 0.4) * amplitude
         loop = (-translation[1] / amplitude * loop_size, translation[0] / amplitude * loop_size)

@@ -17,11 +17,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pydicom
-from labelme._label_file import LabelFile
 from pydicom.dataset import FileDataset, FileMetaDataset
 from pydicom.uid import ExplicitVRLittleEndian, XRayAngiographicImageStorage, generate_uid
 
 from annotations.atomic import write_json_atomic
+from annotations.labelme_io import rectangle_shape, write_labelme_file
 from annotations.synthetic.annotators import AnnotatorReadings, simulate_annotators
 from annotations.synthetic.generator import LOOKS, SyntheticCase, generate_case
 
@@ -99,21 +99,16 @@ def dicom_dataset(case: SyntheticCase) -> FileDataset:
     return ds
 
 
-def _tip_shape(box) -> dict:
-    return {"label": TIP_LABEL, "points": [[box.x1, box.y1], [box.x2, box.y2]], "group_id": None,
-            "description": "", "shape_type": "rectangle", "flags": {}, "mask": None}
-
-
 def _write_annotator(folder: Path, case: SyntheticCase, reading: AnnotatorReadings) -> None:
+    """One LabelMe file per frame; a missed frame has no file or a file without a tip shape."""
     folder.mkdir(parents=True, exist_ok=True)
     height, width = case.frames.shape[1:]
     for frame in range(len(case.frames)):
         if reading.missed.get(frame) == "no_file":
             continue
-        shapes = [_tip_shape(reading.boxes[frame])] if frame in reading.boxes else []
-        LabelFile().save(str(folder / f"{frame_name(frame)}.json"), shapes=shapes,
-                         image_path=f"../frames/{frame_name(frame)}.png",
-                         image_height=int(height), image_width=int(width))
+        shapes = [rectangle_shape(reading.boxes[frame], TIP_LABEL)] if frame in reading.boxes else []
+        write_labelme_file(folder / f"{frame_name(frame)}.json", image_path=f"../frames/{frame_name(frame)}.png",
+                           height=int(height), width=int(width), shapes=shapes)
 
 
 def ground_truth(case: SyntheticCase, events) -> dict:
