@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import io
 import os
+import shutil
+import tempfile
 import zipfile
 from pathlib import Path
 
-from annotations.atomic import write_bytes_atomic
 from annotations.errors import BadInputError
 
 # PNGs are already compressed; deflating them again costs time and saves nothing.
@@ -15,24 +16,39 @@ _STORED_SUFFIXES = {".png", ".jpg", ".jpeg"}
 
 
 def zip_folder(folder: str | os.PathLike) -> bytes:
-    """The zip of ``folder``, entries under ``<folder name>/``, in sorted order."""
-    folder = Path(folder)
-    if not folder.is_dir():
-        raise BadInputError("not an export folder", folder)
+    """The zip of ``folder`` as bytes (entries under ``<folder name>/``, sorted, no timestamps)."""
     buffer = io.BytesIO()
-    with zipfile.ZipFile(buffer, "w") as archive:
-        for path in sorted(folder.rglob("*")):
-            if not path.is_file():
-                continue
-            name = f"{folder.name}/{path.relative_to(folder).as_posix()}"
-            method = zipfile.ZIP_STORED if path.suffix.lower() in _STORED_SUFFIXES else zipfile.ZIP_DEFLATED
-            info = zipfile.ZipInfo(name, date_time=(1980, 1, 1, 0, 0, 0))  # no local time in the archive
-            info.compress_type = method
-            info.external_attr = 0o644 << 16
-            archive.writestr(info, path.read_bytes())
+    _write_archive(Path(folder), buffer)
     return buffer.getvalue()
 
 
 def write_zip(folder: str | os.PathLike, path: str | os.PathLike) -> Path:
-    """Zip ``folder`` into the file ``path`` (appears whole or not at all)."""
-    return write_bytes_atomic(path, zip_folder(folder))
+    """Zip ``folder`` into the file ``path``, streamed (an export can be larger than memory
+    should hold), appearing whole or not at all."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            _write_archive(Path(folder), handle)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(temporary, path)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def _write_archive(folder: Path, handle) -> None:
+    if not folder.is_dir():
+        raise BadInputError("not an export folder", folder)
+    with zipfile.ZipFile(handle, "w") as archive:
+        for path in sorted(folder.rglob("*")):
+            if not path.is_file():
+                continue
+            info = zipfile.ZipInfo(f"{folder.name}/{path.relative_to(folder).as_posix()}", date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_STORED if path.suffix.lower() in _STORED_SUFFIXES else zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            with open(path, "rb") as source, archive.open(info, "w") as target:
+                shutil.copyfileobj(source, target, 1 << 20)

@@ -419,18 +419,26 @@ def run_export(
                     f"first {leaks[0]}; nothing was written",
                     out,
                 )
-        _move_into_place(temporary, out)
+        _move_into_place(temporary, out, options.overwrite)
     except BaseException:
         shutil.rmtree(temporary, ignore_errors=True)
         raise
     return ExportResult(path=out, manifest=manifest)
 
 
-def _move_into_place(temporary: Path, out: Path) -> None:
+def _move_into_place(temporary: Path, out: Path, overwrite: bool) -> None:
+    if not overwrite:
+        # rename(2) replaces a missing or empty folder and refuses a non-empty one, so an
+        # export that another process finished meanwhile is never replaced.
+        try:
+            os.rename(temporary, out)
+        except OSError:
+            raise BadInputError("the export folder appeared while exporting; choose a new --out or pass --overwrite", out) from None
+        return
     if not out.exists():
         os.rename(temporary, out)
         return
-    # Keep the old export until the new one is in place (and an empty OUT is just replaced).
+    # Keep the old export until the new one is in place.
     previous = Path(tempfile.mkdtemp(prefix=f".{out.name}.previous-", dir=out.parent))
     previous.rmdir()
     os.rename(out, previous)

@@ -144,3 +144,17 @@ def test_zip_holds_the_export_byte_for_byte(identified_case, tmp_path):
     assert written.read_bytes() == data
     with pytest.raises(TiptrackError):
         zip_folder(tmp_path / "nothing")
+
+
+def test_an_export_finished_meanwhile_by_someone_else_is_not_replaced(tmp_path):
+    from exporters.common import _move_into_place
+
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "theirs.txt").write_text("another export")
+    mine = tmp_path / ".out.partial-x"
+    mine.mkdir()
+    (mine / "manifest.json").write_text("{}")
+    with pytest.raises(BadInputError, match="appeared while exporting"):
+        _move_into_place(mine, out, overwrite=False)
+    assert (out / "theirs.txt").read_text() == "another export"

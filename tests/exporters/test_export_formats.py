@@ -196,3 +196,16 @@ def test_pngs_are_pixel_only(identified_case, tmp_path):
             chunks.append(data[offset + 4 : offset + 8])
             offset += 12 + length
         assert set(chunks) <= {b"IHDR", b"IDAT", b"IEND"}, chunks
+
+
+def test_labelme_export_reads_back_as_an_annotator_folder(identified_case, tmp_path):
+    # An export can be opened again by tiptrack itself, e.g. as a reference reader.
+    from annotations.labelme_io import read_annotator_folder
+
+    result = export([identified_case], tmp_path / "out", "labelme")
+    folder = read_annotator_folder(result.path / identified_case.name, frames=FRAMES, height=HEIGHT, width=WIDTH)
+    assert folder.problems == []
+    assert sorted(folder.readings) == sorted(TRUSTED_BOX_FRAMES + TRUSTED_ABSENT_FRAMES)
+    for frame in TRUSTED_BOX_FRAMES:
+        assert_box_close(folder.readings[frame].box, identified_case.labels[frame].box)
+    assert folder.readings[2].box is None

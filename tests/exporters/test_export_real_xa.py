@@ -15,6 +15,8 @@ from annotations.sequence import open_sequence
 from exporters import ExportOptions, export
 from exporters.deidentify import identifying_values
 
+pytestmark = pytest.mark.filterwarnings("ignore:Invalid value for VR")
+
 SAMPLES = ["rubo_pci_guidewire_17f.dcm", "XA-MONO2-8-12x-catheter.dcm", "wg04_XA1_JPLL.dcm"]
 
 
