@@ -95,7 +95,10 @@ REVIEW_ACTIONS = (ACCEPT_A, ACCEPT_B, ACCEPT_CONSENSUS, ACCEPT_PROPOSAL, DRAW, N
 class Thresholds:
     """When two readings agree, and which box sizes are plausible. Every field configurable."""
 
-    max_center_mm: float = 0.6  # used when the pixel spacing is known
+    # Tuned on synthetic runs (annotations.evaluate_protocol): two careful readers' centres
+    # are up to ~1.0 mm apart at the 99th percentile; gross errors are 6 mm or more off or
+    # 2x the size. 1.0 mm is ~3.5 px at the usual 0.25-0.35 mm/px, hence the px default.
+    max_center_mm: float = 1.0  # used when the pixel spacing is known
     max_center_px: float = 3.5  # used when it is not
     min_iou: float = 0.3
     max_size_ratio: float = 1.6  # sqrt(larger area / smaller area)

@@ -135,7 +135,7 @@ def test_thresholds_from_options_reject_unknown_keys():
         Thresholds.from_options({"max_centre_px": 3})
     with pytest.raises(BadInputError):
         Thresholds(min_iou=-1)
-    assert Thresholds().to_dict()["max_center_mm"] == 0.6
+    assert Thresholds().to_dict()["max_center_mm"] == 1.0
 
 
 def test_compare_boxes_reports_all_measures():

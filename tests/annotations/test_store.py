@@ -263,7 +263,7 @@ def test_reconciled_view(workspace):
     assert by_frame[1].reason == "B is on the catheter"
     assert not by_frame[2].trusted and by_frame[2].box is None
     assert by_frame[4].trusted and by_frame[4].box is None and not by_frame[4].visible
-    assert case.thresholds["max_center_mm"] == 0.6
+    assert case.thresholds["max_center_mm"] == 1.0
 
 
 def test_concurrent_reviewers_from_threads(workspace):
