@@ -7,11 +7,32 @@ Shared by ``tiptrack reconcile`` (which only compares) and the workspace import
 from __future__ import annotations
 
 import os
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Sequence
 
+from annotations.protocol import FLAG_IMAGE_SIZE_MISMATCH
 from annotations.readings import Problem, Reading
+
+_LAST_NUMBER = re.compile(r"(\d+)(?!.*\d)")
+
+
+def problem_frame_flags(problems, frames: int) -> dict[int, tuple[str, ...]]:
+    """Flags for frames whose file was rejected for a reason a reviewer should see.
+
+    A LabelMe file drawn on an image of another size is not used (it is a Problem), so
+    its frame shows ``image_size_mismatch``; the frame is taken from the last number in
+    the file name (``annotator_b/frame_0031.json`` -> 31), as the files are named.
+    """
+    flags: dict[int, set[str]] = {}
+    for problem in problems:
+        if "does not match the sequence" not in problem.message:
+            continue
+        match = _LAST_NUMBER.search(Path(problem.file).stem)
+        if match and 0 <= int(match.group(1)) < frames:
+            flags.setdefault(int(match.group(1)), set()).add(FLAG_IMAGE_SIZE_MISMATCH)
+    return {frame: tuple(sorted(values)) for frame, values in flags.items()}
 
 
 @dataclass(frozen=True)

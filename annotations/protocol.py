@@ -266,10 +266,15 @@ def compare_frame(
     height: int,
     width: int,
     pixel_spacing_mm: float | None = None,
+    extra_flags=(),
 ) -> FrameComparison:
-    """The protocol state, consensus, measures and flags of one frame."""
+    """The protocol state, consensus, measures and flags of one frame.
+
+    ``extra_flags`` are flags known from elsewhere (a rejected file of this frame).
+    """
     side_limits = thresholds.side_limits_px(height, width, pixel_spacing_mm)
     flags = _reading_flags(a, height, width, side_limits) | _reading_flags(b, height, width, side_limits)
+    flags |= set(extra_flags)
     box_a = a.box if a is not None else None
     box_b = b.box if b is not None else None
     consensus = distance_px = distance_mm = iou = ratio = None
@@ -326,8 +331,10 @@ def compare_sequence(
     height: int,
     width: int,
     pixel_spacing_mm: float | None = None,
+    frame_flags: dict[int, tuple[str, ...]] | None = None,
 ) -> list[FrameComparison]:
-    """One comparison per frame, in frame order."""
+    """One comparison per frame, in frame order (``frame_flags``: extra flags per frame)."""
+    frame_flags = frame_flags or {}
     return [
         compare_frame(
             frame,
@@ -337,6 +344,7 @@ def compare_sequence(
             height=height,
             width=width,
             pixel_spacing_mm=pixel_spacing_mm,
+            extra_flags=frame_flags.get(frame, ()),
         )
         for frame in range(frames)
     ]
@@ -413,8 +421,11 @@ def review_outcome(
     if action == DRAW:
         if box is None:
             raise BadInputError("draw needs a box", where)
-        if height is not None and width is not None and box.clipped(width, height) is None:
-            raise BadInputError(f"box {box.as_list(1)} lies outside the {width}x{height} frame", where)
+        if height is not None and width is not None:
+            inside = box.clipped(width, height)
+            if inside is None:
+                raise BadInputError(f"box {box.as_list(1)} lies outside the {width}x{height} frame", where)
+            box = inside  # a label never reaches past the image
         return ReviewOutcome(ADJUDICATED, box, True, "reviewer")
     if action == NOT_VISIBLE:
         return ReviewOutcome(ADJUDICATED, None, False, "reviewer")

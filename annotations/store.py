@@ -24,6 +24,7 @@ locking serialises their writes (``BEGIN IMMEDIATE``).
 
 from __future__ import annotations
 
+import functools
 import getpass
 import json
 import os
@@ -35,7 +36,7 @@ from pathlib import Path
 from typing import Iterable, Sequence
 
 from annotations.boxes import Box
-from annotations.case_files import SequenceFacts, read_case_files
+from annotations.case_files import SequenceFacts, problem_frame_flags, read_case_files
 from annotations.errors import BadInputError, ConflictError
 from annotations.protocol import (
     ACCEPT_PROPOSAL,
@@ -164,6 +165,11 @@ def _default_user() -> str:
         return getpass.getuser()
     except Exception:  # no login name in some containers
         return "unknown"
+
+
+@functools.lru_cache(maxsize=64)
+def _problem_flags(problems_json: str, frames: int) -> dict[int, tuple[str, ...]]:
+    return problem_frame_flags([Problem(**item) for item in json.loads(problems_json)], frames)
 
 
 def _reading_record(row) -> dict:
@@ -509,11 +515,10 @@ class Workspace:
         for row in frames:
             yield row, readings[row["id"]], decisions.get(row["id"])
 
-    def _state(self, case_row, thresholds: Thresholds, frame_row, readings: dict, decision) -> FrameState:
-        frame = frame_row["frame"]
-        a = readings.get("annotator_a")
-        b = readings.get("annotator_b")
-        comparison = compare_frame(
+    def _compare(self, case_row, thresholds: Thresholds, frame: int, readings: dict) -> FrameComparison:
+        """The protocol's verdict on one frame from its current annotator readings."""
+        a, b = readings.get("annotator_a"), readings.get("annotator_b")
+        return compare_frame(
             frame,
             None if a is None else self._reading_from_row(a, frame),
             None if b is None else self._reading_from_row(b, frame),
@@ -521,7 +526,14 @@ class Workspace:
             height=case_row["height"],
             width=case_row["width"],
             pixel_spacing_mm=case_row["pixel_spacing_mm"],
+            extra_flags=_problem_flags(case_row["problems"], case_row["frames"]).get(frame, ()),
         )
+
+    def _state(self, case_row, thresholds: Thresholds, frame_row, readings: dict, decision) -> FrameState:
+        frame = frame_row["frame"]
+        a = readings.get("annotator_a")
+        b = readings.get("annotator_b")
+        comparison = self._compare(case_row, thresholds, frame, readings)
         tracker = readings.get("tracker")
         proposal, tracker_flags = None, ()
         if tracker is not None:
@@ -602,15 +614,7 @@ class Workspace:
             thresholds = Thresholds.from_options(json.loads(case_row["thresholds"]))
             result = []
             for frame_row, readings, _ in self._frame_rows(connection, case_row):
-                a, b = readings.get("annotator_a"), readings.get("annotator_b")
-                frame = frame_row["frame"]
-                result.append(compare_frame(
-                    frame,
-                    None if a is None else self._reading_from_row(a, frame),
-                    None if b is None else self._reading_from_row(b, frame),
-                    thresholds, height=case_row["height"], width=case_row["width"],
-                    pixel_spacing_mm=case_row["pixel_spacing_mm"],
-                ))
+                result.append(self._compare(case_row, thresholds, frame_row["frame"], readings))
             return result
 
     def comparisons(self, case: str) -> list[FrameComparison]:
@@ -644,6 +648,12 @@ class Workspace:
         ConflictError when ``expected_revision`` is given and the frame changed since;
         BadInputError when the action is impossible on this frame.
         """
+        reviewer = (reviewer or "").strip()
+        if box is not None and not isinstance(box, Box):
+            try:
+                box = Box.from_list(list(box))
+            except (TypeError, ValueError) as exc:
+                raise BadInputError(f"not a box: {exc}", f"frame {frame}") from None
         with self._transaction() as connection:
             state = self._frame_state_in(connection, case, frame)
             if expected_revision is not None and expected_revision != state.revision:
@@ -667,7 +677,7 @@ class Workspace:
             if action == DRAW:
                 reading_id = connection.execute(
                     "INSERT INTO readings (frame_id, source, boxes, reviewer, created_at) VALUES (?, 'reviewer', ?, ?, ?)",
-                    (frame_id, _boxes_json([box]), reviewer, now),
+                    (frame_id, _boxes_json([outcome.box]), reviewer, now),
                 ).lastrowid
             elif action == ACCEPT_PROPOSAL:
                 reading_id = connection.execute(
@@ -697,14 +707,8 @@ class Workspace:
     def _comparison_in(self, connection, case_row, frame: int) -> FrameComparison:
         thresholds = Thresholds.from_options(json.loads(case_row["thresholds"]))
         (item,) = list(self._frame_rows(connection, case_row, frame))
-        frame_row, readings, _ = item
-        a, b = readings.get("annotator_a"), readings.get("annotator_b")
-        return compare_frame(
-            frame,
-            None if a is None else self._reading_from_row(a, frame),
-            None if b is None else self._reading_from_row(b, frame),
-            thresholds, height=case_row["height"], width=case_row["width"], pixel_spacing_mm=case_row["pixel_spacing_mm"],
-        )
+        _, readings, _ = item
+        return self._compare(case_row, thresholds, frame, readings)
 
     def undo(self, case: str, reviewer: str) -> FrameState | None:
         """Take back the reviewer's latest decision in force in this case (None: nothing to undo).

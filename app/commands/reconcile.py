@@ -6,7 +6,7 @@ import argparse
 import sys
 
 from annotations.atomic import write_json_atomic
-from annotations.case_files import read_case_files
+from annotations.case_files import problem_frame_flags, read_case_files
 from annotations.protocol import Thresholds, compare_sequence, summarize
 
 NAME = "reconcile"
@@ -72,6 +72,7 @@ def run(args: argparse.Namespace) -> int:
     comparisons = compare_sequence(
         facts.frames, files.readings_a, files.readings_b, thresholds,
         height=facts.height, width=facts.width, pixel_spacing_mm=facts.pixel_spacing_mm,
+        frame_flags=problem_frame_flags(files.problems, facts.frames),
     )
     summary = summarize(comparisons)
     write_json_atomic(args.json_out, {

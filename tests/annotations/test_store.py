@@ -138,9 +138,12 @@ def test_reimport_with_another_frame_count_is_refused(workspace):
 def test_problems_are_kept_with_the_case(tmp_path):
     with Workspace.open(tmp_path / "ws", create=True) as ws:
         problem = Problem("annotator_b/frame_0003.json", "not JSON")
-        result = import_case(ws, {}, {}, problems=[problem])
-        assert result.problems == [problem]
-        assert ws.case("case1").problems == (problem,)
+        mismatch = Problem("annotator_b/frame_0004.json", "imageHeight 480 does not match the sequence (512)")
+        result = import_case(ws, {}, {}, problems=[problem, mismatch])
+        assert result.problems == [problem, mismatch]
+        assert ws.case("case1").problems == (problem, mismatch)
+        assert ws.frame_state("case1", 4).flags == ("image_size_mismatch", "no_reader")
+        assert ws.frame_state("case1", 3).flags == ("no_reader",)
 
 
 def test_decide_actions_and_their_labels(workspace):
@@ -294,3 +297,10 @@ def test_a_second_process_sees_committed_decisions(workspace):
     workspace.decide("case1", 1, "dr_c", "accept_a")
     with Workspace.open(workspace.folder) as other:
         assert other.frame_state("case1", 1).decided_by == "dr_c"
+
+
+def test_a_drawn_box_is_clipped_to_the_image_and_may_be_given_as_a_list(workspace):
+    state = workspace.decide("case1", 5, " dr_c ", "draw", box=[505.0, 10.0, 517.0, 22.0])
+    assert state.box == Box(505, 10, 512, 22) and state.decided_by == "dr_c"
+    with pytest.raises(BadInputError, match="not a box"):
+        workspace.decide("case1", 5, "dr_c", "draw", box=[3, 2, 1])

@@ -78,6 +78,7 @@ def test_a_broken_file_is_a_problem_and_the_job_goes_on(tmp_path, capsys):
     assert files == ["annotator_b/frame_0000.json", "annotator_b/frame_0002.json"]
     assert "imageHeight 480 does not match the sequence (256)" in result["problems"][1]["message"]
     assert result["decisions"][0]["status"] == "single_a"
+    assert result["decisions"][2]["flags"] == ["single_reader", "image_size_mismatch"]
     err = capsys.readouterr().err
     assert "annotator_b/frame_0000.json" in err and "imageHeight 480" in err
 
