@@ -1,0 +1,95 @@
+"""Proposals between trusted frames and their flags."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tracker.baselines.ncc import NCCTracker
+from tracker.propagate import BACKWARD, FORWARD, PropagationSettings, propagate
+from tracking_sequences import blob_sequence
+
+
+@pytest.fixture(scope="module")
+def blob():
+    return blob_sequence(frames=30)
+
+
+def by_frame(propagation):
+    return {p.frame: p for p in propagation.proposals}
+
+
+def test_fills_every_untrusted_frame_close_to_the_truth(blob):
+    frames, truth = blob
+    anchors = {0: truth[0], 15: truth[15], 29: truth[29]}
+    result = propagate(frames, anchors, NCCTracker)
+    proposals = by_frame(result)
+    assert sorted(proposals) == [f for f in range(30) if f not in anchors]
+    assert result.runs == 4  # 0 forward, 15 both ways, 29 backward
+    for frame, proposal in proposals.items():
+        assert proposal.box.center_distance(truth[frame]) < 1.0
+        assert proposal.flags == ()
+        assert 0.5 <= proposal.confidence <= 1.0
+        assert proposal.forward_backward_px is not None and proposal.forward_backward_px < 1.0
+    assert proposals[5].anchor in (0, 15) and proposals[20].anchor in (15, 29)
+
+
+def test_one_sided_stretches_are_tracked_from_the_nearest_trusted_frame(blob):
+    frames, truth = blob
+    result = propagate(frames, {10: truth[10]}, NCCTracker)
+    proposals = by_frame(result)
+    assert sorted(proposals) == [f for f in range(30) if f != 10]
+    assert all(p.forward_backward_px is None for p in proposals.values())
+    assert proposals[3].direction == BACKWARD and proposals[20].direction == FORWARD
+
+
+def test_a_wrong_trusted_label_gets_tracker_deviation(blob):
+    frames, truth = blob
+    wrong = truth[15].translated(20.0, -8.0)
+    result = propagate(frames, {0: truth[0], 15: wrong, 29: truth[29]}, NCCTracker)
+    proposals = by_frame(result)
+    assert result.flagged("tracker_deviation") == [15]
+    assert proposals[15].box.center_distance(truth[15]) < 1.0  # the tracker's box, where the tip is
+    assert proposals[15].deviation_px == pytest.approx(wrong.center_distance(proposals[15].box))
+    # Runs started on the wrong label disagree with the ones started on right labels.
+    assert set(result.flagged("forward_backward_disagreement")) & set(range(1, 15))
+    # The best-confidence proposal still sits on the tip next to the correct labels.
+    assert proposals[2].box.center_distance(truth[2]) < 1.0
+    assert proposals[27].box.center_distance(truth[27]) < 1.0
+
+
+def test_low_confidence_where_the_tip_vanishes():
+    frames, truth = blob_sequence(frames=30, vanish_from=20)
+    result = propagate(frames, {0: truth[0]}, NCCTracker)
+    low = result.flagged("low_confidence")
+    assert low and min(low) >= 20
+    assert len(low) >= 8  # most of the frames without a tip
+    assert not set(range(1, 20)) & set(low)
+
+
+def test_a_trusted_absent_frame_ends_the_runs(blob):
+    frames, truth = blob
+    result = propagate(frames, {0: truth[0], 10: None}, NCCTracker)
+    assert sorted(by_frame(result)) == list(range(1, 10))
+
+
+def test_thresholds_are_settings(blob):
+    frames, truth = blob
+    strict = PropagationSettings(low_confidence=0.999)
+    result = propagate(frames, {0: truth[0]}, NCCTracker, strict)
+    assert len(result.flagged("low_confidence")) == 29
+
+
+def test_no_trusted_box_gives_no_proposals(blob):
+    frames, _ = blob
+    assert propagate(frames, {}, NCCTracker).proposals == []
+    assert propagate(frames, {4: None}, NCCTracker).proposals == []
+
+
+def test_tracks_frames_given_in_reverse(blob):
+    """Backward runs see the frames in reverse: the track must still follow the truth."""
+    frames, truth = blob
+    reversed_frames = np.ascontiguousarray(frames[::-1])
+    result = propagate(reversed_frames, {0: truth[29]}, NCCTracker)
+    for proposal in result.proposals:
+        assert proposal.box.center_distance(truth[29 - proposal.frame]) < 1.0

@@ -1,0 +1,132 @@
+"""Tracker proposals between trusted frames, with the flags a reviewer should see.
+
+Given a run's frames and its trusted labels (``anchors``: frame -> box, or None where
+the label says the tip is not visible), the tracker is started on every trusted box
+and run forward and backward until the next trusted frame in that direction:
+
+- an untrusted frame between two trusted boxes gets a forward proposal (from the
+  earlier one) and a backward proposal (from the later one); the one with the higher
+  confidence is kept, and when the two lie more than ``forward_backward_px`` apart the
+  frame is flagged ``forward_backward_disagreement``;
+- a kept proposal below ``low_confidence`` is flagged ``low_confidence``;
+- a run that reaches a trusted box with confidence, but more than ``deviation_px``
+  from it, flags that trusted frame ``tracker_deviation`` (a likely annotation error)
+  and proposes the tracker's box there.
+
+Frames before the first and after the last trusted box are reached from one side
+only. A trusted "not visible" frame ends a run; tracking never starts from one.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Mapping, Sequence
+
+import numpy as np
+
+from annotations.boxes import Box
+from annotations.protocol import FLAG_FORWARD_BACKWARD, FLAG_LOW_CONFIDENCE, FLAG_TRACKER_DEVIATION
+from tracker.base import Tracker
+from tracker.loop import TrackedFrame, track_frames
+
+FORWARD, BACKWARD = "forward", "backward"
+TRACKER_FLAGS = (FLAG_LOW_CONFIDENCE, FLAG_FORWARD_BACKWARD, FLAG_TRACKER_DEVIATION)
+
+
+@dataclass(frozen=True)
+class PropagationSettings:
+    low_confidence: float = 0.5
+    forward_backward_px: float = 4.0
+    deviation_px: float = 5.0
+
+
+@dataclass(frozen=True)
+class FrameProposal:
+    frame: int
+    box: Box
+    confidence: float
+    flags: tuple[str, ...]
+    direction: str  # the run that gave the kept box: forward or backward
+    anchor: int  # the trusted frame that run started from
+    forward_backward_px: float | None = None  # centre distance of the two runs' boxes, where both reached
+    deviation_px: float | None = None  # at a trusted frame: distance from its label
+
+
+@dataclass(frozen=True)
+class Propagation:
+    proposals: list[FrameProposal]  # in frame order
+    runs: int  # tracker runs made
+
+    def flagged(self, flag: str) -> list[int]:
+        return [p.frame for p in self.proposals if flag in p.flags]
+
+
+def _run(make_tracker: Callable[[], Tracker], frames: Sequence[np.ndarray], box: Box,
+         indices: list[int]) -> list[TrackedFrame]:
+    return track_frames(make_tracker(), [frames[i] for i in indices], box, indices).frames
+
+
+def propagate(frames: Sequence[np.ndarray], anchors: Mapping[int, Box | None],
+              make_tracker: Callable[[], Tracker], settings: PropagationSettings = PropagationSettings()
+              ) -> Propagation:
+    count = len(frames)
+    trusted = sorted(frame for frame in anchors if 0 <= frame < count)
+    reached: dict[int, dict[str, TrackedFrame]] = {}  # frame -> direction -> what that run gave
+    origin: dict[tuple[int, str], int] = {}
+    runs = 0
+    for position, anchor in enumerate(trusted):
+        box = anchors[anchor]
+        if box is None:
+            continue
+        following = trusted[position + 1] if position + 1 < len(trusted) else count
+        preceding = trusted[position - 1] if position > 0 else -1
+        # Each run goes up to and including the next trusted frame, so that it can be checked there.
+        for direction, indices in (
+            (FORWARD, list(range(anchor, min(following + 1, count)))),
+            (BACKWARD, list(range(anchor, max(preceding - 1, -1), -1))),
+        ):
+            if len(indices) < 2:
+                continue
+            runs += 1
+            for item in _run(make_tracker, frames, box, indices):
+                reached.setdefault(item.frame, {})[direction] = item
+                origin[(item.frame, direction)] = anchor
+
+    proposals = []
+    for frame in sorted(reached):
+        candidates = reached[frame]
+        if frame in anchors:
+            proposal = _check_trusted(frame, anchors[frame], candidates, origin, settings)
+        else:
+            proposal = _best_of(frame, candidates, origin, settings)
+        if proposal is not None:
+            proposals.append(proposal)
+    return Propagation(proposals, runs)
+
+
+def _best_of(frame: int, candidates: dict[str, TrackedFrame], origin, settings: PropagationSettings) -> FrameProposal:
+    direction, best = max(candidates.items(), key=lambda item: item[1].confidence)
+    flags = []
+    distance = None
+    if FORWARD in candidates and BACKWARD in candidates:
+        distance = candidates[FORWARD].box.center_distance(candidates[BACKWARD].box)
+        if distance > settings.forward_backward_px:
+            flags.append(FLAG_FORWARD_BACKWARD)
+    if best.confidence < settings.low_confidence:
+        flags.append(FLAG_LOW_CONFIDENCE)
+    return FrameProposal(frame, best.box, best.confidence, tuple(flags), direction, origin[(frame, direction)],
+                         forward_backward_px=distance)
+
+
+def _check_trusted(frame: int, label: Box | None, candidates: dict[str, TrackedFrame], origin,
+                   settings: PropagationSettings) -> FrameProposal | None:
+    """A proposal at a trusted frame only where a confident run contradicts its label."""
+    if label is None:
+        return None
+    confident = {d: c for d, c in candidates.items() if c.confidence >= settings.low_confidence}
+    deviating = {d: c for d, c in confident.items() if c.box.center_distance(label) > settings.deviation_px}
+    if not deviating:
+        return None
+    direction, item = max(deviating.items(), key=lambda pair: pair[1].confidence)
+    return FrameProposal(frame, item.box, item.confidence, (FLAG_TRACKER_DEVIATION,), direction,
+                         origin[(frame, direction)], deviation_px=item.box.center_distance(label))
