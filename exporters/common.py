@@ -21,16 +21,9 @@ the whole export or absent. An existing, non-empty ``OUT`` is refused unless
 
 from __future__ import annotations
 
-import csv
-import datetime as _dt
-import hashlib
-import io
-import json
 import os
-import random
 import shutil
 import tempfile
-from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterator, Sequence
@@ -41,14 +34,11 @@ from annotations.atomic import write_json_atomic
 from annotations.errors import BadInputError, TiptrackError
 from annotations.reconciled import FrameLabel, ReconciledCase
 from exporters.deidentify import Deidentifier, find_leaks, identifying_values
+from exporters.manifest import ABSENT, BOX, CATEGORY_NAME, UNCONFIRMED, build_manifest, decisions_csv
+from exporters.splits import SPLITS, assign_splits, parse_split_argument
 
-SPLITS = ("train", "val", "test")
-CATEGORY_NAME = "tip"
-
-# Frame roles in an export.
-BOX = "box"
-ABSENT = "absent"
-UNCONFIRMED = "unconfirmed"
+__all__ = ["ABSENT", "BOX", "CATEGORY_NAME", "SPLITS", "UNCONFIRMED", "ExportContext", "ExportOptions", "ExportResult",
+           "PlannedCase", "assign_splits", "frame_role", "iter_frames", "parse_split_argument", "run_export", "write_png"]
 
 
 @dataclass(frozen=True)
@@ -70,17 +60,6 @@ class ExportOptions:
         object.__setattr__(self, "split_fractions", fractions)
 
 
-def parse_split_argument(text: str) -> tuple[float, float, float]:
-    """``TRAIN,VAL,TEST`` as given on the command line, e.g. ``0.7,0.15,0.15``."""
-    try:
-        values = tuple(float(p) for p in text.split(","))
-    except ValueError:
-        raise BadInputError(f"expected TRAIN,VAL,TEST fractions such as 0.7,0.15,0.15, got {text!r}", "--split") from None
-    if len(values) != 3:
-        raise BadInputError(f"expected three fractions TRAIN,VAL,TEST, got {text!r}", "--split")
-    return values  # type: ignore[return-value]
-
-
 def frame_role(label: FrameLabel, include_unconfirmed: bool) -> str | None:
     """How the selection rule exports ``label``: BOX, ABSENT, UNCONFIRMED or None (left out)."""
     if label.trusted:
@@ -88,42 +67,6 @@ def frame_role(label: FrameLabel, include_unconfirmed: bool) -> str | None:
     if not include_unconfirmed:
         return None
     return BOX if (label.box is not None and label.visible) else UNCONFIRMED
-
-
-# --- splits -----------------------------------------------------------------------
-def assign_splits(groups: dict[str, str], fractions: Sequence[float], seed: int) -> dict[str, str]:
-    """Split cases by patient: ``groups`` maps case name -> patient key; all cases of one
-    patient land in the same split. Deterministic for a seed (order of input irrelevant).
-
-    Group counts per split follow the fractions by largest remainder; when there are at
-    least as many patients as splits with a positive fraction, each such split gets one.
-    """
-    patients = sorted(set(groups.values()))
-    random.Random(seed).shuffle(patients)
-    counts = _split_counts(len(patients), fractions)
-    split_of_patient: dict[str, str] = {}
-    start = 0
-    for split, count in zip(SPLITS, counts):
-        for patient in patients[start : start + count]:
-            split_of_patient[patient] = split
-        start += count
-    return {case: split_of_patient[patient] for case, patient in groups.items()}
-
-
-def _split_counts(total: int, fractions: Sequence[float]) -> list[int]:
-    exact = [total * f for f in fractions]
-    counts = [int(e) for e in exact]
-    by_remainder = sorted(range(len(exact)), key=lambda i: (exact[i] - counts[i], -i), reverse=True)
-    for i in by_remainder[: total - sum(counts)]:
-        counts[i] += 1
-    wanted = [i for i, f in enumerate(fractions) if f > 0]
-    if total >= len(wanted):
-        for i in wanted:
-            if counts[i] == 0:
-                donor = max(range(len(counts)), key=lambda j: counts[j])
-                counts[donor] -= 1
-                counts[i] += 1
-    return counts
 
 
 # --- the plan: cases as they will appear in the export ----------------------------
@@ -278,93 +221,6 @@ def plan_cases(cases: Sequence[ReconciledCase], options: ExportOptions, deid: De
             )
         )
     return planned
-
-
-# --- bookkeeping files written with every format -----------------------------------
-DECISION_COLUMNS = (
-    "case", "split", "frame", "frame_key", "status", "trusted", "visible", "box",
-    "source", "reviewer", "reason", "flags", "exported",
-)
-
-
-def decisions_csv(context: ExportContext) -> str:
-    buffer = io.StringIO()
-    writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(DECISION_COLUMNS)
-    for planned in context.cases:
-        for frame in range(planned.case.frames):
-            label = planned.label(frame)
-            attributes = context.label_attributes(planned, label)
-            writer.writerow([
-                planned.name,
-                planned.split,
-                frame,
-                context.frame_key(label),
-                label.status,
-                int(label.trusted),
-                int(label.visible),
-                json.dumps(label.box.as_list(4)) if label.box is not None else "",
-                label.source,
-                attributes["reviewer"] or "",
-                attributes["reason"] or "",
-                ";".join(label.flags),
-                context.exported.get((planned.name, frame), ""),
-            ])
-    return buffer.getvalue()
-
-
-def _thresholds(cases: Sequence[PlannedCase]):
-    distinct = {json.dumps(p.case.thresholds, sort_keys=True) for p in cases}
-    if len(distinct) == 1:
-        return cases[0].case.thresholds
-    return {p.name: p.case.thresholds for p in cases}
-
-
-def build_manifest(context: ExportContext) -> dict:
-    from app import __version__
-
-    status_counts: Counter = Counter()
-    per_split = {split: {"cases": 0, "frames": 0, BOX: 0, ABSENT: 0, UNCONFIRMED: 0} for split in SPLITS}
-    for planned in context.cases:
-        per_split[planned.split]["cases"] += 1
-        per_split[planned.split]["frames"] += planned.case.frames
-        for frame in range(planned.case.frames):
-            status_counts[planned.label(frame).status] += 1
-            role = context.exported.get((planned.name, frame))
-            if role:
-                per_split[planned.split][role] += 1
-    exported = Counter(context.exported.values())
-    files = {}
-    for path in sorted(context.root.rglob("*")):
-        if path.is_file() and path.name != "manifest.json":
-            files[path.relative_to(context.root).as_posix()] = sha256_file(path)
-    return {
-        "tool": "tiptrack",
-        "version": __version__,
-        "format": context.format,
-        "created": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
-        "options": {
-            "include_unconfirmed": context.options.include_unconfirmed,
-            "deidentify": context.options.deidentify,
-            "split_fractions": list(context.options.split_fractions),
-            "seed": context.options.seed,
-        },
-        "categories": {"0" if context.format == "yolo" else "1": CATEGORY_NAME},
-        "thresholds": _thresholds(context.cases),
-        "status_counts": dict(sorted(status_counts.items())),
-        "exported": {BOX: exported.get(BOX, 0), ABSENT: exported.get(ABSENT, 0), UNCONFIRMED: exported.get(UNCONFIRMED, 0)},
-        "splits": per_split,
-        "cases": [context.sequence_info(p) for p in context.cases],
-        "files": files,
-    }
-
-
-def sha256_file(path: str | os.PathLike) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as handle:
-        for block in iter(lambda: handle.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 # --- the driver ---------------------------------------------------------------------

@@ -3,7 +3,6 @@ YOLO label lines and GOT-10k's groundtruth.txt give back the boxes that went in.
 
 from __future__ import annotations
 
-import json
 
 import numpy as np
 import pytest
