@@ -242,10 +242,15 @@ def run_export(
 ) -> ExportResult:
     """Plan, let ``write_format`` fill a temporary folder, add the shared files, rename."""
     out = Path(out).absolute()
-    if out.exists() and not (out.is_dir() and not any(out.iterdir())) and not options.overwrite:
+    if out.exists() and not out.is_dir():
+        raise BadInputError("the export path exists and is not a folder", out)
+    if out.exists() and any(out.iterdir()) and not options.overwrite:
         raise BadInputError("the export folder already exists; choose a new --out or pass --overwrite", out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    temporary = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=out.parent))
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        temporary = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=out.parent))
+    except OSError as exc:
+        raise BadInputError(f"cannot create the export folder ({exc.strerror or exc})", out.parent) from None
     try:
         deid = Deidentifier(options.deidentify, options.pseudonym_key)
         context = ExportContext(
@@ -276,6 +281,9 @@ def run_export(
                     out,
                 )
         _move_into_place(temporary, out, options.overwrite)
+    except OSError as exc:  # disk full, permissions: the user's to fix, not a traceback
+        shutil.rmtree(temporary, ignore_errors=True)
+        raise TiptrackError(f"cannot write the export ({exc.strerror or exc}); nothing was written", exc.filename or out) from None
     except BaseException:
         shutil.rmtree(temporary, ignore_errors=True)
         raise

@@ -158,3 +158,12 @@ def test_an_export_finished_meanwhile_by_someone_else_is_not_replaced(tmp_path):
     with pytest.raises(BadInputError, match="appeared while exporting"):
         _move_into_place(mine, out, overwrite=False)
     assert (out / "theirs.txt").read_text() == "another export"
+
+
+def test_an_unwritable_place_is_an_error_not_a_traceback(identified_case, tmp_path):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a folder")
+    with pytest.raises(BadInputError, match="not a folder"):
+        export([identified_case], blocker, "yolo")
+    with pytest.raises(BadInputError, match="cannot create the export folder"):
+        export([identified_case], blocker / "inside" / "out", "yolo")

@@ -3,6 +3,7 @@ YOLO label lines and GOT-10k's groundtruth.txt give back the boxes that went in.
 
 from __future__ import annotations
 
+import csv
 
 import numpy as np
 import pytest
@@ -167,8 +168,6 @@ def test_untrusted_frames_are_left_out_by_default_and_added_on_request(identifie
     def exported_frames(options, out):
         result = export([identified_case], tmp_path / out, format_name, options)
         with open(result.path / "decisions.csv", encoding="utf-8") as handle:
-            import csv
-
             rows = list(csv.DictReader(handle))
         assert [int(r["frame"]) for r in rows] == list(range(FRAMES))  # every decision, exported or not
         return {int(r["frame"]): r["exported"] for r in rows if r["exported"]}
