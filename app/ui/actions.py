@@ -112,8 +112,9 @@ def _box_text(box: Box) -> str:
 class FlaggedCursor:
     """Walks a review queue (frames most severe first) for one reviewer.
 
-    The queue shrinks as frames are decided, so the cursor remembers the position it
-    was at: after deciding a frame, "next" is the one that has moved into its place.
+    The first step goes to the most severe frame. The queue shrinks as frames are
+    decided, so the cursor remembers the position it was at: after deciding a frame,
+    "next" is the one that has moved into its place.
     """
 
     def __init__(self) -> None:
@@ -123,7 +124,9 @@ class FlaggedCursor:
         if not queue:
             self.position = -1
             return None
-        if current in queue:
+        if self.position < 0:
+            index = 0 if direction > 0 else len(queue) - 1  # a fresh walk starts at the most severe
+        elif current in queue:
             index = queue.index(current) + direction
         elif direction > 0:
             index = self.position if 0 <= self.position < len(queue) else 0

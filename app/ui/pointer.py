@@ -106,3 +106,14 @@ def is_straight(wxyz, tolerance: float = 1e-3) -> bool:
     """True when a camera orientation is the straight-on one (identity, up to sign)."""
     w, x, y, z = (float(v) for v in wxyz)
     return abs(abs(w) - 1.0) < tolerance and max(abs(x), abs(y), abs(z)) < math.sqrt(2 * tolerance)
+
+
+def image_to_screen(pose: CameraPose, x: float, y: float) -> tuple[float, float]:
+    """CSS-pixel position on the canvas where image point (x, y) is drawn (the inverse of ``screen_to_image``)."""
+    rotation = tf.SO3(np.asarray(pose.wxyz)).as_matrix()
+    camera = rotation.T @ (np.array([x, y, 0.0]) - np.asarray(pose.position))
+    tan_half = math.tan(pose.fov / 2.0)
+    aspect = pose.canvas_width / pose.canvas_height
+    screen_x = (camera[0] / camera[2] / (tan_half * aspect) + 1.0) / 2.0
+    screen_y = (camera[1] / camera[2] / tan_half + 1.0) / 2.0
+    return screen_x * pose.canvas_width, screen_y * pose.canvas_height

@@ -1,0 +1,98 @@
+"""Browser tests of the review UI: headless Chromium (Debian's, at /usr/bin/chromium) driven by Playwright.
+
+Software WebGL is slow, so tests wait on the store's state or on text in the page,
+with generous timeouts, rather than sleeping.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import time
+from pathlib import Path
+
+import pytest
+
+CHROMIUM = Path("/usr/bin/chromium")
+CHROMIUM_ARGS = [
+    "--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage", "--disable-background-networking",
+    "--disable-component-update", "--disable-sync", "--no-first-run", "--use-gl=angle", "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
+]
+VIEWPORT = {"width": 1280, "height": 800}
+TIMEOUT_MS = 60_000
+
+pytestmark = pytest.mark.browser
+
+
+def pytest_collection_modifyitems(config, items):
+    here = Path(__file__).parent
+    for item in items:
+        if here in Path(str(item.fspath)).parents:
+            item.add_marker(pytest.mark.browser)
+            if not CHROMIUM.exists():
+                item.add_marker(pytest.mark.skip(reason=f"Chromium is not installed at {CHROMIUM} (make browser)"))
+
+
+@pytest.fixture(scope="session")
+def demo_template(tmp_path_factory) -> Path:
+    """A small demo workspace (2 synthetic cases x 16 frames of 256 px), built once per test run."""
+    from app.commands.demo import build_demo_workspace
+
+    folder = tmp_path_factory.mktemp("demo-template") / "workspace"
+    build_demo_workspace(folder, cases=2, frames=16, size=256)
+    return folder
+
+
+@pytest.fixture
+def workspace_dir(demo_template, tmp_path) -> Path:
+    """A fresh copy of the demo workspace for one test (the sources it refers to are shared, read-only)."""
+    folder = tmp_path / "workspace"
+    shutil.copytree(demo_template, folder, ignore=shutil.ignore_patterns("sources"))
+    return folder
+
+
+@pytest.fixture(scope="session")
+def browser():
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as playwright:
+        instance = playwright.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
+        yield instance
+        instance.close()
+
+
+@pytest.fixture
+def review_app(workspace_dir):
+    from app.ui.server import ReviewApp
+
+    app = ReviewApp(workspace_dir, host="127.0.0.1", port=0)
+    yield app
+    app.stop()
+
+
+@pytest.fixture
+def new_page(browser):
+    contexts = []
+
+    def make():
+        context = browser.new_context(viewport=VIEWPORT, accept_downloads=True)
+        context.set_default_timeout(TIMEOUT_MS)
+        contexts.append(context)
+        return context.new_page()
+
+    yield make
+    for context in contexts:
+        context.close()
+
+
+def wait_until(predicate, timeout: float = 60.0, interval: float = 0.1, what: str = "condition"):
+    """Poll ``predicate`` until it returns something truthy (returned), or fail after ``timeout`` s."""
+    deadline = time.monotonic() + timeout
+    while True:
+        value = predicate()
+        if value:
+            return value
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out waiting for {what}")
+        time.sleep(interval)

@@ -1,0 +1,145 @@
+"""A realistic review in the browser, checked against what the store holds."""
+
+from __future__ import annotations
+
+import io
+import json
+import zipfile
+
+import pytest
+
+from app.ui.frame_view import PANEL_WIDTH_CSS
+from app.ui.pointer import fit_view, is_straight
+from tests.e2e.conftest import wait_until
+from tests.e2e.review_page import ReviewPage
+
+
+def session_of(app, reviewer: str):
+    return wait_until(
+        lambda: next((s for s in list(app.sessions.values()) if s.reviewer == reviewer and s.state is not None), None),
+        what=f"the session of {reviewer}",
+    )
+
+
+def fitted_pose(session):
+    """The camera pose once the browser has taken the straight-on fitted view."""
+
+    def ready():
+        try:
+            pose = session.view.pose()
+        except AssertionError:
+            return None
+        expected = fit_view(session.info.width, session.info.height, pose.canvas_width, pose.canvas_height,
+                            panel_width=PANEL_WIDTH_CSS)
+        if is_straight(pose.wxyz) and abs(pose.position[0] - expected.position[0]) < 1e-3 \
+                and abs(pose.position[2] - expected.position[2]) < 1e-3:
+            return pose
+        return None
+
+    return wait_until(ready, what="the fitted camera")
+
+
+def decision_of(workspace, case, frame):
+    return workspace.frame_state(case, frame)
+
+
+def test_realistic_review(review_app, new_page, tmp_path):
+    app = review_app
+    workspace = app.workspace
+    ui = ReviewPage(new_page(), app.url).open()
+    ui.sign_in("alice")
+    session = session_of(app, "alice")
+    case = session.case
+
+    # Step through the flagged frames, most severe first, to one with a consensus to accept.
+    queue = [state.frame for state in workspace.review_queue(case)]
+    assert queue, "the demo case has flagged frames"
+    target = None
+    for expected in queue:
+        ui.click("Next flagged")
+        ui.expect_text(f"Flagged frame {expected} (")
+        assert session.frame == expected
+        if workspace.frame_state(case, expected).consensus is not None:
+            target = expected
+            break
+    assert target is not None, "a flagged frame with both readers"
+    ui.click("Accept consensus")
+    ui.expect_text(f"Saved: accept consensus, frame {target}")
+    state = workspace.frame_state(case, target)
+    assert (state.action, state.decided_by, state.source) == ("accept_consensus", "alice", "consensus")
+    assert state.box == state.consensus
+    entry = workspace.audit_log(case)[-1]
+    assert (entry.who, entry.action, entry.frame, entry.after["action"]) == ("alice", "decide", target, "accept_consensus")
+
+    # Draw a new box by dragging on the image; the stored corners are the intended pixels.
+    draw_frame = next(f for f in range(session.info.frames) if f != target)
+    ui.page.keyboard.press("Escape")
+    session.go_to(draw_frame)
+    ui.expect_text(f"frame **{draw_frame}**".replace("**", ""))
+    pose = fitted_pose(session)
+    ui.dismiss_notifications()
+    intended = (60.0, 70.0, 92.0, 94.0)
+    ui.drag_image(pose, intended[:2], intended[2:])
+    ui.expect_text(f"Saved: draw box, frame {draw_frame}")
+    drawn = workspace.frame_state(case, draw_frame)
+    assert drawn.action == "draw" and drawn.decided_by == "alice"
+    assert drawn.box.as_list() == pytest.approx(list(intended), abs=1.0)
+
+    # A hotkey: "V" marks the tip not visible on the frame shown.
+    ui.focus_canvas()
+    ui.page.keyboard.press("v")
+    ui.expect_text(f"Saved: tip not visible, frame {draw_frame}")
+    hidden = workspace.frame_state(case, draw_frame)
+    assert hidden.action == "not_visible" and hidden.visible is False
+
+    # Undo takes the hotkey's decision back: the drawn box is in force again.
+    ui.click("Undo")
+    ui.expect_text(f"Saved: undo, frame {draw_frame}")
+    back = workspace.frame_state(case, draw_frame)
+    assert back.action == "draw" and back.box == drawn.box
+    assert [e.action for e in workspace.audit_log(case)][-1] == "undo"
+
+    # Export, and receive the zip.
+    ui.page.get_by_role("tab", name="Export").click()
+    with ui.page.expect_download(timeout=120_000) as download_info:
+        ui.click("Export")
+    download = download_info.value
+    path = tmp_path / download.suggested_filename
+    download.save_as(path)
+    assert path.name.endswith(".zip")
+    with zipfile.ZipFile(path) as archive:
+        assert archive.testzip() is None
+        names = archive.namelist()
+        manifest_name = next(name for name in names if name.endswith("/manifest.json"))
+        manifest = json.loads(archive.read(manifest_name))
+    assert manifest
+    ui.page.screenshot(path=str(tmp_path / "after-export.png"))
+
+
+def test_two_reviewers_on_one_frame(review_app, new_page):
+    app = review_app
+    workspace = app.workspace
+    alice = ReviewPage(new_page(), app.url).open()
+    bob = ReviewPage(new_page(), app.url).open()
+    alice.sign_in("alice")
+    bob.sign_in("bob")
+    alice_session, bob_session = session_of(app, "alice"), session_of(app, "bob")
+    case = alice_session.case
+    frame = next(s.frame for s in workspace.frame_states(case) if s.a is not None and s.b is not None)
+    alice_session.go_to(frame)
+    bob_session.go_to(frame)
+    assert alice_session.state.revision == bob_session.state.revision
+
+    alice.click("Accept A")
+    alice.expect_text(f"Saved: accept A, frame {frame}")
+    bob.click("Accept B")
+    bob.expect_text("Not saved:")
+    bob.expect_text("changed since you saw it")
+    state = workspace.frame_state(case, frame)
+    assert (state.action, state.decided_by) == ("accept_a", "alice"), "bob did not silently overwrite alice"
+    # Bob is now shown the state in force, and may decide on it knowingly.
+    wait_until(lambda: bob_session.state.revision == state.revision, what="bob's view of the current state")
+    bob.expect_text("by alice")
+    bob.click("Accept B")
+    bob.expect_text(f"Saved: accept B, frame {frame}")
+    assert workspace.frame_state(case, frame).decided_by == "bob"
