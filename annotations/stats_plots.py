@@ -42,6 +42,10 @@ def agreement_over_frames(series: dict, title: str, center_limit_px: float | Non
     if center_limit_px:
         top.axhline(center_limit_px, color="tab:red", linestyle="--", linewidth=1, label="agreement limit")
         top.legend(loc="upper right", fontsize=8)
+    if np.nanmax(distances, initial=0.0) > 10 * (center_limit_px or 1.0):
+        # Gross errors (tens of px) would flatten the jitter near the limit: log beyond it.
+        top.set_yscale("symlog", linthresh=center_limit_px or 1.0)
+    top.set_ylim(bottom=0)
     top.set_ylabel("centre distance A-B (px)")
     top.set_title(title)
     top.grid(alpha=0.3)
@@ -70,11 +74,16 @@ def offset_scatter(dx, dy, title: str, center_limit_px: float | None = None) -> 
     axes.scatter(dx, dy, s=12, alpha=0.6)
     if dx.size:
         axes.scatter([dx.mean()], [dy.mean()], marker="x", s=80, color="tab:red", label=f"mean ({dx.mean():.2f}, {dy.mean():.2f})")
+        mx, my = float(np.median(dx)), float(np.median(dy))
+        axes.scatter([mx], [my], marker="+", s=80, color="black", label=f"median ({mx:.2f}, {my:.2f})")
         axes.legend(loc="upper right", fontsize=8)
     if center_limit_px:
         angle = np.linspace(0, 2 * math.pi, 200)
         axes.plot(center_limit_px * np.cos(angle), center_limit_px * np.sin(angle), "--", color="tab:red", linewidth=1)
     extent = max(3.0, float(np.percentile(np.abs(np.concatenate([dx, dy])), 98)) * 1.2 if dx.size else 3.0)
+    outside = int(np.sum((np.abs(dx) > extent) | (np.abs(dy) > extent)))
+    if outside:
+        axes.text(0.02, 0.02, f"{outside} pair(s) beyond the axes (gross disagreements)", transform=axes.transAxes, fontsize=8)
     axes.set_xlim(-extent, extent)
     axes.set_ylim(extent, -extent)  # image convention: y down
     axes.axhline(0, color="grey", linewidth=0.5)
