@@ -207,3 +207,13 @@ def test_labelme_export_reads_back_as_an_annotator_folder(identified_case, tmp_p
     for frame in TRUSTED_BOX_FRAMES:
         assert_box_close(folder.readings[frame].box, identified_case.labels[frame].box)
     assert folder.readings[2].box is None
+
+
+def test_got10k_export_reads_in_the_tracker_trainer(identified_case, tmp_path):
+    data = pytest.importorskip("tracker.training.data", reason="the tracker's training data reader is not there yet")
+    result = export([identified_case], tmp_path / "out", "got10k", ExportOptions(split_fractions=(1.0, 0.0, 0.0)))
+    (sequence,) = data.read_got10k(result.path / "train")
+    assert sequence.frames.shape == (FRAMES, HEIGHT, WIDTH)
+    assert sequence.labelled() == list(TRUSTED_BOX_FRAMES)
+    for frame in TRUSTED_BOX_FRAMES:
+        assert_box_close(sequence.boxes[frame], identified_case.labels[frame].box, tolerance=1e-4)
