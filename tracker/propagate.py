@@ -9,9 +9,9 @@ and run forward and backward until the next trusted frame in that direction:
   confidence is kept, and when the two lie more than ``forward_backward_px`` apart the
   frame is flagged ``forward_backward_disagreement``;
 - a kept proposal below ``low_confidence`` is flagged ``low_confidence``;
-- a run that reaches a trusted box with confidence, but more than ``deviation_px``
-  from it, flags that trusted frame ``tracker_deviation`` (a likely annotation error)
-  and proposes the tracker's box there.
+- a trusted box that confident runs reach more than ``deviation_px`` away is flagged
+  ``tracker_deviation`` (a likely annotation error) and gets the tracker's box as its
+  proposal; see ``_deviations`` for how the blame is put on one of two labels.
 
 Frames before the first and after the last trusted box are reached from one side
 only. A trusted "not visible" frame ends a run; tracking never starts from one.
@@ -92,15 +92,18 @@ def propagate(frames: Sequence[np.ndarray], anchors: Mapping[int, Box | None],
                 reached.setdefault(item.frame, {})[direction] = item
                 origin[(item.frame, direction)] = anchor
 
+    deviations = _deviations(anchors, reached, origin, settings)
     proposals = []
     for frame in sorted(reached):
         candidates = reached[frame]
         if frame in anchors:
-            proposal = _check_trusted(frame, anchors[frame], candidates, origin, settings)
+            if frame in deviations:
+                direction, item = deviations[frame]
+                proposals.append(FrameProposal(frame, item.box, item.confidence, (FLAG_TRACKER_DEVIATION,), direction,
+                                               origin[(frame, direction)],
+                                               deviation_px=item.box.center_distance(anchors[frame])))
         else:
-            proposal = _best_of(frame, candidates, origin, settings)
-        if proposal is not None:
-            proposals.append(proposal)
+            proposals.append(_best_of(frame, candidates, origin, settings))
     return Propagation(proposals, runs)
 
 
@@ -118,15 +121,26 @@ def _best_of(frame: int, candidates: dict[str, TrackedFrame], origin, settings: 
                          forward_backward_px=distance)
 
 
-def _check_trusted(frame: int, label: Box | None, candidates: dict[str, TrackedFrame], origin,
-                   settings: PropagationSettings) -> FrameProposal | None:
-    """A proposal at a trusted frame only where a confident run contradicts its label."""
-    if label is None:
-        return None
-    confident = {d: c for d, c in candidates.items() if c.confidence >= settings.low_confidence}
-    deviating = {d: c for d, c in confident.items() if c.box.center_distance(label) > settings.deviation_px}
-    if not deviating:
-        return None
-    direction, item = max(deviating.items(), key=lambda pair: pair[1].confidence)
-    return FrameProposal(frame, item.box, item.confidence, (FLAG_TRACKER_DEVIATION,), direction,
-                         origin[(frame, direction)], deviation_px=item.box.center_distance(label))
+def _deviations(anchors, reached, origin, settings: PropagationSettings) -> dict[int, tuple[str, TrackedFrame]]:
+    """Trusted boxes that the tracker contradicts: frame -> the most confident contradicting run.
+
+    A run between two trusted boxes that misses its goal says only that one of the two
+    is wrong. A trusted box is blamed when every confident run reaching it misses it
+    and either two runs (from both sides) miss it, or its one contradicting neighbour
+    is not itself blamed from both sides: a wrong label also misleads the runs started
+    on it, and those must not get its correct neighbours flagged.
+    """
+    missed: dict[int, dict[str, TrackedFrame]] = {}
+    for frame, label in anchors.items():
+        if label is None or frame not in reached:
+            continue
+        confident = {d: c for d, c in reached[frame].items() if c.confidence >= settings.low_confidence}
+        far = {d: c for d, c in confident.items() if c.box.center_distance(label) > settings.deviation_px}
+        if far and len(far) == len(confident):
+            missed[frame] = far
+    both_sides = {frame for frame, far in missed.items() if len(far) >= 2}
+    blamed = {}
+    for frame, far in missed.items():
+        if frame in both_sides or not any(origin[(frame, d)] in both_sides for d in far):
+            blamed[frame] = max(far.items(), key=lambda pair: pair[1].confidence)
+    return blamed

@@ -93,3 +93,19 @@ def test_tracks_frames_given_in_reverse(blob):
     result = propagate(reversed_frames, {0: truth[29]}, NCCTracker)
     for proposal in result.proposals:
         assert proposal.box.center_distance(truth[29 - proposal.frame]) < 1.0
+
+
+def test_a_wrong_last_label_is_blamed_not_its_correct_neighbour(blob):
+    frames, truth = blob
+    anchors = {0: truth[0], 15: truth[15], 29: truth[29].translated(-18.0, 0.0)}
+    assert propagate(frames, anchors, NCCTracker).flagged("tracker_deviation") == [29]
+
+
+def test_with_two_labels_the_confident_run_decides(blob):
+    """A label 16 px off the tip cuts a template of background: its run is not confident,
+    so only the run from the correct label counts, and it blames the wrong one."""
+    frames, truth = blob
+    anchors = {0: truth[0], 12: truth[12].translated(0.0, 16.0)}
+    result = propagate(frames, anchors, NCCTracker)
+    assert result.flagged("tracker_deviation") == [12]
+    assert all(p.confidence < 0.5 for p in result.proposals if p.anchor == 12 and p.frame > 12)

@@ -1,0 +1,84 @@
+"""``tiptrack propose WORKSPACE [--case NAME]``: tracker proposals for the review (cli-contract.md)."""
+
+from __future__ import annotations
+
+import argparse
+from collections import Counter
+
+from annotations.reconciled import TRUSTED_STATES
+from annotations.sequence import open_sequence
+from annotations.store import Workspace
+from app.commands.track import build_checked_tracker
+from tracker.builder import TRACKER_NAMES
+from tracker.propagate import TRACKER_FLAGS, PropagationSettings, propagate
+
+NAME = "propose"
+HELP = "track from the trusted frames and store proposals and review flags in a workspace"
+DESCRIPTION = """\
+For each case of WORKSPACE (or only --case), start the tracker on every trusted label
+(double-confirmed or adjudicated) and track forward and backward through the frames
+without one, up to the next trusted frame. Each untrusted frame gets the proposal with
+the best confidence, stored with that confidence and the tracker's model version; a
+proposal is never a label until a reviewer accepts it. Frames are flagged for review:
+
+  low_confidence                 the kept proposal's confidence is below --low-confidence
+  forward_backward_disagreement  the forward and backward proposals are more than
+                                 --forward-backward-px apart
+  tracker_deviation              a confident run reaches a trusted frame more than
+                                 --deviation-px away from its label (a likely annotation
+                                 error; the tracker's box is proposed there)
+
+Re-running replaces earlier proposals and clears flags that no longer apply."""
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("workspace", metavar="WORKSPACE", help="workspace folder (holds tiptrack.sqlite)")
+    parser.add_argument("--case", metavar="NAME", help="only this case (default: every case)")
+    parser.add_argument("--tracker", default="siamese", metavar="NAME",
+                        help=f"which tracker: {', '.join(TRACKER_NAMES)} (default siamese)")
+    parser.add_argument("--weights", metavar="FILE", help="weights for the siamese tracker (default: the shipped weights)")
+    parser.add_argument("--device", default="cpu", choices=("cpu", "cuda"), help="where the network runs (default cpu)")
+    defaults = PropagationSettings()
+    parser.add_argument("--low-confidence", type=float, default=defaults.low_confidence, metavar="C",
+                        help=f"flag proposals whose confidence is below C (default {defaults.low_confidence:g})")
+    parser.add_argument("--forward-backward-px", type=float, default=defaults.forward_backward_px, metavar="PX",
+                        help=f"flag frames whose forward and backward proposals are more than PX apart "
+                             f"(default {defaults.forward_backward_px:g})")
+    parser.add_argument("--deviation-px", type=float, default=defaults.deviation_px, metavar="PX",
+                        help=f"flag trusted frames the tracker passes more than PX from (default {defaults.deviation_px:g})")
+
+
+def anchors_of(states) -> dict:
+    """Trusted frames: their box, or None where the trusted label says the tip is not visible."""
+    return {s.frame: (s.box if s.visible else None) for s in states if s.status in TRUSTED_STATES}
+
+
+def run(args: argparse.Namespace) -> int:
+    settings = PropagationSettings(args.low_confidence, args.forward_backward_px, args.deviation_px)
+    make_tracker = lambda: build_checked_tracker(args.tracker, args.weights, args.device)  # noqa: E731
+    model_version = make_tracker().model_version
+    with Workspace.open(args.workspace) as workspace:
+        cases = [workspace.case(args.case)] if args.case else workspace.cases()
+        for case in cases:
+            states = workspace.frame_states(case.name)
+            anchors = anchors_of(states)
+            with open_sequence(case.sequence_path, pixel_spacing_mm=case.pixel_spacing_mm) as sequence:
+                frames = [sequence.frame(i) for i in range(len(sequence))]
+            result = propagate(frames, anchors, make_tracker, settings)
+            proposed = {p.frame for p in result.proposals}
+            records = [(p.frame, p.box, p.confidence, p.flags) for p in result.proposals]
+            # A frame that had a proposal (or its flags) from an earlier run but gets none
+            # now, e.g. a label corrected since, is cleared so stale flags do not linger.
+            records += [(s.frame, None, None, ()) for s in states if s.frame not in proposed
+                        and (s.proposal is not None or any(flag in s.flags for flag in TRACKER_FLAGS))]
+            changed = workspace.store_proposals(case.name, model_version, records)
+            _print_summary(case.name, anchors, result, changed, model_version)
+    return 0
+
+
+def _print_summary(case: str, anchors: dict, result, changed: int, model_version: str) -> None:
+    counts = Counter(flag for p in result.proposals for flag in p.flags)
+    boxes = sum(box is not None for box in anchors.values())
+    flags = ", ".join(f"{flag} {counts[flag]}" for flag in TRACKER_FLAGS)
+    print(f"{case}: {len(result.proposals)} proposal(s) from {boxes} trusted box(es) in {result.runs} run(s) "
+          f"with {model_version}; {changed} stored or changed; flags: {flags}")
