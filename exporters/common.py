@@ -1,5 +1,6 @@
-"""What every export format shares: the atomic export folder, the selection rule, the
-case-level splits, the decision CSV and the manifest.
+"""What every export format shares: the atomic export folder, the selection rule, and
+the plan of cases (names, patient-level splits from ``exporters.splits``); the driver
+adds splits.json and, from ``exporters.manifest``, decisions.csv and manifest.json.
 
 Selection rule (the same for every format):
 
