@@ -36,7 +36,7 @@ from pathlib import Path
 from typing import Iterable, Sequence
 
 from annotations.boxes import Box
-from annotations.case_files import SequenceFacts, problem_frame_flags, read_case_files
+from annotations.case_files import CaseFiles, SequenceFacts, problem_frame_flags, read_case_files
 from annotations.errors import BadInputError, ConflictError
 from annotations.protocol import (
     ACCEPT_PROPOSAL,
@@ -311,6 +311,21 @@ class Workspace:
         re-imported case's thresholds (defaults for a new case).
         """
         files = read_case_files(sequence_path, a_dir, b_dir, labels=labels, pixel_spacing_mm=pixel_spacing_mm)
+        return self.import_files(name, files, thresholds=thresholds, labels=labels, annotator_a=annotator_a,
+                                 annotator_b=annotator_b, imported_by=imported_by)
+
+    def import_files(
+        self,
+        name: str,
+        files: CaseFiles,
+        *,
+        thresholds: Thresholds | None = None,
+        labels: Sequence[str] = ("tip",),
+        annotator_a: str | None = None,
+        annotator_b: str | None = None,
+        imported_by: str | None = None,
+    ) -> ImportResult:
+        """``import_case`` for files already read with ``case_files.read_case_files``."""
         return self.import_readings(
             name,
             files.sequence,

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from annotations.case_files import read_case_files
 from annotations.store import Workspace
 from app.commands.reconcile import add_threshold_arguments, print_problems
 
@@ -48,10 +49,12 @@ def run(args: argparse.Namespace) -> int:
     given = {key: getattr(args, key) for key in ("max_center_mm", "max_center_px", "min_iou", "max_size_ratio")}
     thresholds = thresholds_from_arguments(args) if any(v is not None for v in given.values()) else None
     name = args.case or _default_case_name(args.sequence)
+    labels = tuple(args.label or ("tip",))
+    # Read the files first: bad input leaves no half-made workspace behind.
+    files = read_case_files(args.sequence, args.a, args.b, labels=labels, pixel_spacing_mm=args.pixel_spacing_mm)
     with Workspace.open(args.workspace, create=True) as workspace:
-        result = workspace.import_case(
-            name, args.sequence, args.a, args.b, thresholds=thresholds, labels=tuple(args.label or ("tip",)),
-            pixel_spacing_mm=args.pixel_spacing_mm, annotator_a=args.annotator_a, annotator_b=args.annotator_b,
+        result = workspace.import_files(
+            name, files, thresholds=thresholds, labels=labels, annotator_a=args.annotator_a, annotator_b=args.annotator_b,
         )
     print_problems(result.problems)
     counts = ", ".join(f"{state} {count}" for state, count in result.summary.items())

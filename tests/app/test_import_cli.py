@@ -60,3 +60,19 @@ def test_import_of_a_missing_sequence_is_exit_2(tmp_path, capsys):
     case["sequence"] = tmp_path / "nothing_here"
     assert import_case(tmp_path / "ws", case) == 2
     assert capsys.readouterr().err.startswith("tiptrack: error: no such file or folder")
+    assert not (tmp_path / "ws").exists()
+
+
+def test_threshold_options_apply_and_are_kept(tmp_path, capsys):
+    case = write_case(tmp_path / "case")
+    workspace = tmp_path / "ws"
+    assert import_case(workspace, case, "--case", "run1", "--max-center-px", "40", "--min-iou", "0") == 0
+    with Workspace.open(workspace) as ws:
+        assert ws.frame_state("run1", 1).status == "confirmed"
+    assert import_case(workspace, case, "--case", "run1") == 0  # no threshold options: the case keeps its own
+    with Workspace.open(workspace) as ws:
+        assert ws.case("run1").thresholds.max_center_px == 40
+    assert import_case(workspace, case, "--case", "run1", "--max-center-px", "3") == 0
+    with Workspace.open(workspace) as ws:
+        assert ws.frame_state("run1", 1).status == "disagreement"
+        assert [e.action for e in ws.audit_log("run1")].count("update_case") == 1
