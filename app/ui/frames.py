@@ -89,6 +89,17 @@ class FrameSource:
             self._display.put(index, frame)
         return frame
 
+    def read_all(self) -> list[np.ndarray]:
+        """Every display frame, read straight from the sequence (for a tracker run; not cached)."""
+        frames = []
+        for index in range(self.frames):
+            cached = self._display.get(index)
+            if cached is None:
+                with self._read_lock:
+                    cached = np.ascontiguousarray(self.sequence.frame(index), dtype=np.uint8)
+            frames.append(cached)
+        return frames
+
     def windowed(self, index: int, window: float, level: float) -> np.ndarray:
         frame = self.display(index)
         if (window, level) == FULL_WINDOW:

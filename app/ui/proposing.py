@@ -1,25 +1,112 @@
-"""Tracker runs from the UI: the same proposal function ``tiptrack propose`` uses, in a worker thread."""
+"""Tracker runs from the UI: what ``tiptrack propose`` does for one case, in a worker thread.
+
+The work is the propose command's own pieces (``anchors_of``, ``build_checked_tracker``,
+``tracker.propagate.propagate``, ``Workspace.store_proposals``); this module adds the
+progress shown in every browser on the case, and the refresh that makes the stored
+proposals appear there.
+"""
 
 from __future__ import annotations
 
-DEFAULT_TRACKER = "ncc"
+import threading
+import time
+
+from annotations.errors import TiptrackError
+
+UI_TRACKERS = ("ncc", "ncc+kalman", "csrt", "kcf", "mil", "siamese")
+DEFAULT_TRACKER = "ncc"  # fast on a CPU; the siamese tracker needs its weights
+PROGRESS_INTERVAL_S = 0.15
 
 
 def tracker_names() -> list[str]:
-    return ["ncc", "ncc+kalman", "csrt", "kcf", "siamese"]
+    from tracker.builder import TRACKER_NAMES
+
+    return [name for name in UI_TRACKERS if name in TRACKER_NAMES] + [
+        name for name in TRACKER_NAMES if name not in UI_TRACKERS
+    ]
 
 
 def default_tracker() -> str:
     return DEFAULT_TRACKER
 
 
+class _CountingTracker:
+    """Passes everything to the real tracker and counts the updates, for the progress bar."""
+
+    def __init__(self, tracker, counter: "_Progress"):
+        self._tracker = tracker
+        self._counter = counter
+        self.model_version = tracker.model_version
+
+    def init(self, frame, box):
+        return self._tracker.init(frame, box)
+
+    def update(self, frame):
+        result = self._tracker.update(frame)
+        self._counter.tick()
+        return result
+
+
+class _Progress:
+    def __init__(self, app, case: str, expected_updates: int, tracker_name: str):
+        self.app, self.case, self.expected, self.tracker_name = app, case, max(expected_updates, 1), tracker_name
+        self.done = 0
+        self._last = 0.0
+        self._lock = threading.Lock()
+
+    def tick(self) -> None:
+        with self._lock:
+            self.done += 1
+            now = time.monotonic()
+            if now - self._last < PROGRESS_INTERVAL_S:
+                return
+            self._last = now
+        fraction = min(0.95, self.done / self.expected)
+        self.show(fraction, f"Tracking {self.case} with {self.tracker_name}: {self.done} frame updates")
+
+    def show(self, fraction: float, text: str) -> None:
+        for session in self.app.sessions_on(self.case):
+            session.propose.show_progress(fraction, text)
+
+
 def run(app, case: str, tracker_name: str) -> None:
-    """Propose on ``case``; every browser on it sees progress and the proposals as they are stored."""
-    sessions = app.sessions_on(case)
-    for session in sessions:
-        session.propose.show_progress(0.0, f"Tracking {case} with {tracker_name}...")
+    """Propose on ``case``; every browser on it sees progress, then the stored proposals."""
+    from app.commands.propose import anchors_of
+    from app.commands.track import build_checked_tracker
+    from tracker.propagate import TRACKER_FLAGS, propagate
+
     try:
-        raise NotImplementedError("waiting for tracker.propagate")
-    except Exception as exc:
-        for session in app.sessions_on(case):
-            session.propose.show_done(f"Propose failed: {exc}")
+        info = app.case_info(case)
+        progress = _Progress(app, case, 2 * info.frames, tracker_name)
+        progress.show(0.0, f"Loading {case} for {tracker_name}...")
+        tracker = build_checked_tracker(tracker_name, None, "cpu")
+        model_version = tracker.model_version
+        made = [tracker]
+
+        def make_tracker():
+            real = made.pop() if made else build_checked_tracker(tracker_name, None, "cpu")
+            return _CountingTracker(real, progress)
+
+        states = app.workspace.frame_states(case)
+        anchors = anchors_of(states)
+        if not any(box is not None for box in anchors.values()):
+            raise TiptrackError("no trusted box to track from: confirm or adjudicate a frame first", case)
+        frames = app.frames(case).read_all()
+        result = propagate(frames, anchors, make_tracker)
+        # As in `tiptrack propose`: frames that had a proposal or tracker flags before but get
+        # none now are cleared.
+        proposed = {p.frame for p in result.proposals}
+        records = [(p.frame, p.box, p.confidence, p.flags) for p in result.proposals]
+        records += [(s.frame, None, None, ()) for s in states if s.frame not in proposed
+                    and (s.proposal is not None or any(flag in s.flags for flag in TRACKER_FLAGS))]
+        stored = app.workspace.store_proposals(case, model_version, records)
+        app.frames_changed(case, None, refresh_view=True)
+        flagged = sum(1 for p in result.proposals if p.flags)
+        text = (f"Stored {len(result.proposals)} proposal(s) for {case} ({stored} new or changed, {flagged} flagged) "
+                f"from {model_version}.")
+    except TiptrackError as exc:
+        text = f"Propose failed: {exc}"
+    except Exception as exc:  # shown in the browser instead of lost in the server log
+        text = f"Propose failed: {type(exc).__name__}: {exc}"
+    for session in app.sessions_on(case):
+        session.propose.show_done(text)

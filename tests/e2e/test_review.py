@@ -99,6 +99,17 @@ def test_realistic_review(review_app, new_page, tmp_path):
     assert back.action == "draw" and back.box == drawn.box
     assert [e.action for e in workspace.audit_log(case)][-1] == "undo"
 
+    # Propose: the tracker runs in the background and its proposals are stored and shown.
+    assert all(s.proposal is None for s in workspace.frame_states(case))
+    ui.page.get_by_role("tab", name="Tracker").click()
+    ui.click("Propose")
+    ui.expect_text(f"proposal(s) for {case}", timeout=180_000)
+    proposed = [s for s in workspace.frame_states(case) if s.proposal is not None]
+    assert proposed, "proposals are in the store"
+    assert all(0.0 <= s.proposal.confidence <= 1.0 for s in proposed)
+    wait_until(lambda: session.state.revision == workspace.frame_state(case, session.frame).revision,
+               what="the shown frame refreshed with the proposals")
+
     # Export, and receive the zip.
     ui.page.get_by_role("tab", name="Export").click()
     with ui.page.expect_download(timeout=120_000) as download_info:
