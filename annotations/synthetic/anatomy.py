@@ -70,15 +70,16 @@ def build_anatomy(rng: np.random.Generator, size: int) -> Anatomy:
     heart_radius = rng.uniform(0.42, 0.6) * size
     hx = (x - heart_center[0]) / (heart_radius * rng.uniform(1.0, 1.25))
     hy = (y - heart_center[1]) / heart_radius
-    heart = (rng.uniform(0.2, 0.4) * _soft_step(1.0 - np.sqrt(hx ** 2 + hy ** 2), 0.15)).astype(np.float32)
+    heart = (rng.uniform(0.3, 0.55) * _soft_step(1.0 - np.sqrt(hx ** 2 + hy ** 2), 0.2)).astype(np.float32)
     heart += 0.08 * _smooth_noise(rng, size, 60 * scale) * (heart > 0.05)
 
     # Soft tissue: a smooth gradient (obliquity, patient thickness) plus slow texture.
     angle = rng.uniform(0, 2 * np.pi)
     gradient = ((x - size / 2) * np.cos(angle) + (y - size / 2) * np.sin(angle)) / size
-    chest = 0.3 + rng.uniform(0.1, 0.35) * gradient + 0.05 * _smooth_noise(rng, size, 90 * scale)
+    chest = 0.3 + rng.uniform(0.2, 0.5) * gradient + 0.05 * _smooth_noise(rng, size, 90 * scale)
     # Lung markings and overlapping soft tissue: mid-frequency mottle.
-    chest += 0.035 * _smooth_noise(rng, size, 25 * scale) + 0.02 * _smooth_noise(rng, size, 8 * scale)
+    chest += (0.05 * _smooth_noise(rng, size, 30 * scale) + 0.035 * _smooth_noise(rng, size, 12 * scale)
+              + 0.02 * _smooth_noise(rng, size, 5 * scale))
     chest += _ribs(rng, size, x, y)
 
     # Diaphragm dome, liver beneath it: dense, with a sharp but smooth upper edge.
@@ -91,10 +92,10 @@ def build_anatomy(rng: np.random.Generator, size: int) -> Anatomy:
     # Spine: vertebral bodies with lighter disc spaces, often at one side in oblique views.
     spine_x = rng.uniform(-0.1, 1.1) * size
     spine_half = rng.uniform(38, 55) * scale
-    column = _soft_step(spine_half - np.abs(x - spine_x - 0.04 * (y - size / 2)), 4 * scale)
+    column = _soft_step(spine_half - np.abs(x - spine_x - 0.04 * (y - size / 2)), 10 * scale)
     disc_period = rng.uniform(70, 95) * scale
     discs = 0.5 + 0.5 * np.cos(2 * np.pi * (y - rng.uniform(0, disc_period)) / disc_period)
-    spine = (column * (rng.uniform(0.25, 0.4) - 0.08 * discs ** 8)).astype(np.float32)
+    spine = (column * (rng.uniform(0.08, 0.22) - 0.05 * discs ** 8)).astype(np.float32)
     spine = cv2.GaussianBlur(spine, (0, 0), 2 * scale)
 
     return Anatomy(chest.astype(np.float32), heart.astype(np.float32), spine, heart_center, heart_radius)

@@ -49,7 +49,7 @@ def catheter_path(rng: np.random.Generator, size: int, ostium: tuple[float, floa
     side = np.sign(np.cos(back)) or 1.0
     aorta_x = np.clip(o[0] + side * rng.uniform(30, 110) * scale, 0.1 * size, 0.9 * size)
     p2 = np.array([aorta_x, o[1] + rng.uniform(40, 130) * scale], np.float32)
-    p3 = np.array([aorta_x + rng.uniform(-60, 60) * scale, size * 1.08], np.float32)
+    p3 = np.array([aorta_x + rng.uniform(-180, 180) * scale, size * 1.1], np.float32)
     return resample(_bezier(o, p1, p2, p3, 200), 3.0 * scale)
 
 

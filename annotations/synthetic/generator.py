@@ -19,7 +19,7 @@ from annotations.synthetic.imaging import Exposure, expose
 from annotations.synthetic.motion import WarpGrid, warp
 from annotations.synthetic.scene import LOOKS, Scene, build_scene
 
-_CONTRAST_PER_PX = 0.11  # attenuation per px of iodine-filled vessel thickness at 512 px
+_CONTRAST_PER_PX = 0.075  # attenuation per px of iodine-filled vessel thickness at 512 px
 _CATHETER_LUMEN_CONTRAST = 0.5
 
 __all__ = ["LOOKS", "SyntheticCase", "generate_case", "tip_boxes"]
@@ -52,6 +52,9 @@ def generate_case(seed: int, frames: int = 90, size: int = 512, look: str | None
     scene = build_scene(seed, frames, size, look, frame_time_ms)
     anatomy, motion, tree, wire, bolus = scene.anatomy, scene.motion, scene.tree, scene.wire, scene.bolus
     fov = scene.field_of_view
+    inside = fov.mask > 0.5
+    exposure = scene.exposure.with_brightness(float(np.median(
+        (anatomy.chest + anatomy.spine + anatomy.heart)[inside] - 0.25 * np.log(fov.vignette[inside]))))
     mu = _CONTRAST_PER_PX * 512.0 / size
     on_tree = tree.thickness > 1e-3
     tree_thickness = tree.thickness[on_tree]
@@ -87,10 +90,10 @@ def generate_case(seed: int, frames: int = 90, size: int = 512, look: str | None
                 anatomy_at_mask = anatomy_now
             # An ECG-gated mask matches the phase; only part of the motion shows as residue.
             mask = anatomy_now - scene.dsa_residual * (anatomy_now - anatomy_at_mask)
-        images[f] = expose(scene.noise_rng, scene.exposure, f, attenuation, mask, fov.vignette, fov.mask)
+        images[f] = expose(scene.noise_rng, exposure, f, attenuation, mask, fov.vignette, fov.mask)
         tips[f] = moved_wire[-1]
         catheter_tips[f] = moved_catheter[0]
-        seen, why = _tip_visibility(scene, f, images[f], tips[f], reference_wire[-1], vessel_layer,
+        seen, why = _tip_visibility(scene, exposure, f, images[f], tips[f], reference_wire[-1], vessel_layer,
                                     catheter_layer, attenuation)
         visible.append(seen)
         reasons.append(why)
@@ -115,11 +118,10 @@ def tip_boxes(scene: Scene, tips: np.ndarray) -> list[Box]:
     return boxes
 
 
-def _tip_visibility(scene: Scene, frame: int, image: np.ndarray, tip: np.ndarray, reference_tip: np.ndarray,
+def _tip_visibility(scene: Scene, exposure: Exposure, frame: int, image: np.ndarray, tip: np.ndarray, reference_tip: np.ndarray,
                     vessel_layer: np.ndarray, catheter_layer: np.ndarray,
                     attenuation: np.ndarray) -> tuple[bool, str | None]:
     """Would a reader see the tip? Contrast-to-noise of the coil against what lies over it."""
-    exposure: Exposure = scene.exposure
     wire = scene.wire
     size = scene.size
     col, row = (int(np.clip(v, 0, size - 1)) for v in tip)
@@ -135,12 +137,13 @@ def _tip_visibility(scene: Scene, frame: int, image: np.ndarray, tip: np.ndarray
     noise = exposure.noise_grey_levels(frame, float(attenuation[row, col]))
     cnr = exposure.gain * coil / max(noise, 1e-6)
     surround = image[max(row - 7, 0):row + 8, max(col - 7, 0):col + 8]
-    if contrast_over > 2.0 * coil or (contrast_over > 1.0 * coil and cnr < 6.0):
+    # Inside or behind a filled vessel of similar density the coil loses its edge.
+    if contrast_over > 1.0 * coil or (contrast_over > 0.6 * coil and cnr < 8.0):
         return False, "dense_contrast"
     if catheter_over > 1.2 * coil:
         return False, "behind_catheter"
     if float(np.median(surround)) < 15:
-        return False, "saturated"
-    if cnr < 3.0:
+        return False, "too_dark"
+    if cnr < 4.0:
         return False, "low_dose" if frame in exposure.low_dose_frames else "noise"
     return True, None

@@ -11,7 +11,7 @@ two-pixel grain the real runs show (their JPEG/video chains smooth it too).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
@@ -26,7 +26,9 @@ class Exposure:
     system_blur: float
     grain_blur: float
     gain: float  # grey levels per unit attenuation
+    sharpen: float  # unsharp-mask amount of the system's edge enhancement
     offset: float  # grey level of zero attenuation (fluoro) or of the flat background (DSA)
+    # (fluoroscopy: the median grey level until with_brightness turns it into an offset)
 
     @classmethod
     def random(cls, rng: np.random.Generator, look: str, frames: int, size: int) -> "Exposure":
@@ -36,15 +38,23 @@ class Exposure:
             start, length = int(rng.integers(0, frames)), int(rng.integers(1, 5))
             low.update(range(start, min(frames, start + length)))
         if look == "dsa":
-            gain, offset = rng.uniform(70, 110), rng.uniform(140, 185)
+            gain, offset = rng.uniform(70, 110), rng.uniform(100, 165)
         else:
-            gain, offset = rng.uniform(70, 110), rng.uniform(130, 235)
+            # Fluoroscopy offsets are set by the automatic brightness control (see with_brightness).
+            gain, offset = rng.uniform(85, 125), rng.uniform(60, 120)
         return cls(
-            look=look, counts=float(rng.uniform(300, 1200) * (1.0 if look == "fluoro" else 2.0)),
-            low_dose_frames=frozenset(low), low_dose_factor=float(rng.uniform(0.08, 0.2)),
+            look=look, counts=float(rng.uniform(700, 2500) * (1.0 if look == "fluoro" else 2.0)),
+            low_dose_frames=frozenset(low), low_dose_factor=float(rng.uniform(0.015, 0.06)),
             system_blur=float(rng.uniform(0.6, 1.1) * scale), grain_blur=float(rng.uniform(0.5, 0.8)),
             gain=float(gain), offset=float(offset),
+            sharpen=float(rng.uniform(0.2, 0.6) if look == "dsa" else rng.uniform(0.5, 1.5)),
         )
+
+    def with_brightness(self, median_attenuation: float) -> "Exposure":
+        """Automatic brightness control: the field's median lands on the drawn grey level."""
+        if self.look == "dsa":
+            return self
+        return replace(self, offset=self.offset + self.gain * median_attenuation)
 
     def dose(self, frame: int) -> float:
         return self.counts * (self.low_dose_factor if frame in self.low_dose_frames else 1.0)
@@ -71,6 +81,12 @@ def expose(rng: np.random.Generator, exposure: Exposure, frame: int, attenuation
         grey = exposure.offset + exposure.gain * log_image
     else:
         grey = exposure.offset + exposure.gain * log_image + exposure.gain * 0.25 * np.log(vignette)
+    if frame in exposure.low_dose_frames:
+        # The brightness control lags a dropped pulse: the frame is darker as well as noisier.
+        grey = grey + 0.1 * exposure.gain * np.log(exposure.low_dose_factor)
     grey = cv2.GaussianBlur(grey, (0, 0), exposure.grain_blur)
+    # Angiography systems enhance edges; it is what gives real frames their crisp mottle.
+    sigma = 10.0 * grey.shape[0] / 512.0
+    grey = grey + exposure.sharpen * (grey - cv2.GaussianBlur(grey, (0, 0), sigma))
     grey = grey * field
     return np.clip(grey + 0.5, 0, 255).astype(np.uint8)

@@ -73,17 +73,16 @@ def _grow(rng: np.random.Generator, start: np.ndarray, heading: float, radius: f
     turn_rate = 0.0
     wiggle_phase = rng.uniform(0, 2 * np.pi)
     for k in range(1, count):
-        # Curvature itself wanders smoothly; thin vessels are more tortuous.
-        # Wide vessels curve gently; thin ones are tortuous.
+        # Vessels wrap round the heart (a steady curl); thin distal ones are also tortuous.
         thin = 1.0 / max(radius / scale, 0.6)
-        turn_rate = 0.85 * turn_rate + rng.normal(0.0, 0.006 + 0.01 * thin) + curl * 0.002
-        wiggle = 0.06 * thin * np.sin(wiggle_phase + k * 0.35)
+        turn_rate = 0.85 * turn_rate + rng.normal(0.0, 0.006 + 0.012 * thin) + curl * 0.0015
+        wiggle = 0.09 * max(thin - 0.5, 0.0) ** 1.5 * np.sin(wiggle_phase + k * 0.6)
         heading += turn_rate + wiggle
         point = points[-1] + step * np.array([np.cos(heading), np.sin(heading)])
         if not (low <= point[0] <= high and low <= point[1] <= high):
             break
         points.append(point)
-        radius = max(0.5 * scale, radius * (1.0 - 0.9 / count))
+        radius = max(0.5 * scale, radius * (1.0 - 1.0 / count))
         radii.append(radius)
     return np.asarray(points, dtype=np.float32), np.asarray(radii, dtype=np.float32)
 
@@ -94,7 +93,7 @@ def grow_tree(rng: np.random.Generator, size: int, ostium: tuple[float, float],
     bounds = (margin, size - margin)
     segments: list[Segment] = []
     start, parent, offset = np.asarray(ostium, dtype=np.float32), None, 0.0
-    root_radius = rng.uniform(3.8, 5.0) * scale
+    root_radius = rng.uniform(4.3, 5.8) * scale
     if len(main_headings) > 1:
         # A short left main stem before it divides.
         points, radii = _grow(rng, start, float(np.mean(main_headings)), root_radius * 1.1,
@@ -124,7 +123,7 @@ def grow_tree(rng: np.random.Generator, size: int, ostium: tuple[float, float],
         while position < len(points) - 6:
             direction = points[position + 1] - points[position - 1]
             local_heading = float(np.arctan2(direction[1], direction[0]))
-            branch_radius = float(radii[position]) * rng.uniform(0.5, 0.8)
+            branch_radius = float(radii[position]) * rng.uniform(0.4, 0.75)
             if branch_radius >= 0.5 * scale:
                 pending.append((points[position], local_heading + side * rng.uniform(0.5, 1.1), branch_radius,
                                 float(length * rng.uniform(0.3, 0.6)), index, depth + 1, float(distance[position])))
