@@ -24,19 +24,15 @@ locking serialises their writes (``BEGIN IMMEDIATE``).
 
 from __future__ import annotations
 
-import functools
-import getpass
 import json
 import os
 import threading
 from contextlib import contextmanager
-from dataclasses import dataclass, field
-from datetime import datetime, timezone
 from pathlib import Path
 from typing import Iterable, Sequence
 
 from annotations.boxes import Box
-from annotations.case_files import CaseFiles, SequenceFacts, problem_frame_flags, read_case_files
+from annotations.case_files import CaseFiles, SequenceFacts, read_case_files
 from annotations.errors import BadInputError, ConflictError
 from annotations.protocol import (
     ACCEPT_PROPOSAL,
@@ -47,8 +43,8 @@ from annotations.protocol import (
     FrameComparison,
     Proposal,
     Thresholds,
-    order_flags,
     compare_frame,
+    order_flags,
     review_outcome,
     severity,
     summarize,
@@ -56,124 +52,24 @@ from annotations.protocol import (
 from annotations.readings import Problem, Reading
 from annotations.reconciled import FrameLabel, ReconciledCase
 from annotations.schema import DATABASE_NAME, connect, migrate
+from annotations.store_import import import_into
+from annotations.store_records import (  # noqa: F401 - re-exported: the store's public records
+    AuditEntry,
+    CaseInfo,
+    FrameState,
+    ImportResult,
+    box_from_json,
+    box_json,
+    boxes_json,
+    current_decision,
+    default_user,
+    now,
+    problem_flags,
+    reading_basis,
+    write_audit,
+)
 
-ANNOTATORS = ("annotator_a", "annotator_b")
-
-
-# --- records handed out -------------------------------------------------------------
-@dataclass(frozen=True)
-class CaseInfo:
-    name: str
-    sequence_path: str
-    a_dir: str
-    b_dir: str
-    annotator_a: str
-    annotator_b: str
-    frames: int
-    height: int
-    width: int
-    pixel_spacing_mm: float | None
-    spacing_source: str | None
-    frame_time_ms: float | None
-    thresholds: Thresholds
-    labels: tuple[str, ...]
-    problems: tuple[Problem, ...]
-
-
-@dataclass(frozen=True)
-class FrameState:
-    """Everything a reviewer sees of one frame, at one revision."""
-
-    frame: int
-    status: str  # protocol state, or adjudicated / second_reader once reviewed
-    box: Box | None  # the final label (None: absent, or not decided yet)
-    a: Box | None
-    b: Box | None
-    consensus: Box | None  # mean of A and B whenever both drew a box
-    proposal: Proposal | None
-    flags: tuple[str, ...]
-    severity: float
-    revision: int
-    decided_by: str | None
-    reason: str | None
-    frame_key: str
-    visible: bool  # False when the label says "no tip visible"
-    source: str  # where the final label came from: consensus, annotator_a/b, proposal, reviewer, none
-    protocol_status: str  # the state before review
-    action: str | None = None  # the decision in force, if any
-    decision_id: int | None = None
-    center_distance_px: float | None = None
-    center_distance_mm: float | None = None
-    iou: float | None = None
-
-    @property
-    def needs_rereview(self) -> bool:
-        return FLAG_NEEDS_REREVIEW in self.flags
-
-
-@dataclass(frozen=True)
-class AuditEntry:
-    id: int
-    at: str
-    who: str
-    action: str
-    case: str | None
-    frame: int | None
-    before: object
-    after: object
-
-
-@dataclass
-class ImportResult:
-    case: str
-    created: bool
-    frames: int
-    pixel_spacing_mm: float | None
-    thresholds: Thresholds
-    readings_added: int = 0
-    readings_updated: int = 0
-    readings_removed: int = 0
-    changed_frames: list[int] = field(default_factory=list)
-    needs_rereview: list[int] = field(default_factory=list)  # frames whose decision saw other readings
-    summary: dict[str, int] = field(default_factory=dict)
-    problems: list[Problem] = field(default_factory=list)
-
-    @property
-    def changed(self) -> bool:
-        return self.created or bool(self.readings_added or self.readings_updated or self.readings_removed)
-
-
-# --- helpers ------------------------------------------------------------------------
-def _now() -> str:
-    return datetime.now(timezone.utc).isoformat(timespec="milliseconds")
-
-
-def _box_json(box: Box | None) -> str | None:
-    return None if box is None else json.dumps(box.as_list())
-
-
-def _box_from_json(text: str | None) -> Box | None:
-    return None if text is None else Box.from_list(json.loads(text))
-
-
-def _boxes_json(boxes: Iterable[Box]) -> str:
-    return json.dumps([box.as_list() for box in boxes])
-
-
-def _default_user() -> str:
-    try:
-        return getpass.getuser()
-    except Exception:  # no login name in some containers
-        return "unknown"
-
-
-@functools.lru_cache(maxsize=64)
-def _problem_flags(problems_json: str, frames: int) -> dict[int, tuple[str, ...]]:
-    return problem_frame_flags([Problem(**item) for item in json.loads(problems_json)], frames)
-
-
-def _reading_record(row) -> dict:
-    return {"file": row["file"], "checksum": row["checksum"], "boxes": json.loads(row["boxes"]), "flags": json.loads(row["flags"])}
+__all__ = ["Workspace", "CaseInfo", "FrameState", "AuditEntry", "ImportResult", "SequenceFacts", "ConflictError"]
 
 
 # --- the workspace ------------------------------------------------------------------
@@ -237,20 +133,6 @@ class Workspace:
                 yield connection
             finally:
                 connection.execute("COMMIT")
-
-    def _audit(self, connection, who: str, action: str, case: str | None, frame: int | None, before=None, after=None) -> None:
-        connection.execute(
-            "INSERT INTO audit_log (at, who, action, case_name, frame, before, after) VALUES (?, ?, ?, ?, ?, ?, ?)",
-            (
-                _now(),
-                who,
-                action,
-                case,
-                frame,
-                None if before is None else json.dumps(before, sort_keys=True),
-                None if after is None else json.dumps(after, sort_keys=True),
-            ),
-        )
 
     # --- cases --------------------------------------------------------------------
     def cases(self) -> list[CaseInfo]:
@@ -357,144 +239,19 @@ class Workspace:
         annotator_b: str = "annotator_b",
         imported_by: str | None = None,
     ) -> ImportResult:
-        """``import_case`` once the files are read: the store's half of an import."""
+        """``import_case`` once the files are read: the store's half of an import (one transaction)."""
         if not name or not str(name).strip():
             raise BadInputError("a case needs a name", "case")
-        who = imported_by or _default_user()
-        keys = facts.frame_keys or tuple(f"frame_{i:04d}" for i in range(facts.frames))
-        if len(keys) != facts.frames:
-            raise BadInputError(f"{len(keys)} frame keys for {facts.frames} frames", facts.path)
-        problems_json = json.dumps([p.to_dict() for p in problems])
-        labels_json = json.dumps(list(labels))
         with self._transaction() as connection:
-            row = connection.execute("SELECT * FROM cases WHERE name = ?", (name,)).fetchone()
-            created = row is None
-            now = _now()
-            if created:
-                used = thresholds or Thresholds()
-                cursor = connection.execute(
-                    "INSERT INTO cases (name, sequence_path, a_dir, b_dir, annotator_a, annotator_b, frames, height, width, "
-                    "pixel_spacing_mm, spacing_source, frame_time_ms, thresholds, labels, problems, created_at, updated_at) "
-                    "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-                    (
-                        name, facts.path, a_dir, b_dir, annotator_a, annotator_b, facts.frames, facts.height, facts.width,
-                        facts.pixel_spacing_mm, facts.spacing_source, facts.frame_time_ms, json.dumps(used.to_dict()),
-                        labels_json, problems_json, now, now,
-                    ),
-                )
-                case_id = cursor.lastrowid
-                connection.executemany(
-                    "INSERT INTO frames (case_id, frame, frame_key) VALUES (?, ?, ?)",
-                    [(case_id, i, keys[i]) for i in range(facts.frames)],
-                )
-            else:
-                case_id = row["id"]
-                if row["frames"] != facts.frames or (row["height"], row["width"]) != (facts.height, facts.width):
-                    raise BadInputError(
-                        f"case {name!r} has {row['frames']} frames of {row['width']}x{row['height']}, this sequence "
-                        f"{facts.frames} of {facts.width}x{facts.height}; import it under another name",
-                        facts.path,
-                    )
-                used = thresholds or Thresholds.from_options(json.loads(row["thresholds"]))
-                self._update_case(connection, row, who, dict(
-                    sequence_path=facts.path, a_dir=a_dir, b_dir=b_dir, annotator_a=annotator_a, annotator_b=annotator_b,
-                    pixel_spacing_mm=facts.pixel_spacing_mm, spacing_source=facts.spacing_source,
-                    frame_time_ms=facts.frame_time_ms, thresholds=json.dumps(used.to_dict()), labels=labels_json,
-                    problems=problems_json,
-                ))
-            result = ImportResult(
-                case=name, created=created, frames=facts.frames, pixel_spacing_mm=facts.pixel_spacing_mm,
-                thresholds=used, problems=list(problems),
+            result = import_into(
+                connection, name, facts, readings_a, readings_b, a_dir=a_dir, b_dir=b_dir, problems=problems,
+                thresholds=thresholds, labels=labels, annotator_a=annotator_a, annotator_b=annotator_b,
+                who=imported_by or default_user(),
             )
-            frame_rows = connection.execute(
-                "SELECT id, frame, frame_key FROM frames WHERE case_id = ? ORDER BY frame", (case_id,)
-            ).fetchall()
-            for frame_row in frame_rows:
-                if frame_row["frame_key"] != keys[frame_row["frame"]]:
-                    connection.execute("UPDATE frames SET frame_key = ? WHERE id = ?", (keys[frame_row["frame"]], frame_row["id"]))
-                self._import_frame(connection, name, frame_row, readings_a, readings_b, who, result, now)
-            if created:
-                self._audit(connection, who, "import_case", name, None, None, {
-                    "sequence_path": facts.path, "a_dir": a_dir, "b_dir": b_dir, "frames": facts.frames,
-                    "readings": result.readings_added, "thresholds": used.to_dict(),
-                })
-            elif result.changed:
-                self._audit(connection, who, "reimport_case", name, None, None, {
-                    "readings_added": result.readings_added, "readings_updated": result.readings_updated,
-                    "readings_removed": result.readings_removed, "needs_rereview": result.needs_rereview,
-                })
         result.summary = summarize(self._comparisons(name))
         return result
 
-    def _update_case(self, connection, row, who: str, values: dict) -> None:
-        changed = {key: value for key, value in values.items() if row[key] != value}
-        if not changed:
-            return
-        assignments = ", ".join(f"{key} = ?" for key in changed)
-        connection.execute(f"UPDATE cases SET {assignments}, updated_at = ? WHERE id = ?", (*changed.values(), _now(), row["id"]))
-        if set(changed) - {"problems"}:
-            self._audit(connection, who, "update_case", row["name"], None,
-                        {key: row[key] for key in changed if key != "problems"},
-                        {key: value for key, value in changed.items() if key != "problems"})
-
-    def _import_frame(self, connection, case: str, frame_row, readings_a, readings_b, who, result: ImportResult, now) -> None:
-        frame_id, frame = frame_row["id"], frame_row["frame"]
-        before, after = {}, {}
-        for source, readings in zip(ANNOTATORS, (readings_a, readings_b)):
-            new = readings.get(frame)
-            current = connection.execute(
-                "SELECT * FROM readings WHERE frame_id = ? AND source = ? AND superseded_at IS NULL", (frame_id, source)
-            ).fetchone()
-            new_record = None if new is None else {
-                "file": new.file, "checksum": new.checksum, "boxes": [b.as_list() for b in new.boxes], "flags": list(new.flags),
-            }
-            old_record = None if current is None else _reading_record(current)
-            if new_record == old_record:
-                continue
-            if current is not None:
-                connection.execute("UPDATE readings SET superseded_at = ? WHERE id = ?", (now, current["id"]))
-            if new is not None:
-                connection.execute(
-                    "INSERT INTO readings (frame_id, source, file, checksum, boxes, flags, created_at) VALUES (?, ?, ?, ?, ?, ?, ?)",
-                    (frame_id, source, new.file, new.checksum, _boxes_json(new.boxes), json.dumps(list(new.flags)), now),
-                )
-            if current is None:
-                result.readings_added += 1
-            elif new is None:
-                result.readings_removed += 1
-            else:
-                result.readings_updated += 1
-            before[source], after[source] = old_record, new_record
-        if not after:
-            return
-        connection.execute("UPDATE frames SET revision = revision + 1 WHERE id = ?", (frame_id,))
-        if not result.created:
-            result.changed_frames.append(frame)
-            decision = self._current_decision(connection, frame_id)
-            stale = decision is not None and json.loads(decision["basis"]) != self._basis(connection, frame_id)
-            if stale:
-                result.needs_rereview.append(frame)
-            self._audit(connection, who, "reading_changed", case, frame, before, dict(after, needs_rereview=stale))
-
     # --- reading the state --------------------------------------------------------
-    @staticmethod
-    def _current_decision(connection, frame_id: int):
-        return connection.execute(
-            "SELECT * FROM decisions WHERE frame_id = ? AND undone_at IS NULL ORDER BY id DESC LIMIT 1", (frame_id,)
-        ).fetchone()
-
-    @staticmethod
-    def _basis(connection, frame_id: int) -> dict:
-        """Checksums of the current annotator readings: what a decision is based on."""
-        basis = {source: None for source in ANNOTATORS}
-        for row in connection.execute(
-            "SELECT source, checksum FROM readings WHERE frame_id = ? AND source IN ('annotator_a', 'annotator_b') "
-            "AND superseded_at IS NULL",
-            (frame_id,),
-        ):
-            basis[row["source"]] = row["checksum"]
-        return basis
-
     @staticmethod
     def _reading_from_row(row, frame: int) -> Reading:
         return Reading(
@@ -541,7 +298,7 @@ class Workspace:
             height=case_row["height"],
             width=case_row["width"],
             pixel_spacing_mm=case_row["pixel_spacing_mm"],
-            extra_flags=_problem_flags(case_row["problems"], case_row["frames"]).get(frame, ()),
+            extra_flags=problem_flags(case_row["problems"], case_row["frames"]).get(frame, ()),
         )
 
     def _state(self, case_row, thresholds: Thresholds, frame_row, readings: dict, decision) -> FrameState:
@@ -588,7 +345,7 @@ class Workspace:
         ordered = order_flags(flags)
         return FrameState(
             status=decision["status"],
-            box=_box_from_json(decision["box"]),
+            box=box_from_json(decision["box"]),
             flags=ordered,
             # A decision settles the frame's flags until the readings change under it.
             severity=severity(ordered, distance, limit) if stale else 0.0,
@@ -687,12 +444,12 @@ class Workspace:
             frame_id = connection.execute(
                 "SELECT id FROM frames WHERE case_id = ? AND frame = ?", (case_row["id"], frame)
             ).fetchone()["id"]
-            now = _now()
+            stamp = now()
             reading_id = None
             if action == DRAW:
                 reading_id = connection.execute(
                     "INSERT INTO readings (frame_id, source, boxes, reviewer, created_at) VALUES (?, 'reviewer', ?, ?, ?)",
-                    (frame_id, _boxes_json([outcome.box]), reviewer, now),
+                    (frame_id, boxes_json([outcome.box]), reviewer, stamp),
                 ).lastrowid
             elif action == ACCEPT_PROPOSAL:
                 reading_id = connection.execute(
@@ -709,13 +466,13 @@ class Workspace:
                 "INSERT INTO decisions (frame_id, reviewer, action, status, box, visible, source, reason, reading_id, basis, "
                 "created_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
                 (
-                    frame_id, reviewer, action, outcome.status, _box_json(outcome.box), int(outcome.visible), outcome.source,
-                    reason, reading_id, json.dumps(self._basis(connection, frame_id)), now,
+                    frame_id, reviewer, action, outcome.status, box_json(outcome.box), int(outcome.visible), outcome.source,
+                    reason, reading_id, json.dumps(reading_basis(connection, frame_id)), stamp,
                 ),
             ).lastrowid
             connection.execute("UPDATE frames SET revision = revision + 1 WHERE id = ?", (frame_id,))
             new_state = self._frame_state_in(connection, case, frame)
-            self._audit(connection, reviewer, "decide", case, frame, self._state_record(state),
+            write_audit(connection, reviewer, "decide", case, frame, self._state_record(state),
                         dict(self._state_record(new_state), action=action, reason=reason))
         return new_state
 
@@ -740,7 +497,7 @@ class Workspace:
             if decision is None:
                 return None
             frame = decision["frame"]
-            current = self._current_decision(connection, decision["frame_id"])
+            current = current_decision(connection, decision["frame_id"])
             if current["id"] != decision["id"]:
                 raise ConflictError(
                     f"frame {frame} was decided again by {current['reviewer']} after your decision; undo there is theirs",
@@ -751,10 +508,10 @@ class Workspace:
             sequence = connection.execute("SELECT COALESCE(MAX(undo_seq), 0) + 1 FROM decisions").fetchone()[0]
             connection.execute(
                 "UPDATE decisions SET undone_at = ?, undo_seq = ?, undo_revision = ? WHERE id = ?",
-                (_now(), sequence, before.revision + 1, decision["id"]),
+                (now(), sequence, before.revision + 1, decision["id"]),
             )
             after = self._frame_state_in(connection, case, frame)
-            self._audit(connection, reviewer, "undo", case, frame, self._state_record(before),
+            write_audit(connection, reviewer, "undo", case, frame, self._state_record(before),
                         dict(self._state_record(after), undone_decision=decision["id"]))
         return after
 
@@ -776,7 +533,7 @@ class Workspace:
             frame = decision["frame"]
             if decision["revision"] != decision["undo_revision"]:
                 connection.execute("UPDATE decisions SET redo_closed = 1 WHERE id = ?", (decision["id"],))
-                self._audit(connection, reviewer, "redo_refused", case, frame, None, {"decision": decision["id"]})
+                write_audit(connection, reviewer, "redo_refused", case, frame, None, {"decision": decision["id"]})
                 # Commit the closed redo chain, then tell the reviewer.
                 conflict = ConflictError(f"frame {frame} changed since your undo; decide it again", f"case {case}")
             else:
@@ -785,7 +542,7 @@ class Workspace:
                 connection.execute("UPDATE decisions SET undone_at = NULL, undo_seq = NULL WHERE id = ?", (decision["id"],))
                 connection.execute("UPDATE frames SET revision = revision + 1 WHERE id = ?", (decision["frame_id"],))
                 after = self._frame_state_in(connection, case, frame)
-                self._audit(connection, reviewer, "redo", case, frame, self._state_record(before),
+                write_audit(connection, reviewer, "redo", case, frame, self._state_record(before),
                             dict(self._state_record(after), redone_decision=decision["id"]))
         if conflict is not None:
             raise conflict
@@ -807,7 +564,7 @@ class Workspace:
                 row["frame"]: row["id"]
                 for row in connection.execute("SELECT id, frame FROM frames WHERE case_id = ?", (case_row["id"],))
             }
-            now = _now()
+            stamp = now()
             for item in proposals:
                 frame, box, confidence, flags = item
                 if frame not in frame_ids:
@@ -831,17 +588,17 @@ class Workspace:
                     }
                     if old == record:
                         continue
-                    connection.execute("UPDATE readings SET superseded_at = ? WHERE id = ?", (now, current["id"]))
+                    connection.execute("UPDATE readings SET superseded_at = ? WHERE id = ?", (stamp, current["id"]))
                 connection.execute(
                     "INSERT INTO readings (frame_id, source, boxes, flags, model_version, confidence, created_at) "
                     "VALUES (?, 'tracker', ?, ?, ?, ?, ?)",
                     (frame_ids[frame], json.dumps(record["boxes"]), json.dumps(record["flags"]), model_version,
-                     record["confidence"], now),
+                     record["confidence"], stamp),
                 )
                 connection.execute("UPDATE frames SET revision = revision + 1 WHERE id = ?", (frame_ids[frame],))
                 stored += 1
             if stored:
-                self._audit(connection, model_version, "store_proposals", case, None, None,
+                write_audit(connection, model_version, "store_proposals", case, None, None,
                             {"model_version": model_version, "frames": stored})
         return stored
 
