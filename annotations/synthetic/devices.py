@@ -69,7 +69,8 @@ class InsertionSchedule:
         while frame < frames:
             action = rng.choice(["advance", "pause", "retract"], p=[0.45, 0.35, 0.2])
             duration = int(rng.integers(4, 25))
-            speed = {"advance": rng.uniform(8, 40), "pause": 0.0, "retract": -rng.uniform(8, 30)}[action] * scale
+            # Advancing at 4-24 mm/s, like the catheter of the Ambrosini run (~5 px/frame at 512 px).
+            speed = {"advance": rng.uniform(15, 80), "pause": 0.0, "retract": -rng.uniform(15, 60)}[action] * scale
             for _ in range(duration):
                 if frame >= frames:
                     break

@@ -60,7 +60,7 @@ class MotionModel:
         loop_size = rng.uniform(0.15, 0.4) * amplitude
         loop = (-translation[1] / amplitude * loop_size, translation[0] / amplitude * loop_size)
         breath_period_s = rng.uniform(3.5, 6.0)
-        breath_amplitude = rng.uniform(4.0, 14.0) * scale
+        breath_amplitude = rng.uniform(8.0, 26.0) * scale
         breath_direction = rng.uniform(np.pi * 0.35, np.pi * 0.65)  # mostly cranio-caudal
         breath = breath_amplitude * (0.5 - 0.5 * np.cos(2 * np.pi * seconds / breath_period_s + rng.uniform(0, 6.3)))
         respiration = np.stack([breath * np.cos(breath_direction), breath * np.sin(breath_direction)], axis=1)
