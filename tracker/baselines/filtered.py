@@ -40,6 +40,7 @@ TURN_RATE_STD = 0.15  # rad per frame per frame
 # A heartbeat lasts at least ~10 frames at 15 fps: no loop turns faster than 2 pi / 10.
 MAX_TURN_RATE = 0.6  # rad per frame
 VELOCITY_DAMPING = 0.5  # particle filter, per frame
+COAST_DAMPING = 0.5  # Kalman family, per frame without a usable match
 
 
 def measurement_variance(score: float) -> float:
@@ -50,6 +51,8 @@ def measurement_variance(score: float) -> float:
 
 class FilteredNCCTracker(Tracker):
     """Predict with a filter, measure with NCC around the prediction, correct."""
+
+    _velocity: list[int] = []  # where the velocity sits in the filter's state
 
     def __init__(self, search_radius: int = DEFAULT_SEARCH_RADIUS, context: int = DEFAULT_CONTEXT,
                  weights: str | None = None, device: str = "cpu"):
@@ -70,6 +73,13 @@ class FilteredNCCTracker(Tracker):
         match = self._matcher.match(frame, predicted, self._radius_around(predicted))
         self._observe(match)
         center = self._estimate()
+        height, width = frame.shape[:2]
+        inside = (float(np.clip(center[0], 0.0, width)), float(np.clip(center[1], 0.0, height)))
+        if inside != center:
+            # A filter coasting on its velocity must not fly out of the image: start it
+            # again, at rest, where it left.
+            self._start(*inside)
+            center = inside
         return Box.from_center(*center, *self._size), confidence_from_score(self._score_of(match, center))
 
     def _radius_around(self, predicted: tuple[float, float]) -> int:
@@ -78,6 +88,12 @@ class FilteredNCCTracker(Tracker):
     def _observe(self, match: Match) -> None:
         if match.score >= MEASUREMENT_GATE:
             self._correct(np.array(match.center), measurement_variance(match.score))
+        else:
+            self._coast()
+
+    def _coast(self) -> None:
+        """No usable match this frame: slow the filter down (tips swing back, they do not fly on)."""
+        self._filter.x[self._velocity] *= COAST_DAMPING
 
     def _score_of(self, match: Match, center: tuple[float, float]) -> float:
         """How well the template matches where we report the tip (the peak, for the Kalman family)."""
@@ -100,6 +116,7 @@ class FilteredNCCTracker(Tracker):
 # --- constant velocity, linear Kalman filter ----------------------------------------
 class KalmanNCCTracker(FilteredNCCTracker):
     name = "ncc+kalman"
+    _velocity = [1, 3]  # state [x, vx, y, vy]
 
     def _start(self, x: float, y: float) -> None:
         kf = KalmanFilter(dim_x=4, dim_z=2)  # state [x, vx, y, vy]
@@ -207,6 +224,7 @@ class _TurnEKF(ExtendedKalmanFilter):
 
 class EKFNCCTracker(FilteredNCCTracker):
     name = "ncc+ekf"
+    _velocity = [2, 3]  # state [x, y, vx, vy, omega]
 
     def _start(self, x: float, y: float) -> None:
         ekf = _TurnEKF(dim_x=5, dim_z=2)
@@ -230,6 +248,7 @@ class EKFNCCTracker(FilteredNCCTracker):
 
 class UKFNCCTracker(FilteredNCCTracker):
     name = "ncc+ukf"
+    _velocity = [2, 3]  # state [x, y, vx, vy, omega]
 
     def _start(self, x: float, y: float) -> None:
         points = MerweScaledSigmaPoints(n=5, alpha=0.3, beta=2.0, kappa=0.0)
