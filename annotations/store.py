@@ -53,7 +53,7 @@ from annotations.readings import Problem, Reading
 from annotations.reconciled import FrameLabel, ReconciledCase
 from annotations.schema import DATABASE_NAME, connect, migrate
 from annotations.store_import import import_into
-from annotations.store_records import (  # noqa: F401 - re-exported: the store's public records
+from annotations.store_records import (
     AuditEntry,
     CaseInfo,
     FrameState,
@@ -248,7 +248,7 @@ class Workspace:
                 thresholds=thresholds, labels=labels, annotator_a=annotator_a, annotator_b=annotator_b,
                 who=imported_by or default_user(),
             )
-        result.summary = summarize(self._comparisons(name))
+        result.summary = summarize(self.comparisons(name))
         return result
 
     # --- reading the state --------------------------------------------------------
@@ -379,7 +379,7 @@ class Workspace:
         states = [state for state in self.frame_states(case) if state.severity > 0]
         return sorted(states, key=lambda state: (-state.severity, state.frame))
 
-    def _comparisons(self, case: str) -> list[FrameComparison]:
+    def comparisons(self, case: str) -> list[FrameComparison]:
         """The protocol's verdicts, ignoring review (what ``reconcile`` would say)."""
         with self._reading() as connection:
             case_row = self._case_row(connection, case)
@@ -388,9 +388,6 @@ class Workspace:
             for frame_row, readings, _ in self._frame_rows(connection, case_row):
                 result.append(self._compare(case_row, thresholds, frame_row["frame"], readings))
             return result
-
-    def comparisons(self, case: str) -> list[FrameComparison]:
-        return self._comparisons(case)
 
     # --- review -------------------------------------------------------------------
     @staticmethod
