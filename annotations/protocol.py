@@ -23,8 +23,10 @@ Severity orders a review queue: the sum of the weights of a frame's flags
 (``FLAG_WEIGHTS``), plus up to 10 for how far apart two disagreeing readings are
 (``10 * min(1, distance / (4 * max_center))``). So a disagreement (100+) comes
 before a re-review of a changed decision (90), before a single reader (60), before
-tracker doubts (40-50), before file-quality flags (10-30). Frames whose flags have
-all been settled by a reviewer get severity 0, except ``needs_rereview``.
+tracker doubts (40-50), before file-quality flags (20-30), before frames nobody read
+(10); flags add up, so one reader's box against the other's explicit "no tip"
+(disagreement + single_reader) comes first of all. Frames whose flags have all been
+settled by a reviewer get severity 0, except ``needs_rereview``.
 """
 
 from __future__ import annotations
