@@ -595,7 +595,7 @@ class Workspace:
                 connection.execute("UPDATE frames SET revision = revision + 1 WHERE id = ?", (frame_ids[frame],))
                 stored += 1
             if stored:
-                write_audit(connection, model_version, "store_proposals", case, None, None,
+                write_audit(connection, f"tracker {model_version}", "store_proposals", case, None, None,
                             {"model_version": model_version, "frames": stored})
         return stored
 
