@@ -151,6 +151,10 @@ def markdown_table(report: dict) -> str:
     scored = sum(s["scored"] for s in report["sequences"])
     notes = (f"\n{len(report['sequences'])} sequence(s), {scored} scored frame(s) (tip visible, after the init frame); "
              f"failure = centre error > {report['failure_px']:g} px; init on the first frame's true box, no re-init.\n")
+    versions = ", ".join(f"{name} = {entry['model_version']}" for name, entry in report["trackers"].items()
+                         if entry.get("model_version") and entry["model_version"] != name)
+    if versions:
+        notes += f"Model versions: {versions}.\n"
     return "\n".join(rows) + "\n" + notes
 
 
