@@ -23,7 +23,13 @@ class ReviewPage:
     def text_field(self, label: str):
         # viser's text fields are labelled by a <label> in a sibling cell, not by aria.
         row = self.page.locator("div.mantine-Flex-root", has=self.page.locator(f"label:text-is('{label}')"))
-        return row.locator("input, textarea").first
+        return row.locator("input:not([type=hidden]), textarea").first
+
+    def go_to_frame(self, frame: int) -> None:
+        """Type the frame number into the box beside the frame slider."""
+        field = self.text_field("Frame")
+        field.fill(str(frame))
+        field.press("Enter")
 
     def expect_text(self, text: str, timeout: float = 60_000) -> None:
         self.page.get_by_text(text, exact=False).first.wait_for(timeout=timeout)
