@@ -153,4 +153,4 @@ def draw_catheter(canvas: np.ndarray, points: np.ndarray, width: float, wall_den
     canvas[:] = 0
     _polyline(canvas, points, width * 0.5)
     lumen = canvas.astype(np.float32) / 255.0
-    return outer * wall_density + lumen * (lumen_contrast - 0.35 * wall_density)
+    return outer * wall_density + lumen * (lumen_contrast - 0.2 * wall_density)

@@ -34,8 +34,8 @@ class Exposure:
     def random(cls, rng: np.random.Generator, look: str, frames: int, size: int) -> "Exposure":
         scale = size / 512.0
         low = set()
-        for _ in range(int(rng.integers(0, 4))):  # a few bursts of under-exposed frames
-            start, length = int(rng.integers(0, frames)), int(rng.integers(1, 5))
+        for _ in range(int(rng.integers(0, 3))):  # a few bursts of under-exposed frames
+            start, length = int(rng.integers(0, frames)), int(rng.integers(1, 4))
             low.update(range(start, min(frames, start + length)))
         if look == "dsa":
             gain, offset = rng.uniform(70, 110), rng.uniform(100, 165)

@@ -72,19 +72,30 @@ def _grow(rng: np.random.Generator, start: np.ndarray, heading: float, radius: f
     radii = [radius]
     turn_rate = 0.0
     wiggle_phase = rng.uniform(0, 2 * np.pi)
+    wiggle_rate = rng.uniform(0.45, 0.9)
     for k in range(1, count):
         # Vessels wrap round the heart (a steady curl); thin distal ones are also tortuous.
         thin = 1.0 / max(radius / scale, 0.6)
         turn_rate = 0.85 * turn_rate + rng.normal(0.0, 0.006 + 0.012 * thin) + curl * 0.0015
-        wiggle = 0.09 * max(thin - 0.5, 0.0) ** 1.5 * np.sin(wiggle_phase + k * 0.6)
+        wiggle = 0.09 * max(thin - 0.5, 0.0) ** 1.5 * np.sin(wiggle_phase + k * wiggle_rate)
         heading += turn_rate + wiggle
         point = points[-1] + step * np.array([np.cos(heading), np.sin(heading)])
         if not (low <= point[0] <= high and low <= point[1] <= high):
             break
         points.append(point)
-        radius = max(0.5 * scale, radius * (1.0 - 1.0 / count))
+        radius = max(0.8 * scale, radius * (1.0 - 1.0 / count))
         radii.append(radius)
-    return np.asarray(points, dtype=np.float32), np.asarray(radii, dtype=np.float32)
+    radii = np.asarray(radii, dtype=np.float32)
+    # Real lumens are not smooth tubes: slow calibre changes and, now and then, a stenosis.
+    if len(radii) > 8:
+        calibre = np.cumsum(rng.normal(0, 1, len(radii)))
+        calibre = np.convolve(calibre - calibre.mean(), np.ones(9) / 9, mode="same")
+        radii = radii * (1.0 + 0.1 * calibre / (np.abs(calibre).max() + 1e-6))
+        if rng.uniform() < 0.25:
+            centre, width = rng.uniform(0.2, 0.8) * len(radii), rng.uniform(2, 5)
+            dip = np.exp(-0.5 * ((np.arange(len(radii)) - centre) / width) ** 2)
+            radii = radii * (1.0 - rng.uniform(0.3, 0.6) * dip)
+    return np.asarray(points, dtype=np.float32), np.maximum(radii, 0.4 * scale).astype(np.float32)
 
 
 def grow_tree(rng: np.random.Generator, size: int, ostium: tuple[float, float],
@@ -115,7 +126,7 @@ def grow_tree(rng: np.random.Generator, size: int, ostium: tuple[float, float],
         segments.append(Segment(points, radii, distance, parent, depth))
         if parent is not None:
             segments[parent].children.append(index)
-        if depth >= 3 or len(segments) > 60:
+        if depth >= 4 or len(segments) > 110:
             continue
         # Side branches leave at acute angles, alternating sides, spaced along the vessel.
         position = int(rng.integers(6, 15))
@@ -123,8 +134,8 @@ def grow_tree(rng: np.random.Generator, size: int, ostium: tuple[float, float],
         while position < len(points) - 6:
             direction = points[position + 1] - points[position - 1]
             local_heading = float(np.arctan2(direction[1], direction[0]))
-            branch_radius = float(radii[position]) * rng.uniform(0.4, 0.75)
-            if branch_radius >= 0.5 * scale:
+            branch_radius = max(float(radii[position]) * rng.uniform(0.4, 0.75), 0.8 * scale)
+            if branch_radius >= 0.8 * scale:
                 pending.append((points[position], local_heading + side * rng.uniform(0.5, 1.1), branch_radius,
                                 float(length * rng.uniform(0.3, 0.6)), index, depth + 1, float(distance[position])))
             side = -side

@@ -171,6 +171,17 @@ def test_dicom_reads_back_with_frames_spacing_and_identifiers(written_case):
     assert pydicom.dcmread(again / "run.dcm").SOPInstanceUID == ds.SOPInstanceUID  # seeded UIDs
 
 
+def test_sequence_loader_reads_the_calibration(written_case):
+    from annotations.sequence import open_sequence
+
+    case, out = written_case
+    with open_sequence(out / "run.dcm") as sequence:
+        assert len(sequence) == 40 and sequence.modality == "XA"
+        assert sequence.pixel_spacing_mm == pytest.approx(case.pixel_spacing_mm, rel=1e-4)
+        assert "EstimatedRadiographicMagnificationFactor" in sequence.spacing_source
+        assert np.array_equal(sequence.frame(7), case.frames[7])
+
+
 def test_labelme_files_load_with_labelme_and_match_the_recorded_events(written_case):
     case, out = written_case
     truth = json.loads((out / "ground_truth.json").read_text())
