@@ -63,3 +63,19 @@ def test_bench_bad_options_exit_2(tiny_dataset, tmp_path, capsys, options, messa
 def test_bench_without_ground_truth_exits_2(tmp_path, capsys):
     assert main(["bench", str(tmp_path), "--trackers", "ncc", "--out", str(tmp_path / "b")]) == 2
     assert "no sequence with ground truth" in capsys.readouterr().err
+
+
+def test_bench_reads_the_got10k_export_of_a_workspace(tiny_dataset, tmp_path, capsys):
+    case = tiny_dataset / "case_000"
+    workspace, export, out = tmp_path / "ws", tmp_path / "got10k", tmp_path / "bench"
+    assert main(["import", str(workspace), "--sequence", str(case / "run.dcm"), "--a", str(case / "annotator_a"),
+                 "--b", str(case / "annotator_b"), "--case", "c0"]) == 0
+    assert main(["export", str(workspace), "--format", "got10k", "--out", str(export)]) == 0
+    assert main(["bench", str(export), "--trackers", "ncc", "--out", str(out)]) == 0
+    report = json.loads((out / "bench.json").read_text(encoding="utf-8"))
+    (sequence,) = report["sequences"]
+    assert sequence["name"].endswith("c0") and sequence["frames"] == 8
+    truth = json.loads((case / "ground_truth.json").read_text())
+    assert sequence["pixel_spacing_mm"] == pytest.approx(truth["pixel_spacing_mm"], abs=1e-4)
+    # Only double-confirmed frames carry a box in the export: those are the ones scored.
+    assert 0 < report["trackers"]["ncc"]["frames_scored"] <= 7
