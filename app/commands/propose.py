@@ -55,8 +55,10 @@ def anchors_of(states) -> dict:
 
 def run(args: argparse.Namespace) -> int:
     settings = PropagationSettings(args.low_confidence, args.forward_backward_px, args.deviation_px)
-    make_tracker = lambda: build_checked_tracker(args.tracker, args.weights, args.device)  # noqa: E731
-    model_version = make_tracker().model_version
+    # One tracker serves every run: ``init`` starts it afresh, and the weights load once.
+    tracker = build_checked_tracker(args.tracker, args.weights, args.device)
+    make_tracker = lambda: tracker  # noqa: E731
+    model_version = tracker.model_version
     with Workspace.open(args.workspace) as workspace:
         cases = [workspace.case(args.case)] if args.case else workspace.cases()
         for case in cases:
