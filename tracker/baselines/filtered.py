@@ -4,7 +4,8 @@ In every fused tracker the filter predicts where the tip will be, NCC searches
 around that prediction, and the NCC peak (when its score passes a gate) updates the
 filter; the reported box is centred on the filter's posterior. A poor match is
 given a large measurement variance, and one below the gate is not used at all, so
-the filter coasts on its motion model through a frame where the tip is hidden.
+the filter coasts on its motion model through a frame where the tip is hidden (with
+its velocity halved per such frame), and it never leaves the image.
 
 Motion models (time unit: one frame, distances in px):
 - ``ncc+kalman``: constant velocity, linear Kalman filter.
@@ -14,7 +15,7 @@ Motion models (time unit: one frame, distances in px):
   than a straight line.
 - ``ncc+ukf``: the same coordinated turn, propagated through Merwe scaled sigma
   points instead of a Jacobian.
-- ``ncc+particle``: constant velocity particles weighted by the NCC score at their
+- ``ncc+particle``: damped-velocity particles weighted by the NCC score at their
   position, systematic resampling when the effective sample size falls.
 """
 
