@@ -91,6 +91,17 @@ def test_tip_motion_is_that_of_a_coronary_run():
     assert max(maxima) >= 15.0 and max(maxima) <= 45.0
 
 
+def test_tip_motion_beats_with_the_heart():
+    """The tip's velocity spectrum peaks at the heart rate (1-1.3 Hz), not at breathing."""
+    for seed in range(4):
+        scene = build_scene(seed, 90, 512, frame_time_ms=66.7)
+        velocity = np.diff(scene.tip_trajectory(), axis=0)
+        power = sum(np.abs(np.fft.rfft(velocity[:, k] * np.hanning(len(velocity)))) ** 2 for k in range(2))
+        frequencies = np.fft.rfftfreq(len(velocity), d=0.0667)
+        peak = frequencies[1 + int(np.argmax(power[1:]))]
+        assert 0.8 <= peak <= 1.5, (seed, peak)
+
+
 def test_rendered_tip_follows_the_scene_trajectory():
     case = generate_case(7, frames=6, size=256, frame_time_ms=66.7)
     scene = build_scene(7, 6, 256, frame_time_ms=66.7)
