@@ -1,0 +1,94 @@
+"""Server-side step time of the review UI: ``python -m app.ui.bench``.
+
+Builds synthetic runs of each size, serves them, connects one headless Chromium
+(so that every message really goes out), and times ``ClientSession.go_to`` for the
+next frame: store read, frame from the encode-ahead cache (or encoded on demand),
+image, boxes, inset, timeline and header queued for the browser. Prints a table of
+p50/p95 per size for stepping at the run's frame rate (frames encoded ahead) and
+for stepping with the cache disabled (every frame encoded on demand).
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+CHROMIUM_ARGS = [
+    "--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage", "--use-gl=angle",
+    "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+]
+
+
+def percentile(values: list[float], q: float) -> float:
+    ordered = sorted(values)
+    index = min(len(ordered) - 1, max(0, round(q / 100 * (len(ordered) - 1))))
+    return ordered[index]
+
+
+def time_steps(session, frames: int, pace_s: float) -> list[float]:
+    timings = []
+    session.go_to(0)
+    for frame in range(1, frames):
+        started = time.perf_counter()
+        session.go_to(frame)
+        timings.append((time.perf_counter() - started) * 1000.0)
+        time.sleep(pace_s)
+    return timings
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m app.ui.bench", description=__doc__.splitlines()[0])
+    parser.add_argument("--sizes", type=int, nargs="+", default=[512, 1024], help="frame sizes in px (default 512 1024)")
+    parser.add_argument("--frames", type=int, default=40, help="frames per run (default 40)")
+    parser.add_argument("--pace-ms", type=float, default=66.7, help="time between steps in ms (default 66.7: 15 fps)")
+    parser.add_argument("--chromium", default="/usr/bin/chromium", help="browser to connect (default /usr/bin/chromium)")
+    args = parser.parse_args(argv)
+
+    from playwright.sync_api import sync_playwright
+
+    from annotations.store import Workspace
+    from annotations.synthetic import generate_dataset
+    from app.ui.server import ReviewApp
+
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="tiptrack-bench-") as tmp, sync_playwright() as playwright:
+        browser = playwright.chromium.launch(executable_path=args.chromium, args=CHROMIUM_ARGS)
+        for size in args.sizes:
+            folder = Path(tmp) / f"ws{size}"
+            index = generate_dataset(folder / "sources", cases=1, frames=args.frames, seed=size, size=size)
+            case_dir = folder / "sources" / index["cases"][0]["path"]
+            with Workspace.open(folder, create=True) as workspace:
+                workspace.import_case("bench", case_dir / "run.dcm", case_dir / "annotator_a", case_dir / "annotator_b")
+            app = ReviewApp(folder, host="127.0.0.1", port=0)
+            try:
+                page = browser.new_page(viewport={"width": 1280, "height": 800})
+                page.goto(app.url)
+                page.get_by_role("button", name="Start review", exact=True).wait_for(timeout=60_000)
+                row = page.locator("div.mantine-Flex-root", has=page.locator("label:text-is('Reviewer name')"))
+                row.locator("input:not([type=hidden])").first.fill("bench")
+                page.get_by_role("button", name="Start review", exact=True).click()
+                page.get_by_role("button", name="Accept A", exact=True).wait_for(timeout=60_000)
+                session = next(s for s in app.sessions.values() if s.state is not None)
+                ahead = time_steps(session, args.frames, args.pace_ms / 1000.0)
+                source = app.frames("bench")
+                source.ahead = source.behind = 0
+                source._jpeg = type(source._jpeg)(0)  # no cache: every step encodes its frame
+                on_demand = time_steps(session, args.frames, args.pace_ms / 1000.0)
+                page.close()
+            finally:
+                app.stop()
+            for mode, values in (("encoded ahead", ahead), ("on demand", on_demand)):
+                rows.append((size, mode, len(values), statistics.median(values), percentile(values, 95), max(values)))
+        browser.close()
+
+    print(f"{'size':>6}  {'frames':<14} {'steps':>5}  {'p50 ms':>7}  {'p95 ms':>7}  {'max ms':>7}")
+    for size, mode, count, p50, p95, worst in rows:
+        print(f"{size:>6}  {mode:<14} {count:>5}  {p50:>7.2f}  {p95:>7.2f}  {worst:>7.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

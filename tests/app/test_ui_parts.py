@@ -1,0 +1,151 @@
+"""The review UI's parts that need no browser: pointer mapping, access, frames, timeline, flagged walk."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+
+from annotations.boxes import Box
+from annotations.errors import BadInputError
+from app.ui.actions import FlaggedCursor
+from app.ui.frame_view import _edited_box, render_inset
+from app.ui.frames import FrameSource, window_level_lut
+from app.ui.pointer import POINTER_OFFSET_CSS_PX, CameraPose, fit_view, image_to_screen, is_straight, screen_to_image
+from app.ui.server import access_token, is_loopback
+from app.ui.timeline import STATUS_COLORS, render_timeline
+
+
+def pose_for(frame_size=(512, 512), canvas=(1280, 800)) -> CameraPose:
+    view = fit_view(*frame_size, *canvas, panel_width=360)
+    return CameraPose(position=view.position, wxyz=(1.0, 0.0, 0.0, 0.0), fov=view.fov,
+                      canvas_width=canvas[0], canvas_height=canvas[1])
+
+
+def test_fitted_view_shows_the_whole_frame_left_of_the_panel():
+    pose = pose_for()
+    left, top = image_to_screen(pose, 0, 0)
+    right, bottom = image_to_screen(pose, 512, 512)
+    assert 0 <= left < right <= 1280 - 360 and 0 <= top < bottom <= 800
+    assert right - left == pytest.approx(bottom - top)  # square pixels, no stretch
+    assert (left + right) / 2 == pytest.approx((1280 - 360) / 2)
+
+
+@pytest.mark.parametrize("point", [(0.0, 0.0), (100.25, 37.5), (511.9, 300.0)])
+def test_pointer_mapping_inverts_the_projection_and_takes_off_the_half_pixel(point):
+    pose = pose_for()
+    css_x, css_y = image_to_screen(pose, *point)
+    reported = ((css_x + POINTER_OFFSET_CSS_PX) / pose.canvas_width, (css_y + POINTER_OFFSET_CSS_PX) / pose.canvas_height)
+    assert screen_to_image(pose, *reported) == pytest.approx(point, abs=1e-6)
+    unshifted = screen_to_image(pose, css_x / pose.canvas_width, css_y / pose.canvas_height, reported=False)
+    assert unshifted == pytest.approx(point, abs=1e-6)
+
+
+def test_pointer_mapping_of_a_panned_and_zoomed_camera():
+    pose = pose_for()
+    panned = CameraPose((pose.position[0] + 40, pose.position[1] - 25, pose.position[2] * 0.5), pose.wxyz, pose.fov,
+                        pose.canvas_width, pose.canvas_height)
+    css = image_to_screen(panned, 250.0, 260.0)
+    assert screen_to_image(panned, css[0] / 1280, css[1] / 800, reported=False) == pytest.approx((250.0, 260.0))
+
+
+def test_is_straight():
+    assert is_straight((1.0, 0.0, 0.0, 0.0)) and is_straight((-1.0, 0.0, 0.0, 0.0))
+    tilted = (math.cos(0.05), math.sin(0.05), 0.0, 0.0)
+    assert not is_straight(tilted)
+
+
+def test_access_token_is_required_off_loopback():
+    assert is_loopback("127.0.0.1") and is_loopback("::1") and is_loopback("localhost") and is_loopback("127.1.2.3")
+    assert not is_loopback("0.0.0.0") and not is_loopback("192.168.1.4") and not is_loopback("example.org")
+    assert access_token("127.0.0.1", None) == (None, False)
+    token, generated = access_token("0.0.0.0", None)
+    assert generated and len(token) >= 12
+    assert access_token("0.0.0.0", None)[0] != token
+    assert access_token("0.0.0.0", " given ") == ("given", False)
+    assert access_token("127.0.0.1", "forced") == ("forced", False)
+    with pytest.raises(BadInputError):
+        access_token("0.0.0.0", "  ")
+
+
+def test_window_level():
+    identity = window_level_lut(255, 127.5)
+    assert np.array_equal(identity, np.arange(256))
+    narrow = window_level_lut(64, 100)
+    assert narrow[68] == 0 and narrow[132] == 255 and narrow[100] == 128
+
+
+class FakeFrames:
+    """A numpy sequence (what the UI needs of annotations.sequence: len and frame)."""
+
+    def __init__(self, count=20, size=64):
+        self.images = [np.full((size, size), i * 10 % 256, dtype=np.uint8) for i in range(count)]
+        self.reads = 0
+
+    def __len__(self):
+        return len(self.images)
+
+    def frame(self, index):
+        self.reads += 1
+        return self.images[index]
+
+
+def test_frames_are_encoded_ahead_of_the_reviewer():
+    import cv2
+
+    sequence = FakeFrames()
+    source = FrameSource(sequence, ahead=5, behind=1)
+    try:
+        first = source.jpeg(3, 255, 127.5)
+        decoded = cv2.imdecode(np.frombuffer(first, np.uint8), cv2.IMREAD_GRAYSCALE)
+        assert abs(int(decoded.mean()) - 30) <= 1
+        source.prefetch(3, +1, 255, 127.5)
+        deadline = time.monotonic() + 10
+        while not all(source.is_ready(i, 255, 127.5) for i in range(4, 9)):
+            assert time.monotonic() < deadline, "frames 4-8 encoded ahead"
+            time.sleep(0.01)
+        reads = sequence.reads
+        source.jpeg(5, 255, 127.5)
+        assert sequence.reads == reads  # served from the cache
+        assert len(source.read_all()) == 20
+    finally:
+        source.close()
+
+
+def test_timeline_colours_each_frame_by_status():
+    statuses = ["confirmed", "disagreement", "single_a", "adjudicated"]
+    strip = render_timeline(statuses, [False, True, True, False], current=3, width=400, height=30)
+    assert strip.shape == (30, 400, 3)
+    assert tuple(strip[15, 50]) == STATUS_COLORS["confirmed"]
+    assert tuple(strip[15, 150]) == STATUS_COLORS["disagreement"]
+    assert strip[1, 150].max() < 60 and strip[1, 50].min() == 255  # flag tick only on flagged frames
+    assert strip[-2, 350].max() == 0  # cursor under the current frame
+
+
+def test_flagged_walk_in_severity_order():
+    cursor = FlaggedCursor()
+    queue = [7, 2, 9]  # most severe first
+    assert cursor.step(queue, current=0, direction=+1) == 7
+    assert cursor.step(queue, current=7, direction=+1) == 2
+    # frame 2 decided: it leaves the queue, the next one moves into its place
+    assert cursor.step([7, 9], current=2, direction=+1) == 9
+    assert cursor.step([7, 9], current=9, direction=-1) == 7
+    assert cursor.step([7, 9], current=7, direction=-1) is None
+    assert cursor.step([], current=7, direction=+1) is None
+
+
+def test_handle_drags_move_and_resize():
+    box = Box(10, 20, 30, 40)
+    assert _edited_box(box, 4, (20, 30), (25, 28)) == Box(15, 18, 35, 38)  # centre: move
+    assert _edited_box(box, 2, (30, 40), (36, 45)) == Box(10, 20, 36, 45)  # bottom-right corner
+    assert _edited_box(box, 0, (10, 20), (40, 50)) == Box(30, 40, 40, 50)  # dragged past the opposite corner
+
+
+def test_inset_is_magnified_around_the_tip():
+    frame = np.zeros((256, 256), dtype=np.uint8)
+    frame[100:110, 100:110] = 255
+    inset = render_inset(frame, {"final": Box(100, 100, 110, 110)}, Box(100, 100, 110, 110), size=240)
+    assert inset.shape == (240, 240, 3)
+    assert (inset[:, :, 0] > 200).mean() > 0.02  # the bright tip fills a good part of the inset
