@@ -1,0 +1,106 @@
+"""Shapes and gradients of every part of the network, and the strict config."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from tests.tracker.tiny import tiny_model_config
+from tracker.models.backbone import build_backbone
+from tracker.models.config import Config, ModelConfig, parse_overrides
+from tracker.models.heads import build_head
+from tracker.models.layers import group_count
+from tracker.models.neck import build_neck
+from tracker.models.siamese import build_model, decode, parameter_count
+from tracker.models.transformer import build_encoder, sinusoidal_positions
+
+
+def test_config_rejects_unknown_keys_and_converts_text():
+    config = Config()
+    config.merge({"model.neck_channels": "32", "train.lr": "0.5", "epochs": "3"})
+    assert config.model.neck_channels == 32 and config.train.lr == 0.5 and config.train.epochs == 3
+    with pytest.raises(KeyError, match="neck_chanels"):
+        config.merge({"model.neck_chanels": "32"})
+    with pytest.raises(KeyError):
+        config.merge({"optimizer.lr": "0.1"})
+    with pytest.raises(KeyError):
+        Config.from_dict({"model": {"colour": "red"}})
+    with pytest.raises(ValueError):
+        config.merge({"model.neck_channels": "many"})
+    assert Config.from_dict(config.to_dict()).to_dict() == config.to_dict()
+    assert parse_overrides(["a=1", "b.c = x"]) == {"a": "1", "b.c": "x"}
+    with pytest.raises(ValueError):
+        parse_overrides(["novalue"])
+
+
+def test_group_norm_uses_32_groups_where_the_channels_allow():
+    assert group_count(64) == 32 and group_count(48) == 24 and group_count(16) == 16 and group_count(7) == 7
+
+
+@pytest.mark.parametrize("name, size", [("light", 64), ("resnet18", 64), ("resnet50", 64)])
+def test_backbones_give_four_levels_with_declared_channels_and_strides(name, size):
+    backbone = build_backbone(ModelConfig(backbone=name, backbone_width=8))
+    features = backbone(torch.randn(1, 1, size, size))
+    assert len(features) == 4
+    for feature, channels, stride in zip(features, backbone.channels, backbone.strides):
+        assert feature.shape == (1, channels, size // stride, size // stride)
+
+
+def test_unknown_backbone_is_an_error():
+    with pytest.raises(KeyError):
+        build_backbone(ModelConfig(backbone="vgg"))
+
+
+def test_neck_fuses_levels_at_the_fuse_stride():
+    config = tiny_model_config()
+    backbone = build_backbone(config)
+    neck = build_neck(config, backbone.channels, backbone.strides)
+    fused = neck(backbone(torch.randn(2, 1, 64, 64)), (16, 16))
+    assert fused.shape == (2, config.neck_channels, 16, 16)
+
+
+def test_transformer_keeps_shapes_and_positions_depend_on_place():
+    config = tiny_model_config()
+    encoder = build_encoder(config)
+    template, search = torch.randn(2, 16, 8, 8), torch.randn(2, 16, 16, 16)
+    out_t, out_s = encoder(template, search)
+    assert out_t.shape == template.shape and out_s.shape == search.shape
+    positions = sinusoidal_positions(4, 5, 16)
+    assert positions.shape == (20, 16) and not torch.allclose(positions[0], positions[1])
+    (out_t.sum() + out_s.sum()).backward()
+    assert encoder.out.weight.grad is not None and encoder.out.weight.grad.abs().sum() > 0
+
+
+def test_head_outputs_and_decode():
+    config = tiny_model_config()
+    head = build_head(config)
+    outputs = head(torch.randn(1, 2 * config.neck_channels, 16, 16))
+    assert {k: tuple(v.shape) for k, v in outputs.items()} == {
+        "cls": (1, 1, 16, 16), "ctr": (1, 1, 16, 16), "offset": (1, 2, 16, 16), "size": (1, 2, 16, 16)}
+    cells = decode(outputs, 4)
+    assert cells["score"].min() >= 0 and cells["score"].max() <= 1
+    # With zero offsets the centres are the grid points: stride * index.
+    outputs["offset"] = torch.zeros_like(outputs["offset"])
+    cells = decode(outputs, 4)
+    assert cells["cx"][0, 3, 5] == 20.0 and cells["cy"][0, 3, 5] == 12.0
+
+
+def test_model_shapes_gradients_and_cached_template():
+    torch.manual_seed(0)
+    model = build_model(tiny_model_config())
+    z, x = torch.randn(2, 1, 32, 32), torch.randn(2, 1, 64, 64)
+    outputs = model(z, x)
+    assert outputs["cls"].shape == (2, 1, 16, 16) and outputs["offset"].shape == (2, 2, 16, 16)
+    sum(v.sum() for v in outputs.values()).backward()
+    without_gradient = [n for n, p in model.named_parameters() if p.grad is None]
+    assert without_gradient == []
+    model.eval()
+    with torch.no_grad():
+        features = model.template(z)
+        cached = model.track(features, x)
+        direct = model(z, x)
+        wide = model.track(features, torch.randn(2, 1, 128, 128))  # re-detection crop
+    for key in cached:
+        torch.testing.assert_close(cached[key], direct[key])
+    assert wide["cls"].shape == (2, 1, 32, 32)
+    assert parameter_count(model) > 0

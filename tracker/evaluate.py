@@ -1,0 +1,136 @@
+"""Track held-out synthetic runs with the Siamese tracker: figures and confidence calibration.
+
+    python -m tracker.evaluate [--weights W] [--seeds 9000:9012] [--frames 90]
+                               [--fit-calibration]   # store Platt parameters in W
+
+Each run is tracked from its first frame with a visible tip to its end without
+re-initialisation; centre error, IoU and failures (centre error > 5 px) count the frames
+where the tip is visible. The calibration maps the raw peak score to P(centre error <= 2 px)
+by logistic regression on its logit (Platt scaling), fitted on these runs: use seeds that
+neither training nor the benchmark uses.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import json
+import math
+import time
+
+import numpy as np
+import torch
+
+from annotations.atomic import write_bytes_atomic
+
+
+def track_case(tracker, case) -> dict[str, list[float]]:
+    visible = [i for i, v in enumerate(case.visible) if v]
+    if not visible:
+        return {"error": [], "iou": [], "score": [], "latency_ms": [], "confidence": []}
+    start = visible[0]
+    tracker.init(case.frames[start], case.boxes[start])
+    result = {"error": [], "iou": [], "score": [], "latency_ms": [], "confidence": []}
+    for index in range(start + 1, len(case.frames)):
+        began = time.perf_counter()
+        box, confidence = tracker.update(case.frames[index])
+        result["latency_ms"].append((time.perf_counter() - began) * 1000)
+        if case.visible[index]:
+            result["error"].append(box.center_distance(case.boxes[index]))
+            result["iou"].append(box.iou(case.boxes[index]))
+            result["score"].append(tracker.last_score)
+            result["confidence"].append(confidence)
+    return result
+
+
+def evaluate(tracker, seeds: list[int], frames: int, size: int = 512) -> dict:
+    from annotations.synthetic import generate_case
+
+    pooled: dict[str, list[float]] = {"error": [], "iou": [], "score": [], "latency_ms": [], "confidence": []}
+    per_case = []
+    for seed in seeds:
+        case = generate_case(seed, frames=frames, size=size)
+        result = track_case(tracker, case)
+        for key in pooled:
+            pooled[key] += result[key]
+        if result["error"]:
+            per_case.append({"seed": seed, "mean_center_error_px": round(float(np.mean(result["error"])), 3),
+                             "failure_rate": round(float(np.mean(np.asarray(result["error"]) > 5)), 3)})
+    error = np.asarray(pooled["error"])
+    latency = np.asarray(pooled["latency_ms"])
+    return {
+        "seeds": seeds, "frames_per_case": frames, "frames_scored": int(error.size),
+        "mean_center_error_px": float(error.mean()), "median_center_error_px": float(np.median(error)),
+        "std_center_error_px": float(error.std()), "mean_iou": float(np.mean(pooled["iou"])),
+        "failure_rate": float((error > 5).mean()), "latency_p50_ms": float(np.percentile(latency, 50)),
+        "latency_p95_ms": float(np.percentile(latency, 95)), "fps": float(1000.0 / latency.mean()),
+        "per_case": per_case, "_scores": pooled["score"], "_errors": pooled["error"],
+    }
+
+
+def fit_platt(scores: list[float], correct: list[bool], iterations: int = 100) -> dict:
+    """Logistic regression of ``correct`` on logit(score), by Newton's method (2 parameters)."""
+    s = np.clip(np.asarray(scores, np.float64), 1e-6, 1 - 1e-6)
+    x = np.log(s / (1 - s))
+    y = np.asarray(correct, np.float64)
+    a, b = 1.0, 0.0
+    for _ in range(iterations):
+        p = 1.0 / (1.0 + np.exp(-(a * x + b)))
+        gradient = np.array([np.sum((p - y) * x), np.sum(p - y)])
+        w = p * (1 - p) + 1e-9
+        hessian = np.array([[np.sum(w * x * x), np.sum(w * x)], [np.sum(w * x), np.sum(w)]]) + 1e-6 * np.eye(2)
+        step = np.linalg.solve(hessian, gradient)
+        a, b = a - step[0], b - step[1]
+        if np.abs(step).max() < 1e-8:
+            break
+    p = 1.0 / (1.0 + np.exp(-(a * x + b)))
+    return {"method": "platt", "a": float(a), "b": float(b), "target": "P(center error <= 2 px)",
+            "samples": int(y.size), "positive_rate": float(y.mean()),
+            "brier": float(np.mean((p - y) ** 2)), "brier_raw": float(np.mean((s - y) ** 2))}
+
+
+def store_calibration(path, calibration: dict) -> str:
+    import hashlib
+    state = torch.load(path, map_location="cpu", weights_only=False)
+    state["calibration"] = calibration
+    buffer = io.BytesIO()
+    torch.save(state, buffer)
+    write_bytes_atomic(path, buffer.getvalue())
+    return hashlib.sha256(buffer.getvalue()).hexdigest()
+
+
+def _seeds(text: str) -> list[int]:
+    if ":" in text:
+        first, last = text.split(":")
+        return list(range(int(first), int(last)))
+    return [int(s) for s in text.split(",")]
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--weights", default=None, help="weights file (default: the shipped weights)")
+    parser.add_argument("--seeds", default="9000:9012", help="synthetic seeds, FIRST:LAST (exclusive) or a,b,c")
+    parser.add_argument("--frames", type=int, default=90, help="frames per synthetic run")
+    parser.add_argument("--fit-calibration", action="store_true", help="fit Platt scaling and store it in the weights file")
+    parser.add_argument("--json", default=None, help="write the figures to this JSON file")
+    args = parser.parse_args(argv)
+    from tracker.runtime import SiameseTracker
+
+    tracker = SiameseTracker(weights=args.weights)
+    figures = evaluate(tracker, _seeds(args.seeds), args.frames)
+    if args.fit_calibration:
+        calibration = fit_platt(figures["_scores"], [e <= 2.0 for e in figures["_errors"]])
+        calibration["seeds"] = figures["seeds"]
+        figures["calibration"] = calibration
+        figures["weights_sha256"] = store_calibration(tracker.weights_path, calibration)
+    figures = {k: v for k, v in figures.items() if not k.startswith("_")}
+    text = json.dumps(figures, indent=2)
+    print(text)
+    if args.json:
+        from annotations.atomic import write_json_atomic
+        write_json_atomic(args.json, figures)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

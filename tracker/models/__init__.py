@@ -1,0 +1,1 @@
+"""The Siamese tip-tracking network: backbone, neck, DEAN, transformer, correlation, heads."""

@@ -1,0 +1,96 @@
+"""ONNX export of the network as two graphs: template and track.
+
+- ``<stem>.template.onnx``: ``template`` (1, 1, T, T) float crop, normalised as
+  ``normalise_crop`` does -> ``template_features`` (1, C, T/4, T/4). Run once per init.
+- ``FILE`` (the tracking graph): ``template_features`` and ``search`` (1, 1, S, S) ->
+  ``cls``, ``ctr`` (1, 1, S/4, S/4), ``offset``, ``size`` (1, 2, S/4, S/4): the same maps as
+  ``SiameseNet.track``; decode them as ``tracker.models.siamese.decode`` does.
+
+Fixed sizes (the default crops); the correlation is the DFT-as-matmul form (torch.fft
+does not export), so the graphs are plain MatMul/Conv/Softmax. ``verify`` compares
+onnxruntime with PyTorch on random crops: absolute difference at most ``TOLERANCE``.
+"""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from tracker.models.siamese import SiameseNet
+
+TOLERANCE = 1e-3  # max |onnxruntime - torch| over all output maps, float32
+
+
+class _Template(nn.Module):
+    def __init__(self, network: SiameseNet) -> None:
+        super().__init__()
+        self.network = network
+
+    def forward(self, template: torch.Tensor) -> torch.Tensor:
+        return self.network.template(template)
+
+
+class _Track(nn.Module):
+    def __init__(self, network: SiameseNet) -> None:
+        super().__init__()
+        self.network = network
+
+    def forward(self, template_features: torch.Tensor, search: torch.Tensor):
+        out = self.network.track(template_features, search)
+        return out["cls"], out["ctr"], out["offset"], out["size"]
+
+
+def template_path(track_path: str | Path) -> Path:
+    track_path = Path(track_path)
+    return track_path.with_name(track_path.stem + ".template.onnx")
+
+
+def export_onnx(network: SiameseNet, path: str | Path, opset: int = 17) -> tuple[Path, Path]:
+    network = network.eval()
+    if network.config.correlation != "dft":
+        raise ValueError("only the 'dft' correlation exports to ONNX (torch.fft has no ONNX form)")
+    config = network.config
+    template = torch.zeros(1, 1, config.template_size, config.template_size)
+    search = torch.zeros(1, 1, config.search_size, config.search_size)
+    path = Path(path)
+    with torch.no_grad(), warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        features = network.template(template)
+        # Wrappers in eval mode: export restores the wrapper's mode afterwards, recursively.
+        torch.onnx.export(_Template(network).eval(), (template,), str(template_path(path)), dynamo=False,
+                          input_names=["template"], output_names=["template_features"], opset_version=opset)
+        torch.onnx.export(_Track(network).eval(), (features, search), str(path), dynamo=False,
+                          input_names=["template_features", "search"],
+                          output_names=["cls", "ctr", "offset", "size"], opset_version=opset)
+    network.eval()
+    return template_path(path), path
+
+
+def verify(network: SiameseNet, path: str | Path, trials: int = 3, seed: int = 0) -> float:
+    """Largest absolute difference between onnxruntime and PyTorch over random crops."""
+    import onnxruntime
+
+    options = onnxruntime.SessionOptions()
+    options.intra_op_num_threads = 1
+    template_session = onnxruntime.InferenceSession(str(template_path(path)), options, providers=["CPUExecutionProvider"])
+    track_session = onnxruntime.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+    config = network.config
+    network.eval()
+    rng = np.random.default_rng(seed)
+    worst = 0.0
+    for _ in range(trials):
+        template = rng.normal(size=(1, 1, config.template_size, config.template_size)).astype(np.float32)
+        search = rng.normal(size=(1, 1, config.search_size, config.search_size)).astype(np.float32)
+        with torch.no_grad():
+            features = network.template(torch.from_numpy(template))
+            expected = network.track(features, torch.from_numpy(search))
+        onnx_features = template_session.run(None, {"template": template})[0]
+        worst = max(worst, float(np.abs(onnx_features - features.numpy()).max()))
+        outputs = track_session.run(None, {"template_features": onnx_features, "search": search})
+        for name, value in zip(("cls", "ctr", "offset", "size"), outputs):
+            worst = max(worst, float(np.abs(value - expected[name].numpy()).max()))
+    return worst

@@ -1,0 +1,218 @@
+"""The Siamese tip tracker: the network behind a search policy made for tiny, fast tips.
+
+Crop and post-processing are kept apart from the network (pysot's base_tracker), so one
+network serves several policies:
+
+- search region: a ``search_size`` crop (128 px for the default model: the tip may be
+  up to ~48 px from the crop centre) at native resolution around the predicted position,
+  cut as a plain pixel-aligned slice;
+- motion prior: a cosine (Hann) window over the response map, mixed in with
+  ``window_influence``; an optional constant-velocity prediction of the crop centre;
+- sub-pixel position: the score-weighted mean of the regressed centres of the peak cell
+  and its eight neighbours; the box size stays the init box's (a 12 px tip's size is
+  better known from the annotation than from a regression on one frame);
+- confidence: the peak's score mapped through a Platt calibration fitted on held-out
+  synthetic runs, P(centre error <= 2 px), stored with the weights;
+- target loss: a peak score under ``lost_score`` triggers a re-detection over a wider
+  crop (``redetect_size``, 256 px) around the last confident position; while lost, every
+  frame is searched that way and the last confident position is reported with a low
+  confidence;
+- ``forward_backward`` tracks between two confirmed frames in both directions and
+  reports per frame both estimates, their disagreement and a blended box.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from annotations.boxes import Box
+from tracker.base import Tracker
+from tracker.models.siamese import decode, normalise_crop
+from tracker.models.weights import load_weights
+from tracker.training.processing import crop_transform, warp_crop
+
+
+@dataclass
+class SearchPolicy:
+    window_influence: float = 0.2
+    velocity_gain: float = 0.0  # share of the last displacement added to the crop centre
+    lost_score: float = 0.12  # raw peak score under which the target counts as lost
+    redetect_size: int = 256
+    redetect_accept: float = 0.2  # a re-detection is taken when its peak score reaches this
+    neighbourhood: int = 1  # cells around the peak averaged for the sub-pixel centre
+
+
+@dataclass
+class FrameEstimate:
+    frame: int
+    forward: Box | None
+    forward_confidence: float
+    backward: Box | None
+    backward_confidence: float
+    disagreement_px: float
+    box: Box
+    confidence: float
+
+
+@dataclass
+class _Peak:
+    center: tuple[float, float]
+    score: float
+    size: tuple[float, float]
+
+
+class SiameseTracker(Tracker):
+    name = "siamese"
+
+    def __init__(self, weights: str | None = None, device: str = "cpu", num_threads: int | None = 2,
+                 policy: SearchPolicy | None = None) -> None:
+        if num_threads is not None and str(device).startswith("cpu"):
+            torch.set_num_threads(num_threads)
+        self.device = torch.device(device)
+        loaded = load_weights(weights, self.device)
+        self.network = loaded.network
+        self.config = loaded.config
+        self.calibration = loaded.calibration
+        self.weights_path = loaded.path
+        self._version = f"siamese-{loaded.config.model.name}-{loaded.sha256[:12]}"
+        self.policy = policy or SearchPolicy()
+        self.stride = self.config.model.fuse_stride
+        self._windows: dict[int, np.ndarray] = {}
+        self._template_features: torch.Tensor | None = None
+        self.lost = False
+        self.last_score = 0.0
+
+    @property
+    def model_version(self) -> str:
+        return self._version
+
+    # --- interface ----------------------------------------------------------------------
+    @torch.inference_mode()
+    def init(self, frame: np.ndarray, box: Box) -> None:
+        frame = _check_frame(frame)
+        size = self.config.model.template_size
+        crop = warp_crop(frame, crop_transform(box.center, size), size)
+        self._template_features = self.network.template(self._tensor(crop))
+        self.box_size = (box.width, box.height)
+        self.center = box.center
+        self.previous_center = box.center
+        self.confident_center = box.center
+        self.lost = False
+        self.last_score = 1.0
+
+    @torch.inference_mode()
+    def update(self, frame: np.ndarray) -> tuple[Box, float]:
+        if self._template_features is None:
+            raise RuntimeError("init() must be called before update()")
+        frame = _check_frame(frame)
+        peak = None
+        if not self.lost:
+            velocity = (self.center[0] - self.previous_center[0], self.center[1] - self.previous_center[1])
+            gain = self.policy.velocity_gain
+            predicted = (self.center[0] + gain * velocity[0], self.center[1] + gain * velocity[1])
+            peak = self._search(frame, predicted, self.config.model.search_size, self.policy.window_influence)
+        if peak is None or peak.score < self.policy.lost_score:
+            wide = self._search(frame, self.confident_center, self.policy.redetect_size,
+                                self.policy.window_influence * 0.5)
+            if peak is None or wide.score > peak.score:
+                peak = wide if (wide.score >= self.policy.redetect_accept or not self.lost) else None
+        if peak is None or peak.score < self.policy.lost_score:
+            self.lost = True
+            self.last_score = 0.0 if peak is None else peak.score
+            box = Box.from_center(*self.confident_center, *self.box_size)
+            return _clip_box(box, frame.shape), self.calibrate(self.last_score)
+        self.lost = False
+        self.previous_center, self.center = self.center, peak.center
+        self.confident_center = peak.center
+        self.last_score = peak.score
+        box = Box.from_center(peak.center[0], peak.center[1], *self.box_size)
+        return _clip_box(box, frame.shape), self.calibrate(peak.score)
+
+    # --- pieces -------------------------------------------------------------------------
+    def calibrate(self, score: float) -> float:
+        """P(centre error <= 2 px) given the raw peak score (Platt scaling on its logit)."""
+        if not self.calibration:
+            return float(min(max(score, 0.0), 1.0))
+        logit = math.log(max(score, 1e-6) / max(1.0 - score, 1e-6))
+        z = self.calibration["a"] * logit + self.calibration["b"]
+        return float(1.0 / (1.0 + math.exp(-max(min(z, 50.0), -50.0))))
+
+    def _tensor(self, crop: np.ndarray) -> torch.Tensor:
+        return normalise_crop(torch.from_numpy(crop).to(self.device)[None, None])
+
+    def _window(self, grid: int) -> np.ndarray:
+        if grid not in self._windows:
+            hann = np.hanning(grid + 1)[:grid]  # peak at index grid/2: the crop centre's cell
+            self._windows[grid] = np.outer(hann, hann).astype(np.float32)
+        return self._windows[grid]
+
+    def _search(self, frame: np.ndarray, center: tuple[float, float], size: int, window_influence: float) -> _Peak:
+        height, width = frame.shape
+        center = (min(max(center[0], 0.0), float(width)), min(max(center[1], 0.0), float(height)))
+        crop_center = (float(round(center[0])), float(round(center[1])))
+        matrix = crop_transform(crop_center, size)
+        crop = warp_crop(frame, matrix, size)
+        outputs = self.network.track(self._template_features, self._tensor(crop))
+        cells = {key: value[0].float().cpu().numpy() for key, value in decode(outputs, self.stride).items()}
+        score = cells["score"]
+        grid = score.shape[0]
+        penalised = score * (1.0 - window_influence) + self._window(grid) * window_influence
+        row, col = np.unravel_index(int(np.argmax(penalised)), penalised.shape)
+        k = self.policy.neighbourhood
+        rows = slice(max(row - k, 0), min(row + k + 1, grid))
+        cols = slice(max(col - k, 0), min(col + k + 1, grid))
+        weights = score[rows, cols]
+        weights = weights / max(float(weights.sum()), 1e-12)
+        cx = float((cells["cx"][rows, cols] * weights).sum()) - matrix[0, 2]
+        cy = float((cells["cy"][rows, cols] * weights).sum()) - matrix[1, 2]
+        size_estimate = (float((cells["w"][rows, cols] * weights).sum()), float((cells["h"][rows, cols] * weights).sum()))
+        return _Peak((cx, cy), float(score[row, col]), size_estimate)
+
+    # --- consistency between confirmed frames ---------------------------------------------
+    def track_range(self, frames, start: int, box: Box, stop: int) -> list[tuple[int, Box, float]]:
+        """Track from ``start`` (given ``box``) frame by frame to ``stop`` (either direction)."""
+        step = 1 if stop >= start else -1
+        self.init(frames[start], box)
+        return [(index, *self.update(frames[index])) for index in range(start + step, stop + step, step)]
+
+    def forward_backward(self, frames, start: int, box_start: Box, end: int, box_end: Box) -> list[FrameEstimate]:
+        """Both directions between two confirmed frames; the blend weighs each direction by
+        its confidence and by its closeness to its own start (drift grows with distance)."""
+        if end <= start:
+            raise ValueError(f"end ({end}) must come after start ({start})")
+        forward = {i: (b, c) for i, b, c in self.track_range(frames, start, box_start, end)}
+        backward = {i: (b, c) for i, b, c in self.track_range(frames, end, box_end, start)}
+        forward[start], backward[end] = (box_start, 1.0), (box_end, 1.0)
+        estimates = []
+        span = end - start
+        for index in range(start, end + 1):
+            (fb, fc), (bb, bc) = forward[index], backward[index]
+            position = (index - start) / span
+            wf = max(fc, 1e-3) * (1.0 - position + 1e-3)
+            wb = max(bc, 1e-3) * (position + 1e-3)
+            share = wf / (wf + wb)
+            blended = Box(*(share * a + (1 - share) * b for a, b in zip(fb.as_list(), bb.as_list())))
+            estimates.append(FrameEstimate(index, fb, fc, bb, bc, fb.center_distance(bb), blended,
+                                           share * fc + (1 - share) * bc))
+        return estimates
+
+
+def _check_frame(frame: np.ndarray) -> np.ndarray:
+    frame = np.asarray(frame)
+    if frame.ndim != 2:
+        raise ValueError(f"expected a 2-D grey frame, got shape {frame.shape}")
+    if frame.dtype != np.uint8:
+        raise ValueError(f"expected a uint8 frame, got {frame.dtype}")
+    return frame
+
+
+def _clip_box(box: Box, shape: tuple[int, int]) -> Box:
+    """Keep the box's centre inside the frame (the size is kept)."""
+    height, width = shape
+    cx = min(max(box.center[0], 0.0), float(width))
+    cy = min(max(box.center[1], 0.0), float(height))
+    return Box.from_center(cx, cy, box.width, box.height)
