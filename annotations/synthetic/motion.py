@@ -72,9 +72,6 @@ class MotionModel:
             respiration=respiration,
         )
 
-    def contraction_at(self, frame: int) -> float:
-        return float(cardiac_waveform(np.asarray(self.beat_phases[frame]), self.systole_fraction))
-
     def _cardiac_weight(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """1 on the heart, falling off smoothly outside it (the chest wall barely moves)."""
         cx, cy = self.heart_center

@@ -40,13 +40,14 @@ class VesselTree:
         while index is not None:
             chain.append(index)
             index = self.segments[index].parent
+        chain.reverse()
         points, radii = [], []
-        for position, i in enumerate(reversed(chain)):
+        for position, i in enumerate(chain):
             segment = self.segments[i]
-            start = 0 if position == 0 else 1
+            start = 0 if position == 0 else 1  # a child's first point is its parent's
             if position + 1 < len(chain):
                 # Stop the parent where the child leaves it.
-                child = self.segments[list(reversed(chain))[position + 1]]
+                child = self.segments[chain[position + 1]]
                 stop = int(np.argmin(np.hypot(*(segment.points - child.points[0]).T))) + 1
             else:
                 stop = len(segment.points)
@@ -55,7 +56,7 @@ class VesselTree:
         return np.concatenate(points), np.concatenate(radii)
 
     def wire_paths(self, min_length: float) -> list[int]:
-        """Segments whose path from the ostium is long and wide enough for a guidewire."""
+        """Segments a guidewire can be steered into: not too far down the tree, and long enough."""
         good = []
         for index, segment in enumerate(self.segments):
             if segment.depth <= 2 and segment.distance[-1] >= min_length:
