@@ -1,0 +1,659 @@
+"""One realistic pipeline through real ``python -m app`` subprocesses, checked against
+../shared/cli-contract.md: synth -> info -> reconcile -> import (twice) -> track ->
+propose -> export (every format, with and without --deidentify) -> stream/listen.
+
+Expected values come from the files themselves (pydicom headers, labelme's reader,
+the synthetic ground truth, the reconcile output), never from constants.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import shutil
+import socket
+import statistics
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pydicom
+import pytest
+from labelme._label_file import LabelFile
+from PIL import Image
+
+from annotations.boxes import Box
+from annotations.reconciled import TRUSTED_STATES
+from annotations.store import Workspace
+from tests.e2e.cli_helpers import (
+    REPO, SIAMESE_WEIGHTS, STATUSES, assert_box, is_number, read_json, tiptrack,
+)
+
+CASES = 2
+FRAMES = 20
+SIZE = 256
+SEED = 5
+INFO_KEYS = {"frames", "height", "width", "bits_stored", "modality", "pixel_spacing_mm", "spacing_source", "frame_time_ms"}
+DECISION_KEYS = {"frame", "status", "box", "a", "b", "center_distance_px", "center_distance_mm", "iou", "flags"}
+TRACK_FRAME_KEYS = {"frame", "box", "confidence", "latency_ms"}
+STREAM_KEYS = {"frame", "t_capture", "t_publish", "box", "center", "confidence", "lost"}
+FORMATS = ("labelme", "coco", "yolo", "got10k")
+
+
+# --- the dataset and the workspace, built once through the CLI ------------------------
+@pytest.fixture(scope="module")
+def root(tmp_path_factory) -> Path:
+    return tmp_path_factory.mktemp("pipeline")
+
+
+@pytest.fixture(scope="module")
+def dataset(root) -> Path:
+    out = root / "synthetic"
+    done = tiptrack("synth", out, "--cases", CASES, "--frames", FRAMES, "--size", SIZE, "--seed", SEED)
+    assert "dataset.json" in done.stdout
+    return out
+
+
+@pytest.fixture(scope="module")
+def cases(dataset) -> list[Path]:
+    index = read_json(dataset / "dataset.json")
+    return [dataset / entry["path"] for entry in index["cases"]]
+
+
+@pytest.fixture(scope="module")
+def identified_run(root, cases) -> dict:
+    """The second case as a clinic hands it over: the run is named after the patient ID."""
+    source = cases[1]
+    header = pydicom.dcmread(source / "run.dcm", stop_before_pixels=True)
+    folder = root / "incoming"
+    folder.mkdir()
+    sequence = folder / f"{header.PatientID}.dcm"
+    shutil.copyfile(source / "run.dcm", sequence)
+    return {"sequence": sequence, "a": source / "annotator_a", "b": source / "annotator_b", "case": str(header.PatientID),
+            "header": header}
+
+
+@pytest.fixture(scope="module")
+def reconciled(root, cases) -> list[dict]:
+    """``tiptrack reconcile`` of each case as synthesised."""
+    results = []
+    for index, case in enumerate(cases):
+        out = root / f"reconcile_{index}.json"
+        tiptrack("reconcile", case / "run.dcm", "--a", case / "annotator_a", "--b", case / "annotator_b", "--json", out)
+        results.append(read_json(out))
+    return results
+
+
+@pytest.fixture(scope="module")
+def workspace(root, cases, identified_run) -> Path:
+    folder = root / "workspace"
+    first = tiptrack("import", folder, "--sequence", cases[0] / "run.dcm", "--a", cases[0] / "annotator_a",
+                     "--b", cases[0] / "annotator_b", "--case", "angio_000")
+    second = tiptrack("import", folder, "--sequence", identified_run["sequence"], "--a", identified_run["a"],
+                      "--b", identified_run["b"])  # no --case: named after the sequence file
+    assert "angio_000" in first.stdout and identified_run["case"] in second.stdout
+    return folder
+
+
+def workspace_states(folder: Path) -> dict[str, list]:
+    with Workspace.open(folder) as opened:
+        return {case.name: opened.frame_states(case.name) for case in opened.cases()}
+
+
+def labelme_box(path: Path, label: str = "tip") -> list[Box]:
+    """The tip boxes in a LabelMe file, read with labelme's own reader."""
+    shapes = [s for s in LabelFile(str(path)).shapes if s["label"] == label]
+    boxes = []
+    for shape in shapes:
+        xs = [p[0] for p in shape["points"]]
+        ys = [p[1] for p in shape["points"]]
+        boxes.append(Box(min(xs), min(ys), max(xs), max(ys)))
+    return boxes
+
+
+# --- synth and info -------------------------------------------------------------------
+def test_synth_writes_dicom_frames_and_two_annotators(cases):
+    assert len(cases) == CASES
+    for case in cases:
+        header = pydicom.dcmread(case / "run.dcm", stop_before_pixels=True)
+        assert header.Modality == "XA" and int(header.NumberOfFrames) == FRAMES
+        assert (int(header.Rows), int(header.Columns)) == (SIZE, SIZE)
+        pngs = sorted((case / "frames").glob("*.png"))
+        assert len(pngs) == FRAMES
+        assert Image.open(pngs[0]).size == (SIZE, SIZE)
+        for annotator in ("annotator_a", "annotator_b"):
+            files = sorted((case / annotator).glob("*.json"))
+            assert 0 < len(files) <= FRAMES
+            labelme = LabelFile(str(files[0]))
+            assert labelme.image_path.startswith("../frames/")
+        truth = read_json(case / "ground_truth.json")
+        assert len(truth["boxes"]) == FRAMES and len(truth["visible"]) == FRAMES
+
+
+def _check_info_types(info: dict) -> None:
+    assert set(info) == INFO_KEYS, f"info keys {sorted(info)} are not the contract's {sorted(INFO_KEYS)}"
+    for key in ("frames", "height", "width", "bits_stored"):
+        assert isinstance(info[key], int) and not isinstance(info[key], bool) and info[key] > 0, (key, info[key])
+    assert info["modality"] is None or isinstance(info["modality"], str)
+    assert info["pixel_spacing_mm"] is None or (isinstance(info["pixel_spacing_mm"], float) and info["pixel_spacing_mm"] > 0)
+    assert (info["spacing_source"] is None) == (info["pixel_spacing_mm"] is None)
+    assert info["spacing_source"] is None or isinstance(info["spacing_source"], str)
+    assert info["frame_time_ms"] is None or (is_number(info["frame_time_ms"]) and info["frame_time_ms"] > 0)
+
+
+def test_info_on_the_dicom_run(root, cases):
+    sequence = cases[0] / "run.dcm"
+    out = root / "info_dicom.json"
+    tiptrack("info", sequence, "--json", out)
+    info = read_json(out)
+    _check_info_types(info)
+    header = pydicom.dcmread(sequence, stop_before_pixels=True)
+    assert info["frames"] == int(header.NumberOfFrames)
+    assert (info["height"], info["width"]) == (int(header.Rows), int(header.Columns))
+    assert info["bits_stored"] == int(header.BitsStored)
+    assert info["modality"] == header.Modality
+    # ImagerPixelSpacing corrected by EstimatedRadiographicMagnificationFactor where present.
+    expected = float(header.ImagerPixelSpacing[0])
+    if "EstimatedRadiographicMagnificationFactor" in header:
+        expected /= float(header.EstimatedRadiographicMagnificationFactor)
+        assert "EstimatedRadiographicMagnificationFactor" in info["spacing_source"]
+    assert info["pixel_spacing_mm"] == pytest.approx(expected, rel=1e-4)
+    assert "ImagerPixelSpacing" in info["spacing_source"]
+    assert info["frame_time_ms"] == pytest.approx(float(header.FrameTime), abs=0.05)
+    # Without --json the same JSON goes to stdout (an extra of this implementation).
+    assert json.loads(tiptrack("info", sequence).stdout) == info
+
+
+def test_info_on_the_frames_folder(root, cases):
+    folder = cases[0] / "frames"
+    out = root / "info_frames.json"
+    tiptrack("info", folder, "--json", out)
+    info = read_json(out)
+    _check_info_types(info)
+    first = np.asarray(Image.open(sorted(folder.glob("*.png"))[0]))
+    assert info["frames"] == len(list(folder.glob("*.png")))
+    assert (info["height"], info["width"]) == first.shape[:2]
+    assert info["pixel_spacing_mm"] is None and info["spacing_source"] is None  # PNGs carry no calibration
+    # The contract: spacing_source names "a value given with --pixel-spacing-mm".
+    tiptrack("info", folder, "--json", out, "--pixel-spacing-mm", "0.3")
+    given = read_json(out)
+    _check_info_types(given)
+    assert given["pixel_spacing_mm"] == pytest.approx(0.3)
+    assert given["spacing_source"]
+
+
+# --- reconcile ------------------------------------------------------------------------
+def check_reconcile_contract(result: dict, case: Path, a_dir: Path, b_dir: Path) -> None:
+    """Every key and type of the contract, and every decision re-derived from the LabelMe files."""
+    assert set(result) == {"frames", "pixel_spacing_mm", "thresholds", "decisions", "problems", "summary"}, sorted(result)
+    frames = result["frames"]
+    header = pydicom.dcmread(case / "run.dcm", stop_before_pixels=True)
+    assert frames == int(header.NumberOfFrames)
+    height, width = int(header.Rows), int(header.Columns)
+    spacing = result["pixel_spacing_mm"]
+    assert isinstance(spacing, float) and spacing > 0
+    thresholds = result["thresholds"]
+    assert {"max_center_mm", "min_iou"} <= set(thresholds), thresholds
+    assert is_number(thresholds["max_center_mm"]) and is_number(thresholds["min_iou"])
+    assert set(result["summary"]) == set(STATUSES), result["summary"]
+    assert all(isinstance(v, int) for v in result["summary"].values())
+    assert sum(result["summary"].values()) == frames
+    for problem in result["problems"]:
+        assert set(problem) == {"file", "message"} and problem["file"] and problem["message"], problem
+
+    decisions = result["decisions"]
+    assert [d["frame"] for d in decisions] == list(range(frames)), "one decision per frame, in frame order"
+    counted = {status: 0 for status in STATUSES}
+    for decision in decisions:
+        assert set(decision) == DECISION_KEYS, sorted(decision)
+        status = decision["status"]
+        assert status in STATUSES, status
+        counted[status] += 1
+        assert isinstance(decision["flags"], list) and all(isinstance(f, str) for f in decision["flags"])
+        for side in ("a", "b"):
+            if decision[side] is not None:
+                assert_box(decision[side])
+        if status == "confirmed":
+            assert_box(decision["box"], height, width)
+        else:
+            assert decision["box"] is None, f"frame {decision['frame']}: box must be null unless confirmed"
+
+        name = f"frame_{decision['frame']:04d}.json"
+        file_a, file_b = a_dir / name, b_dir / name
+        usable_a = file_a.exists() and not _named(result, name, a_dir)
+        usable_b = file_b.exists() and not _named(result, name, b_dir)
+        boxes_a = labelme_box(file_a) if usable_a else []
+        boxes_b = labelme_box(file_b) if usable_b else []
+        if decision["a"] is not None:
+            assert any(np.allclose(decision["a"], box.as_list(), atol=0.02) for box in boxes_a), (decision, boxes_a)
+        if decision["b"] is not None:
+            assert any(np.allclose(decision["b"], box.as_list(), atol=0.02) for box in boxes_b), (decision, boxes_b)
+
+        if decision["a"] is not None and decision["b"] is not None:
+            box_a, box_b = Box.from_list(decision["a"]), Box.from_list(decision["b"])
+            distance_px = box_a.center_distance(box_b)
+            assert decision["center_distance_px"] == pytest.approx(distance_px, abs=0.01)
+            assert decision["center_distance_mm"] == pytest.approx(distance_px * spacing, abs=0.01)
+            assert decision["iou"] == pytest.approx(box_a.iou(box_b), abs=0.002)
+            assert status in ("confirmed", "disagreement"), decision
+            agree_center = distance_px * spacing <= thresholds["max_center_mm"] + 1e-6
+            agree_iou = box_a.iou(box_b) >= thresholds["min_iou"] - 1e-6
+            if status == "confirmed":
+                assert agree_center and agree_iou, decision
+                consensus = [(p + q) / 2 for p, q in zip(decision["a"], decision["b"])]
+                assert np.allclose(decision["box"], consensus, atol=0.02), "consensus is the mean of the two boxes"
+                assert "disagreement" not in decision["flags"]
+            else:
+                ratio = math.sqrt(max(box_a.area, box_b.area) / min(box_a.area, box_b.area))
+                limit = thresholds.get("max_size_ratio")
+                agree_size = limit is None or ratio <= limit + 1e-6
+                assert not (agree_center and agree_iou and agree_size), f"frame {decision['frame']} agrees by every threshold"
+                assert "disagreement" in decision["flags"]
+        else:
+            assert decision["center_distance_px"] is None and decision["center_distance_mm"] is None
+            assert decision["iou"] is None
+            if decision["a"] is not None:
+                assert status == "single_a" and "single_reader" in decision["flags"]
+            elif decision["b"] is not None:
+                assert status == "single_b" and "single_reader" in decision["flags"]
+            elif usable_a and usable_b:
+                assert status == "confirmed_absent", decision
+            else:
+                assert status == "unlabeled", decision
+    assert counted == result["summary"], (counted, result["summary"])
+
+
+def _named(result: dict, name: str, folder: Path) -> bool:
+    """Whether the output lists ``folder/name`` as a problem (a file that was not used)."""
+    return any(Path(p["file"]).name == name and folder.name in p["file"] for p in result["problems"])
+
+
+def test_reconcile_follows_the_contract(reconciled, cases):
+    for result, case in zip(reconciled, cases):
+        check_reconcile_contract(result, case, case / "annotator_a", case / "annotator_b")
+        assert result["problems"] == []
+    # The synthetic readers mostly agree: the protocol confirms some frames and rejects some.
+    totals = {s: sum(r["summary"][s] for r in reconciled) for s in STATUSES}
+    assert totals["confirmed"] > 0 and totals["disagreement"] + totals["single_a"] + totals["single_b"] > 0
+
+
+def _rewrite_labelme(path: Path, change) -> None:
+    data = json.loads(path.read_text(encoding="utf-8"))
+    change(data)
+    path.write_text(json.dumps(data), encoding="utf-8")
+
+
+@pytest.fixture(scope="module")
+def edited_case(root, cases) -> dict:
+    """A copy of case 0 in which the readers' files produce every status and two problems:
+    frame 1 both say "no tip", frame 2 nobody looked, frame 3 only A, frame 4 only B,
+    frame 5 B's file is not JSON, frame 6 A's file is for a different image size."""
+    source = cases[0]
+    folder = root / "edited"
+    a_dir, b_dir = folder / "Ärztin_a", folder / "reader_b"  # non-ASCII folder: JSON must stay UTF-8
+    shutil.copytree(source / "frames", folder / "frames")  # the images the LabelMe files point to
+    shutil.copytree(source / "annotator_a", a_dir)
+    shutil.copytree(source / "annotator_b", b_dir)
+    for side in (a_dir, b_dir):
+        for frame in (1, 3, 4):  # frames the edits below need a boxed file in both folders
+            path = side / f"frame_{frame:04d}.json"
+            if not path.exists() or not labelme_box(path):
+                shutil.copyfile(_any_with_box(side), path)
+                _rewrite_labelme(path, lambda d, frame=frame: d.update(imagePath=f"../frames/frame_{frame:04d}.png"))
+    for side in (a_dir, b_dir):
+        _rewrite_labelme(side / "frame_0001.json", lambda d: d.update(shapes=[]))
+        (side / "frame_0002.json").unlink(missing_ok=True)
+    (b_dir / "frame_0003.json").unlink()
+    (a_dir / "frame_0004.json").unlink()
+    (b_dir / "frame_0005.json").write_text("{ this is not json", encoding="utf-8")
+    _rewrite_labelme(a_dir / "frame_0006.json", lambda d: d.update(imageHeight=SIZE * 2, imageWidth=SIZE * 2))
+    return {"sequence": source / "run.dcm", "a": a_dir, "b": b_dir, "case": source}
+
+
+def _any_with_box(folder: Path) -> Path:
+    for path in sorted(folder.glob("*.json")):
+        if labelme_box(path):
+            return path
+    raise AssertionError(f"no LabelMe file with a tip box in {folder}")
+
+
+def test_reconcile_reports_problems_and_every_status(root, edited_case):
+    out = root / "reconcile_edited.json"
+    done = tiptrack("reconcile", edited_case["sequence"], "--a", edited_case["a"], "--b", edited_case["b"], "--json", out,
+                    "--max-center-mm", "0.9", "--min-iou", "0.35")
+    result = read_json(out)  # read_json decodes strictly as UTF-8
+    check_reconcile_contract(result, edited_case["case"], edited_case["a"], edited_case["b"])
+    assert result["thresholds"]["max_center_mm"] == pytest.approx(0.9)
+    assert result["thresholds"]["min_iou"] == pytest.approx(0.35)
+    statuses = {d["frame"]: d["status"] for d in result["decisions"]}
+    assert statuses[1] == "confirmed_absent"
+    assert statuses[2] == "unlabeled"
+    assert statuses[3] == "single_a" and statuses[4] == "single_b"
+    assert statuses[5] in ("single_a", "unlabeled")  # B's broken file is not used
+    assert statuses[6] in ("single_b", "unlabeled")  # nor is A's file for another image size
+    files = sorted(Path(p["file"]).as_posix() for p in result["problems"])
+    assert len(files) == 2, result["problems"]
+    assert any(f.endswith("reader_b/frame_0005.json") for f in files), files
+    assert any(f.endswith("Ärztin_a/frame_0006.json") for f in files), files
+    # Partial problems are also reported on stderr, and the job goes on (exit 0).
+    warned = [line for line in done.stderr.splitlines() if line.strip()]
+    assert len(warned) >= 2 and any("frame_0005.json" in line for line in warned) and any("frame_0006.json" in line for line in warned)
+    assert "Traceback" not in done.stderr
+
+
+# --- import ---------------------------------------------------------------------------
+def test_import_matches_reconcile_and_reimport_changes_nothing(workspace, cases, identified_run, reconciled):
+    states = workspace_states(workspace)
+    assert set(states) == {"angio_000", identified_run["case"]}
+    for name, result in (("angio_000", reconciled[0]), (identified_run["case"], reconciled[1])):
+        assert [s.frame for s in states[name]] == list(range(result["frames"]))
+        assert [s.protocol_status for s in states[name]] == [d["status"] for d in result["decisions"]]
+        for state, decision in zip(states[name], result["decisions"]):
+            if decision["status"] == "confirmed":
+                assert np.allclose(state.box.as_list(), decision["box"], atol=0.02)
+    with Workspace.open(workspace) as opened:
+        rows_before, audit_before = opened.row_counts(), len(opened.audit_log())
+    again = tiptrack("import", workspace, "--sequence", cases[0] / "run.dcm", "--a", cases[0] / "annotator_a",
+                     "--b", cases[0] / "annotator_b", "--case", "angio_000")
+    assert "angio_000" in again.stdout
+    tiptrack("import", workspace, "--sequence", identified_run["sequence"], "--a", identified_run["a"], "--b", identified_run["b"])
+    with Workspace.open(workspace) as opened:
+        assert opened.row_counts() == rows_before, "re-importing unchanged files must not add rows"
+        assert len(opened.audit_log()) >= audit_before
+    assert workspace_states(workspace) == states
+
+
+def test_reimport_with_a_changed_file_keeps_the_review_decision(root, edited_case):
+    folder = root / "workspace_edited"
+    args = ("--sequence", edited_case["sequence"], "--a", edited_case["a"], "--b", edited_case["b"], "--case", "edited")
+    tiptrack("import", folder, *args)
+    with Workspace.open(folder) as opened:
+        single = next(s for s in opened.frame_states("edited") if s.protocol_status == "single_a")
+        opened.decide("edited", single.frame, "dr_review", "accept_a", reason="A is right")
+        decided = opened.frame_state("edited", single.frame)
+    assert decided.decided_by == "dr_review" and decided.box is not None
+    # A's file for that frame changes (the reader moved the box by 3 px) and the case is imported again.
+    moved = edited_case["a"] / f"frame_{single.frame:04d}.json"
+    original = moved.read_bytes()
+    try:
+        _rewrite_labelme(moved, lambda d: [p.__setitem__(0, p[0] + 3.0) for s in d["shapes"] for p in s["points"]])
+        done = tiptrack("import", folder, *args)
+        assert "updated" in done.stdout or "changed" in done.stdout
+        with Workspace.open(folder) as opened:
+            after = opened.frame_state("edited", single.frame)
+        assert after.decided_by == "dr_review" and after.box == decided.box, "the review decision must be kept"
+        assert after.a.x1 == pytest.approx(decided.a.x1 + 3.0, abs=0.02), "the reading must be updated"
+        assert after.needs_rereview
+    finally:
+        moved.write_bytes(original)
+
+
+# --- track ----------------------------------------------------------------------------
+def _check_track(result: dict, tracker: str, start: int, frames: int, truth: dict | None = None) -> list[float]:
+    assert set(result) == {"tracker", "fps", "frames"}, sorted(result)
+    assert result["tracker"] == tracker
+    assert is_number(result["fps"]) and result["fps"] > 0
+    assert [e["frame"] for e in result["frames"]] == list(range(start + 1, frames)), "one entry per frame after K, in order"
+    errors = []
+    for entry in result["frames"]:
+        assert set(entry) == TRACK_FRAME_KEYS, sorted(entry)
+        assert_box(entry["box"])
+        assert is_number(entry["confidence"]) and 0.0 <= entry["confidence"] <= 1.0
+        assert is_number(entry["latency_ms"]) and entry["latency_ms"] >= 0
+        if truth is not None and truth["visible"][entry["frame"]]:
+            errors.append(Box.from_list(entry["box"]).center_distance(Box.from_list(truth["boxes"][entry["frame"]])))
+    return errors
+
+
+@pytest.mark.parametrize("start", [0, 7])
+def test_track_ncc_from_the_true_box(root, cases, start):
+    case = cases[0]
+    truth = read_json(case / "ground_truth.json")
+    init = ",".join(f"{v:.2f}" for v in truth["boxes"][start])
+    out = root / f"track_ncc_{start}.json"
+    args = ["track", case / "run.dcm", "--init", init, "--tracker", "ncc", "--json", out]
+    if start:
+        args += ["--start-frame", start]
+    tiptrack(*args)
+    errors = _check_track(read_json(out), "ncc", start, FRAMES, truth)
+    assert errors and statistics.median(errors) < 10.0, f"the tracker lost the tip: centre errors {errors}"
+
+
+def test_track_default_is_siamese(root, cases):
+    if not SIAMESE_WEIGHTS.exists():
+        pytest.skip(f"no shipped siamese weights yet ({SIAMESE_WEIGHTS.relative_to(REPO)})")
+    case = cases[0]
+    truth = read_json(case / "ground_truth.json")
+    out = root / "track_siamese.json"
+    tiptrack("track", case / "run.dcm", "--init", ",".join(f"{v:.2f}" for v in truth["boxes"][3]), "--start-frame", 3,
+             "--json", out)  # no --tracker: the default is siamese
+    errors = _check_track(read_json(out), "siamese", 3, FRAMES, truth)
+    assert errors and statistics.median(errors) < 10.0, f"the tracker lost the tip: centre errors {errors}"
+
+
+# --- propose --------------------------------------------------------------------------
+def _check_proposals(folder: Path, model_prefix: str) -> None:
+    for name, states in workspace_states(folder).items():
+        trusted = [s for s in states if s.status in TRUSTED_STATES and s.box is not None]
+        if not trusted:
+            continue
+        for state in states:
+            if state.status in TRUSTED_STATES:
+                continue
+            assert state.proposal is not None, f"{name} frame {state.frame}: untrusted frame without a proposal"
+        proposals = [s for s in states if s.proposal is not None]
+        assert proposals
+        for state in proposals:
+            assert 0.0 <= state.proposal.confidence <= 1.0
+            assert state.proposal.model_version.startswith(model_prefix), state.proposal.model_version
+            assert state.proposal.box.x1 < state.proposal.box.x2 and state.proposal.box.y1 < state.proposal.box.y2
+            if state.status not in TRUSTED_STATES:
+                assert state.box is None or state.source != "proposal", "a proposal is never a label until accepted"
+
+
+def test_propose_with_ncc_stores_proposals(workspace):
+    before = {name: [s.box for s in states] for name, states in workspace_states(workspace).items()}
+    tiptrack("propose", workspace, "--tracker", "ncc")
+    _check_proposals(workspace, "ncc")
+    after = {name: [s.box for s in states] for name, states in workspace_states(workspace).items()}
+    assert after == before, "proposals must not change any label"
+
+
+def test_propose_one_case_with_the_default_tracker(workspace):
+    if not SIAMESE_WEIGHTS.exists():
+        pytest.skip(f"no shipped siamese weights yet ({SIAMESE_WEIGHTS.relative_to(REPO)})")
+    tiptrack("propose", workspace, "--case", "angio_000")
+    with Workspace.open(workspace) as opened:
+        versions = {s.proposal.model_version for s in opened.frame_states("angio_000") if s.proposal is not None}
+    assert versions and not any(v.startswith("ncc") for v in versions)
+
+
+# --- export ---------------------------------------------------------------------------
+def identifying_strings(header) -> set[str]:
+    """What the contract calls patient-identifying: names, IDs, birth dates, institution, physicians."""
+    values = set()
+    for keyword in ("PatientName", "PatientID", "PatientBirthDate", "InstitutionName", "InstitutionAddress",
+                    "ReferringPhysicianName", "PerformingPhysicianName", "OperatorsName", "AccessionNumber",
+                    "StudyID", "StudyInstanceUID", "SeriesInstanceUID", "SOPInstanceUID"):
+        value = header.get(keyword)
+        if value is None or not str(value).strip():
+            continue
+        text = str(value)
+        values.add(text)
+        if "^" in text:
+            values.update(part for part in text.split("^") if len(part) >= 4)
+    return values
+
+
+def leaks(folder: Path, secrets: set[str]) -> dict[str, set[str]]:
+    found: dict[str, set[str]] = {}
+    for path in folder.rglob("*"):
+        relative = path.relative_to(folder).as_posix().lower()
+        data = path.read_bytes().lower() if path.is_file() else b""
+        for secret in secrets:
+            if secret.lower() in relative or secret.lower().encode("utf-8") in data:
+                found.setdefault(secret, set()).add(relative)
+    return found
+
+
+def trusted_labels(folder: Path) -> dict[str, dict[int, Box | None]]:
+    return {name: {s.frame: s.box for s in states if s.status in TRUSTED_STATES}
+            for name, states in workspace_states(folder).items()}
+
+
+def exported_boxes(out: Path, fmt: str) -> list[tuple[str, int | None, list[float]]]:
+    """(file or sequence, frame or None, box [x1, y1, x2, y2]) for every label in an export, read with each
+    format's own reader where one exists."""
+    boxes = []
+    if fmt == "labelme":
+        for path in out.rglob("*.json"):
+            if path.name in ("manifest.json", "splits.json"):
+                continue
+            labelme = LabelFile(str(path))
+            for box in labelme_box(path):
+                boxes.append((path.relative_to(out).as_posix(), None, box.as_list()))
+            assert labelme.image_data, f"{path}: labelme cannot load the image it points to"
+            raw = read_json(path)
+            assert (raw["imageHeight"], raw["imageWidth"]) == (SIZE, SIZE)
+    elif fmt == "coco":
+        from pycocotools.coco import COCO
+
+        for path in sorted((out / "annotations").glob("*.json")):
+            coco = COCO(str(path))
+            for annotation in coco.loadAnns(coco.getAnnIds()):
+                image = coco.loadImgs(annotation["image_id"])[0]
+                assert (out / "images" / image["file_name"]).exists() or (out / image["file_name"]).exists(), image
+                boxes.append((image["file_name"], None, Box.from_xywh(*annotation["bbox"]).as_list()))
+    elif fmt == "yolo":
+        for path in (out / "labels").rglob("*.txt"):
+            for line in path.read_text(encoding="utf-8").split("\n"):
+                if not line.strip():
+                    continue
+                klass, cx, cy, w, h = line.split()
+                assert klass == "0"
+                values = [float(cx), float(cy), float(w), float(h)]
+                assert all(0.0 <= v <= 1.0 for v in values), line
+                box = Box.from_center(values[0] * SIZE, values[1] * SIZE, values[2] * SIZE, values[3] * SIZE)
+                boxes.append((path.relative_to(out).as_posix(), None, box.as_list()))
+    elif fmt == "got10k":
+        for path in out.rglob("groundtruth.txt"):
+            lines = path.read_text(encoding="utf-8").splitlines()
+            assert len(lines) == FRAMES, f"{path}: GOT-10k has one line per frame"
+            absence = (path.parent / "absence.label").read_text().split()
+            assert len(absence) == FRAMES
+            for frame, line in enumerate(lines):
+                x, y, w, h = (float(v) for v in line.split(","))
+                if w > 0 and h > 0:
+                    boxes.append((path.parent.name, frame, Box.from_xywh(x, y, w, h).as_list()))
+    return boxes
+
+
+@pytest.fixture(scope="module")
+def proposed_workspace(workspace):
+    """The workspace after proposals: export must still export only trusted labels."""
+    if not any(s.proposal is not None for states in workspace_states(workspace).values() for s in states):
+        tiptrack("propose", workspace, "--tracker", "ncc")
+    return workspace
+
+
+@pytest.mark.parametrize("deidentify", [False, True], ids=["plain", "deidentified"])
+@pytest.mark.parametrize("fmt", FORMATS)
+def test_export(root, proposed_workspace, identified_run, fmt, deidentify):
+    out = root / f"export_{fmt}{'_deid' if deidentify else ''}"
+    args = ["export", proposed_workspace, "--format", fmt, "--out", out] + (["--deidentify"] if deidentify else [])
+    tiptrack(*args)
+    assert out.is_dir()
+    manifest = read_json(out / "manifest.json")
+    assert manifest["format"] == fmt
+    assert not [p for p in out.parent.iterdir() if p.name.startswith(f".{out.name}") or p.name.startswith(f"{out.name}.")], \
+        "no temporary export folder left beside the export"
+
+    labels = trusted_labels(proposed_workspace)
+    expected = [box for case in labels.values() for box in case.values() if box is not None]
+    found = exported_boxes(out, fmt)
+    assert len(found) == len(expected), f"{fmt}: {len(found)} boxes exported, {len(expected)} trusted labels"
+    for _, _, box in found:
+        assert any(np.allclose(box, e.as_list(), atol=0.05) for e in expected), f"{fmt}: exported box {box} is no trusted label"
+    if fmt == "got10k":
+        # GOT-10k keeps frame order: each sequence's boxes are the trusted labels at those very frames.
+        by_sequence: dict[str, dict[int, list[float]]] = {}
+        for sequence, frame, box in found:
+            by_sequence.setdefault(sequence, {})[frame] = box
+        for frames in by_sequence.values():
+            matches = [name for name, case in labels.items()
+                       if {f for f, b in case.items() if b is not None} == set(frames)
+                       and all(np.allclose(case[f].as_list(), box, atol=0.05) for f, box in frames.items())]
+            assert matches, f"a GOT-10k sequence's boxes are not one case's trusted labels at the same frames: {sorted(frames)}"
+
+    secrets = identifying_strings(identified_run["header"])
+    assert identified_run["case"] in secrets
+    found_leaks = leaks(out, secrets)
+    if deidentify:
+        assert found_leaks == {}, f"--deidentify left identifying values: {found_leaks}"
+        assert manifest["options"]["deidentify"] is True
+    else:
+        assert identified_run["case"] in found_leaks, "a plain export keeps the case name (the check must be able to fail)"
+
+
+def test_exports_hold_decisions_for_every_frame(root, proposed_workspace):
+    out = root / "export_coco_unconfirmed"
+    tiptrack("export", proposed_workspace, "--format", "coco", "--out", out, "--include-unconfirmed")
+    with (out / "decisions.csv").open(encoding="utf-8", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    assert len(rows) == CASES * FRAMES
+
+
+# --- stream / listen ------------------------------------------------------------------
+def _free_port_pair() -> int:
+    for _ in range(50):
+        with socket.socket() as probe:
+            probe.bind(("127.0.0.1", 0))
+            port = probe.getsockname()[1]
+        try:
+            with socket.socket() as second:
+                second.bind(("127.0.0.1", port + 1))
+            return port
+        except OSError:
+            continue
+    raise RuntimeError("no free port pair")
+
+
+def test_stream_and_listen(cases):
+    case = cases[0]
+    truth = read_json(case / "ground_truth.json")
+    port = _free_port_pair()
+    address = f"tcp://127.0.0.1:{port}"
+    count = 8
+    env_args = dict(cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, encoding="utf-8")
+    listener = subprocess.Popen([sys.executable, "-u", "-m", "app", "listen", address, "--count", str(count),
+                                 "--timeout", "60"], **env_args)
+    streamer = subprocess.Popen([sys.executable, "-u", "-m", "app", "stream", str(case / "run.dcm"),
+                                 "--init", ",".join(f"{v:.2f}" for v in truth["boxes"][0]), "--publish", address,
+                                 "--tracker", "ncc", "--fps", "30", "--wait-subscriber", "60"], **env_args)
+    try:
+        listened, listen_err = listener.communicate(timeout=120)
+        streamed, stream_err = streamer.communicate(timeout=120)
+    finally:
+        for process in (listener, streamer):
+            if process.poll() is None:
+                process.kill()
+                process.wait()
+    assert streamer.returncode == 0, stream_err
+    assert listener.returncode == 0, listen_err
+    messages = [json.loads(line) for line in listened.splitlines() if line.strip()]
+    assert len(messages) == count
+    frames = [m["frame"] for m in messages]
+    assert frames == sorted(frames) and len(set(frames)) == count and all(0 <= f < FRAMES for f in frames)
+    for message in messages:
+        assert set(message) == STREAM_KEYS, sorted(message)
+        assert isinstance(message["frame"], int)
+        assert_box(message["box"])
+        x1, y1, x2, y2 = message["box"]
+        assert message["center"] == pytest.approx([(x1 + x2) / 2, (y1 + y2) / 2], abs=0.01)
+        assert 0.0 <= message["confidence"] <= 1.0
+        assert isinstance(message["lost"], bool)
+        assert is_number(message["t_capture"]) and message["t_capture"] <= message["t_publish"]
+    summary = json.loads(streamed.strip().splitlines()[-1])
+    assert summary["frames_published"] == FRAMES
