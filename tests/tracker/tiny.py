@@ -20,7 +20,8 @@ def tiny_config(**train_overrides) -> Config:
     config = Config(model=tiny_model_config())
     config.merge({"train.epochs": 2, "train.samples_per_epoch": 32, "train.batch_size": 8,
                   "train.validation_pairs": 16, "train.warmup_steps": 2, "train.search_shift_sigma": 6.0,
-                  "train.search_shift_max": 12.0, "train.lr": 0.01})
+                  "train.search_shift_max": 12.0, "train.lr": 0.01,
+                  "train.search_size": 0})
     config.merge(train_overrides)
     return config
 

@@ -35,7 +35,7 @@ class ModelConfig:
 
 @dataclass
 class TrainConfig:
-    epochs: int = 10
+    epochs: int = 20
     samples_per_epoch: int = 2048
     batch_size: int = 32
     lr: float = 0.02
@@ -57,10 +57,10 @@ class TrainConfig:
     intensity_range: float = 0.1
     noise_sigma: float = 6.0  # grey levels, upper bound of the per-sample Gaussian noise
     blur_sigma: float = 1.2  # upper bound of the per-sample Gaussian blur
-    synthetic_cases: int = 24
+    synthetic_cases: int = 32
     synthetic_frames: int = 60
     synthetic_size: int = 512
-    validation_fraction: float = 0.15
+    validation_fraction: float = 0.125
     validation_pairs: int = 256
     seed: int = 0
     num_threads: int = 1  # on shared cores, one thread per process avoids OpenMP stalls

@@ -204,11 +204,13 @@ class Trainer:
         return {"val_center_error_px": float(errors_array.mean()), "val_center_error_median_px": float(np.median(errors_array)),
                 "val_iou": float(np.mean(ious)), "val_failure_rate": float((errors_array > 5.0).mean())}
 
-    def fit(self) -> list[dict]:
+    def fit(self, until_epoch: int | None = None) -> list[dict]:
+        """Train to ``train.epochs`` (or stop after ``until_epoch``, as an interrupted run would)."""
+        last = self.config.train.epochs if until_epoch is None else min(until_epoch, self.config.train.epochs)
         self.log(f"training {parameter_count(self.network)} parameters on {len(self.train_names)} sequences "
                  f"(validation: {len(self.validation_names)}), {self.steps_per_epoch} steps/epoch, "
                  f"{self.distributed.world_size} process(es), device {self.device}")
-        while self.epoch < self.config.train.epochs:
+        while self.epoch < last:
             started = time.time()
             train_stats = self.train_epoch()
             if self.distributed.world_size > 1:

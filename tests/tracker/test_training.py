@@ -1,0 +1,154 @@
+"""Training pipeline: crops, labels, GOT-10k reading, pair sampling, loss going down, exact resume."""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+import pytest
+import torch
+
+from annotations.boxes import Box
+from annotations.errors import BadInputError
+from tests.tracker.tiny import tiny_config, toy_sequence
+from tracker.models.config import Config
+from tracker.training.data import read_got10k, split_by_sequence
+from tracker.training.losses import giou_loss
+from tracker.training.processing import apply_transform, assign_labels, crop_transform, warp_crop
+from tracker.training.sampler import PairDataset
+from tracker.training.trainer import Trainer, cosine_factor
+
+
+def test_label_assignment_gives_a_12px_tip_enough_positive_cells():
+    labels = assign_labels((50.3, 61.7), (12.0, 12.0), grid=32, stride=4, positive_radius=2.0)
+    positives = labels["cls"] > 0
+    assert 9 <= positives.sum() <= 16
+    rows, cols = np.nonzero(positives)
+    centres_x = cols * 4 + labels["offset"][0][positives] * 4
+    centres_y = rows * 4 + labels["offset"][1][positives] * 4
+    np.testing.assert_allclose(centres_x, 50.3, atol=1e-4)
+    np.testing.assert_allclose(centres_y, 61.7, atol=1e-4)
+    assert labels["ctr"].max() <= 1 and labels["ctr"][positives].min() > 0.1
+    np.testing.assert_allclose(np.exp(labels["size"][:, 0, 0]) * 16.0, 12.0, rtol=1e-5)
+    empty = assign_labels(None, (0, 0), grid=8, stride=4, positive_radius=2.0)
+    assert empty["cls"].sum() == 0
+
+
+def test_crops_follow_the_box_coordinate_convention():
+    frame = np.zeros((64, 64), np.uint8)
+    frame[20, 30] = 255  # pixel (col 30, row 20): centre (30.5, 20.5)
+    crop = warp_crop(frame, crop_transform((30.0, 20.0), 16), 16)  # pixel-aligned slice
+    assert crop[8, 8] == 255 and crop.sum() == 255
+    matrix = crop_transform((30.5, 20.5), 32, angle_deg=30.0, scale=1.1)
+    rotated = warp_crop(frame, matrix, 32)
+    u, v = apply_transform(matrix, 30.5, 20.5)
+    assert (u, v) == pytest.approx((16.0, 16.0))
+    row, col = np.unravel_index(int(np.argmax(rotated)), rotated.shape)
+    assert abs(col + 0.5 - u) <= 1.0 and abs(row + 0.5 - v) <= 1.0
+    edge = warp_crop(frame, crop_transform((2.0, 2.0), 16), 16)  # leaves the frame: replicated
+    assert edge.shape == (16, 16)
+
+
+def test_giou_loss_is_zero_for_equal_boxes_and_grows_apart():
+    box = torch.tensor([[0.0, 0.0, 10.0, 10.0]])
+    assert float(giou_loss(box, box)) == pytest.approx(0.0, abs=1e-6)
+    assert float(giou_loss(box + 20, box)) > 1.0
+
+
+def _write_got10k(root, sequence, absent=()):
+    root.mkdir(parents=True)
+    lines = []
+    for index, (image, box) in enumerate(zip(sequence.frames, sequence.boxes)):
+        cv2.imwrite(str(root / f"{index + 1:08d}.png"), image)
+        x, y, w, h = box.as_xywh()
+        lines.append("nan,nan,nan,nan" if index == 2 else f"{x:.3f}\t{y:.3f}\t{w:.3f}\t{h:.3f}")
+    (root / "groundtruth.txt").write_text("\n".join(lines) + "\n")
+    (root / "absence.label").write_text("".join("1\n" if i in absent else "0\n" for i in range(len(lines))))
+    (root / "meta_info.ini").write_text("[METAINFO]\nobject_class: guidewire tip\n")
+
+
+def test_got10k_reader_is_tolerant_and_strict_where_it_matters(tmp_path):
+    sequence = toy_sequence(0, frames=6, size=64)
+    _write_got10k(tmp_path / "export" / "train" / "case_a", sequence, absent={4})
+    (tmp_path / "export" / "list.txt").write_text("case_a\n")
+    [read] = read_got10k(tmp_path / "export")
+    assert read.name == "case_a" and read.frames.shape == (6, 64, 64)
+    assert read.boxes[2] is None and read.boxes[4] is None  # nan line, absence flag
+    assert read.boxes[0].center == pytest.approx(sequence.boxes[0].center, abs=1e-3)
+    bad = tmp_path / "bad" / "seq"
+    _write_got10k(bad, sequence)
+    (bad / "groundtruth.txt").write_text("1,2,3\n")
+    with pytest.raises(BadInputError, match="groundtruth.txt"):
+        read_got10k(tmp_path / "bad")
+    with pytest.raises(BadInputError):
+        read_got10k(tmp_path / "nothing-here")
+
+
+def test_split_by_sequence_keeps_sequences_whole():
+    sequences = [toy_sequence(i, frames=3, size=32) for i in range(8)]
+    train, validation = split_by_sequence(sequences, 0.25, seed=1)
+    assert len(validation) == 2 and len(train) == 6
+    assert not {s.name for s in train} & {s.name for s in validation}
+    assert split_by_sequence(sequences, 0.25, seed=1)[1][0].name == validation[0].name
+
+
+def test_pairs_are_a_function_of_seed_epoch_and_index():
+    config = tiny_config()
+    sequences = [toy_sequence(i, frames=8, size=96) for i in range(3)]
+    dataset = PairDataset(sequences, config.train, config.model, 16, seed=5)
+    first, again = dataset[3], dataset[3]
+    for key in first:
+        assert torch.equal(first[key], again[key])
+    dataset.set_epoch(1)
+    assert not torch.equal(dataset[3]["search"], first["search"])
+    sample = first
+    assert sample["template"].shape == (1, 32, 32) and sample["search"].shape == (1, 64, 64)
+    assert sample["cls"].shape == (16, 16) and sample["offset"].shape == (2, 16, 16)
+    labels = torch.stack([dataset[i]["has_target"] for i in range(16)])
+    assert labels.min() >= 0 and labels.max() <= 1
+
+
+def test_cosine_schedule_warms_up_then_decays():
+    factors = [cosine_factor(step, 100, 10) for step in range(100)]
+    assert factors[0] == pytest.approx(0.1) and factors[9] == pytest.approx(1.0)
+    assert factors[10] > factors[50] > factors[99] > 0
+    assert math.isclose(cosine_factor(100, 100, 10), 0.01)
+
+
+def _toy_sequences():
+    return [toy_sequence(seed, frames=10, size=96) for seed in range(5)]
+
+
+def test_short_training_lowers_the_loss(tmp_path):
+    config = tiny_config(**{"train.epochs": 6, "train.lr": 0.02})
+    trainer = Trainer(config, tmp_path, _toy_sequences(), progress=False, log=lambda *a: None)
+    history = trainer.fit()
+    assert len(history) == 6
+    assert history[-1]["train_loss"] < 0.8 * history[0]["train_loss"]
+    assert "val_center_error_px" in history[-1] and "val_iou" in history[-1]
+    assert (tmp_path / "model.pt").is_file() and (tmp_path / "history.json").is_file()
+
+
+def test_resume_continues_exactly_as_an_uninterrupted_run(tmp_path):
+    torch.set_num_threads(1)
+    sequences = _toy_sequences()
+    config = tiny_config(**{"train.epochs": 2})
+    whole = Trainer(config, tmp_path / "whole", sequences, progress=False, log=lambda *a: None)
+    whole.fit()
+    interrupted = Trainer(tiny_config(**{"train.epochs": 2}), tmp_path / "part", sequences, progress=False,
+                          log=lambda *a: None)
+    interrupted.fit(until_epoch=1)
+    resumed = Trainer(tiny_config(**{"train.epochs": 2}), tmp_path / "part", sequences, progress=False,
+                      log=lambda *a: None)
+    resumed.resume(tmp_path / "part" / "checkpoint_last.pt")
+    assert resumed.epoch == 1
+    resumed.fit()
+    for key, value in whole.network.state_dict().items():
+        assert torch.equal(value, resumed.network.state_dict()[key]), key
+    assert [h["train_loss"] for h in whole.history] == [h["train_loss"] for h in resumed.history]
+
+
+def test_config_from_a_checkpoint_round_trips(tmp_path):
+    config = tiny_config()
+    assert Config.from_dict(config.to_dict()).model == config.model
