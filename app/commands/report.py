@@ -69,11 +69,10 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     plots: list[str] = []
     with Workspace.open(args.workspace) as workspace:
-        cases = [CaseData.from_store(workspace, info.name) for info in workspace.cases()]
-        infos = {info.name: info for info in workspace.cases()}
+        infos = workspace.cases()
+        cases = [CaseData.from_store(workspace, info.name) for info in infos]
     case_reports, all_dx, all_dy, used_stems = [], [], [], set()
-    for case in cases:
-        info = infos[case.name]
+    for info, case in zip(infos, cases):
         limit, unit = info.thresholds.center_limit(info.pixel_spacing_mm)
         limit_px = limit / info.pixel_spacing_mm if unit == "mm" else limit
         stem = safe_file_stem(case.name)
