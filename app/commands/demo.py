@@ -51,6 +51,10 @@ def build_demo_workspace(folder, *, cases: int = DEMO_CASES, frames: int = DEMO_
 
 def run(args: argparse.Namespace) -> int:
     folder = Path(args.workspace)
+    if folder.exists() and not folder.is_dir():
+        from annotations.errors import BadInputError
+
+        raise BadInputError("the demo workspace path exists and is not a folder", str(folder))
     fresh = not (folder / "tiptrack.sqlite").exists()
     if fresh:
         print(f"building the demo workspace in {folder} ({args.cases} synthetic cases x {args.frames} frames)...", flush=True)

@@ -18,6 +18,9 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
+    import zmq
+
+    from annotations.errors import BadInputError
     from app.stream.subscriber import TipSubscriber
 
     stopping = False
@@ -29,7 +32,11 @@ def run(args) -> int:
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
     received = 0
-    with TipSubscriber(args.address, latest_only=args.latest_only) as subscriber:
+    try:
+        opened = TipSubscriber(args.address, latest_only=args.latest_only)
+    except zmq.ZMQError as exc:
+        raise BadInputError(f"cannot connect: {exc.strerror}", args.address) from None
+    with opened as subscriber:
         waited = 0.0
         while not stopping and (args.count is None or received < args.count):
             got = subscriber.receive_raw(timeout_ms=100)

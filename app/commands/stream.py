@@ -67,6 +67,10 @@ def run(args) -> int:
         control = None
     tracker = build_tracker(args.tracker, weights=args.weights, device=args.device)
     source = open_source(args.source, fps=args.fps, rgb_preprocess=args.rgb_preprocess)
+    sequence = getattr(source, "sequence", None)  # a file: its frame size is known before streaming
+    if sequence is not None and box.clipped(sequence.width, sequence.height) is None:
+        source.close()
+        raise BadInputError(f"box {box.as_list()} lies outside the {sequence.width}x{sequence.height} frame", "--init")
     publisher = StreamPublisher(source, tracker, box, args.publish, control=control, lost_below=args.lost_below)
 
     def on_signal(signum, frame) -> None:

@@ -76,7 +76,13 @@ class CameraSource:
     def __init__(self, device: int, preprocess: Callable[[np.ndarray], np.ndarray] | None = None):
         import cv2
 
-        self.capture = cv2.VideoCapture(device)
+        # OpenCV logs every backend it tried to stderr; the contract allows one error line there.
+        level = cv2.utils.logging.getLogLevel()
+        cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
+        try:
+            self.capture = cv2.VideoCapture(device)
+        finally:
+            cv2.utils.logging.setLogLevel(level)
         if not self.capture.isOpened():
             raise BadInputError(f"camera {device} could not be opened", f"camera:{device}")
         self.device = device
