@@ -90,7 +90,10 @@ class Workspace:
                 raise BadInputError("not a tiptrack workspace (no tiptrack.sqlite; import a case first)", folder)
             if folder.exists() and not folder.is_dir():
                 raise BadInputError("workspace path exists and is not a folder", folder)
-            folder.mkdir(parents=True, exist_ok=True)
+            try:
+                folder.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:  # a parent is a file, no permission
+                raise BadInputError(f"cannot create the workspace folder ({exc.strerror or exc})", folder) from None
         try:
             connection = connect(database)
             migrate(connection, database)

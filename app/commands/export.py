@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import os
 
+from app.commands._output import writing
 from exporters import FORMATS
 
 NAME = "export"
@@ -66,7 +67,8 @@ def run(args: argparse.Namespace) -> int:
         cases = workspace.reconciled_cases()
     result = export(cases, args.out, args.format, options)
     if args.zip:
-        write_zip(result.path, args.zip)
+        with writing(args.zip, "the zip file"):
+            write_zip(result.path, args.zip)
     manifest = result.manifest
     splits = ", ".join(f"{s} {manifest['splits'][s]['cases']}" for s in SPLITS)
     exported = manifest["exported"]

@@ -7,6 +7,7 @@ import json
 
 from annotations.atomic import write_json_atomic
 from annotations.sequence import open_sequence
+from app.commands._output import writing
 
 NAME = "info"
 HELP = "describe a sequence: frames, size, bits, modality, pixel spacing, frame time"
@@ -42,7 +43,8 @@ def run(args: argparse.Namespace) -> int:
         summary = sequence.info()
         kind = sequence.kind
     if args.json_out:
-        write_json_atomic(args.json_out, summary)
+        with writing(args.json_out, "the summary"):
+            write_json_atomic(args.json_out, summary)
         spacing = "no pixel spacing" if summary["pixel_spacing_mm"] is None else (
             f"{summary['pixel_spacing_mm']} mm/px from {summary['spacing_source']}"
         )

@@ -8,6 +8,7 @@ import sys
 from annotations.atomic import write_json_atomic
 from annotations.case_files import problem_frame_flags, read_case_files
 from annotations.protocol import Thresholds, compare_sequence, summarize
+from app.commands._output import writing
 
 NAME = "reconcile"
 HELP = "compare two annotators' LabelMe folders frame by frame (double-confirmation protocol)"
@@ -75,14 +76,15 @@ def run(args: argparse.Namespace) -> int:
         frame_flags=problem_frame_flags(files.problems, facts.frames),
     )
     summary = summarize(comparisons)
-    write_json_atomic(args.json_out, {
-        "frames": facts.frames,
-        "pixel_spacing_mm": facts.pixel_spacing_mm,
-        "thresholds": thresholds.to_dict(),
-        "decisions": [comparison.to_dict() for comparison in comparisons],
-        "problems": [problem.to_dict() for problem in files.problems],
-        "summary": summary,
-    })
+    with writing(args.json_out, "the decisions"):
+        write_json_atomic(args.json_out, {
+            "frames": facts.frames,
+            "pixel_spacing_mm": facts.pixel_spacing_mm,
+            "thresholds": thresholds.to_dict(),
+            "decisions": [comparison.to_dict() for comparison in comparisons],
+            "problems": [problem.to_dict() for problem in files.problems],
+            "summary": summary,
+        })
     counts = ", ".join(f"{state} {count}" for state, count in summary.items())
     print(f"{facts.frames} frames: {counts}; {len(files.problems)} problem(s) -> {args.json_out}")
     return 0

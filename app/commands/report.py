@@ -9,6 +9,7 @@ from annotations.atomic import write_bytes_atomic, write_json_atomic
 from annotations.stats import CaseData, case_statistics, frame_series, overall_statistics
 from annotations.stats_plots import agreement_over_frames, offset_scatter, safe_file_stem
 from annotations.store import Workspace
+from app.commands._output import writing
 
 NAME = "report"
 HELP = "agreement statistics of the two annotators (JSON, Markdown and PNG plots)"
@@ -65,13 +66,9 @@ def _markdown(report: dict) -> str:
     return "\n".join(lines)
 
 
-def run(args: argparse.Namespace) -> int:
-    out = Path(args.out)
-    plots: list[str] = []
-    with Workspace.open(args.workspace) as workspace:
-        infos = workspace.cases()
-        cases = [CaseData.from_store(workspace, info.name) for info in infos]
-    case_reports, all_dx, all_dy, used_stems = [], [], [], set()
+def _plots(infos, cases):
+    """(file name, PNG bytes) of every plot: two per case, then the offsets of all cases."""
+    all_dx, all_dy, used_stems = [], [], set()
     for info, case in zip(infos, cases):
         limit, unit = info.thresholds.center_limit(info.pixel_spacing_mm)
         limit_px = limit / info.pixel_spacing_mm if unit == "mm" else limit
@@ -82,26 +79,32 @@ def run(args: argparse.Namespace) -> int:
         series = frame_series(case)
         all_dx += series["dx"]
         all_dy += series["dy"]
-        for name, data in (
-            (f"{stem}_agreement.png", agreement_over_frames(series, f"{case.name}: A vs B", limit_px, info.thresholds.min_iou)),
-            (f"{stem}_offsets.png", offset_scatter(series["dx"], series["dy"], f"{case.name}: B - A", limit_px)),
-        ):
-            write_bytes_atomic(out / name, data)
-            plots.append(name)
-        case_reports.append(case_statistics(case))
-    write_bytes_atomic(out / "offsets_all.png", offset_scatter(all_dx, all_dy, "all cases: B - A"))
-    plots.append("offsets_all.png")
+        yield f"{stem}_agreement.png", agreement_over_frames(series, f"{case.name}: A vs B", limit_px, info.thresholds.min_iou)
+        yield f"{stem}_offsets.png", offset_scatter(series["dx"], series["dy"], f"{case.name}: B - A", limit_px)
+    yield "offsets_all.png", offset_scatter(all_dx, all_dy, "all cases: B - A")
+
+
+def run(args: argparse.Namespace) -> int:
     from app import __version__
 
-    report = {
-        "tool_version": __version__,
-        "workspace": str(Path(args.workspace).resolve()),
-        "cases": case_reports,
-        "overall": overall_statistics(cases),
-        "plots": plots,
-    }
-    write_json_atomic(out / "report.json", report)
-    write_bytes_atomic(out / "report.md", _markdown(report).encode("utf-8"))
+    out = Path(args.out)
+    with Workspace.open(args.workspace) as workspace:
+        infos = workspace.cases()
+        cases = [CaseData.from_store(workspace, info.name) for info in infos]
+    plots: list[str] = []
+    with writing(out, "the report"):
+        for name, data in _plots(infos, cases):
+            write_bytes_atomic(out / name, data)
+            plots.append(name)
+        report = {
+            "tool_version": __version__,
+            "workspace": str(Path(args.workspace).resolve()),
+            "cases": [case_statistics(case) for case in cases],
+            "overall": overall_statistics(cases),
+            "plots": plots,
+        }
+        write_json_atomic(out / "report.json", report)
+        write_bytes_atomic(out / "report.md", _markdown(report).encode("utf-8"))
     overall = report["overall"]
     print(f"{len(cases)} case(s), {overall['frames']} frames, {overall['pairs']} with two boxes -> {out}/report.json, report.md, "
           f"{len(plots)} plot(s)")

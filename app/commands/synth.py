@@ -7,6 +7,7 @@ import sys
 import time
 
 from annotations.errors import BadInputError
+from app.commands._output import writing
 
 NAME = "synth"
 HELP = "write synthetic coronary runs with ground-truth tips and two simulated annotators"
@@ -66,10 +67,8 @@ def run(args: argparse.Namespace) -> int:
               f"{case.pixel_spacing_mm:.3f} mm/px, tip visible in {visible}/{len(case.frames)} frames "
               f"({time.perf_counter() - started:.1f} s)", flush=True)
 
-    try:
+    with writing(str(args.out), "the dataset"):
         generate_dataset(args.out, cases=args.cases, frames=args.frames, seed=args.seed, size=args.size,
                          look=args.look, progress=progress)
-    except OSError as exc:
-        raise BadInputError(f"cannot write the dataset: {exc.strerror or exc}", str(args.out)) from exc
     print(f"{args.cases} cases -> {args.out}/dataset.json", file=sys.stdout)
     return 0
