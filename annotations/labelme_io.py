@@ -24,13 +24,13 @@ import math
 import os
 import posixpath
 import re
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
 import natsort
 
+from annotations.atomic import atomic_replace
 from annotations.boxes import Box
 from annotations.errors import BadInputError
 from annotations.readings import Problem, Reading
@@ -505,16 +505,10 @@ def write_labelme_file(
     from labelme._label_file import LabelFile  # imported here: labelme pulls in Qt
 
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
     try:
-        LabelFile().save(temporary, list(shapes), image_path, int(height), int(width), image_data)
-        with open(temporary, "rb+") as handle:
-            os.fsync(handle.fileno())
-        os.replace(temporary, path)
+        with atomic_replace(path) as temporary:
+            LabelFile().save(str(temporary), list(shapes), image_path, int(height), int(width), image_data)
     except Exception as exc:
-        Path(temporary).unlink(missing_ok=True)
         if isinstance(exc, (OSError, ValueError, TypeError)) or type(exc).__name__.startswith("LabelFile"):
             raise BadInputError(f"cannot write the LabelMe file: {exc}", path) from None
         raise

@@ -5,10 +5,10 @@ from __future__ import annotations
 import io
 import os
 import shutil
-import tempfile
 import zipfile
 from pathlib import Path
 
+from annotations.atomic import atomic_replace
 from annotations.errors import BadInputError
 
 # PNGs are already compressed; deflating them again costs time and saves nothing.
@@ -25,19 +25,9 @@ def zip_folder(folder: str | os.PathLike) -> bytes:
 def write_zip(folder: str | os.PathLike, path: str | os.PathLike) -> Path:
     """Zip ``folder`` into the file ``path``, streamed (an export can be larger than memory
     should hold), appearing whole or not at all."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            _write_archive(Path(folder), handle)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
-    return path
+    with atomic_replace(path) as temporary, open(temporary, "wb") as handle:
+        _write_archive(Path(folder), handle)
+    return Path(path)
 
 
 def _write_archive(folder: Path, handle) -> None:
