@@ -100,26 +100,26 @@ class ClientSession:
         self.slider = gui.add_slider("Frame", min=0, max=1, step=1, initial_value=0)
         self.timeline = gui.add_image(render_timeline([], [], 0), label=None, format="png")
         gui.add_html(status_legend_html())
-        with gui.add_folder("Play"):
-            self.play_button = gui.add_button("Play")
-            self.fit_button = gui.add_button("Fit view")
+        self.play_button = gui.add_button("Play", hint="play at the run's frame rate (space)")
         tabs = gui.add_tab_group()
         with tabs.add_tab("Review"):
+            self.next_button = gui.add_button(actions.NEXT_FLAGGED.label, hint="key N")
+            self.previous_button = gui.add_button(actions.PREVIOUS_FLAGGED.label, hint="shift+N")
+            self.inset = gui.add_image(render_inset(_blank(), {}, None), label=None, format="jpeg")
             self.buttons = {}
             for spec in actions.DECISION_BUTTONS:
                 self.buttons[spec.action] = gui.add_button(spec.label, hint=f"{spec.description} (key {spec.hotkey})")
             self.reason = gui.add_text("Reason", initial_value="", hint="why you decided so (stored with the decision)")
             self.undo_button = gui.add_button(actions.UNDO.label, hint="key Z")
             self.redo_button = gui.add_button(actions.REDO.label, hint="key Y")
-            self.next_button = gui.add_button(actions.NEXT_FLAGGED.label, hint="key N")
-            self.previous_button = gui.add_button(actions.PREVIOUS_FLAGGED.label, hint="shift+N")
-            self.inset = gui.add_image(render_inset(_blank(), {}, None), label="Tip region", format="jpeg")
-            gui.add_html(legend_html([(color, name) for color, name, _ in BOX_STYLES.values()], thick=True))
-            gui.add_markdown("Drag on the image to draw a box; drag a pink handle to move or resize it.")
+            gui.add_markdown("Drag on the image to draw a box; drag a pink handle to move or resize the label. "
+                             "Keys: A, B, C, P, V, K decide; Z/Y undo/redo; N next flagged; arrows step; space plays.")
         with tabs.add_tab("Display"):
             self.window_slider = gui.add_slider("Window", min=1, max=255, step=1, initial_value=255)
             self.level_slider = gui.add_slider("Level", min=0, max=255, step=1, initial_value=128)
             self.reset_window = gui.add_button("Reset window")
+            self.fit_button = gui.add_button("Fit view")
+            gui.add_html(legend_html([(color, name) for color, name, _ in BOX_STYLES.values()], thick=True))
         with tabs.add_tab("Tracker"):
             self.propose = ProposePanel(self, gui)
         with tabs.add_tab("Statistics"):

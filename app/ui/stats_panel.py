@@ -57,6 +57,7 @@ class StatsPanel:
             empty,
             (uplot.Series(label="frame"), uplot.Series(label="centre distance A-B (px)", stroke="#d9534f", width=2)),
             title="Centre distance between annotators",
+            scales={"x": uplot.Scale(time=False)},
             aspect=2.2,
         )
         self.agreement_plot = gui.add_uplot(
@@ -67,7 +68,7 @@ class StatsPanel:
                 uplot.Series(label="tracker confidence", stroke="#e0b000", width=2),
             ),
             title="IoU and tracker confidence",
-            scales={"y": uplot.Scale(auto=False, range=(0.0, 1.0))},
+            scales={"x": uplot.Scale(time=False), "y": uplot.Scale(auto=False, range=(0.0, 1.0))},
             aspect=2.2,
         )
         self.summary = gui.add_markdown("")

@@ -147,5 +147,6 @@ def test_inset_is_magnified_around_the_tip():
     frame = np.zeros((256, 256), dtype=np.uint8)
     frame[100:110, 100:110] = 255
     inset = render_inset(frame, {"final": Box(100, 100, 110, 110)}, Box(100, 100, 110, 110), size=240)
-    assert inset.shape == (240, 240, 3)
-    assert (inset[:, :, 0] > 200).mean() > 0.02  # the bright tip fills a good part of the inset
+    assert inset.shape == (240, 240 + 6 + 240, 3)  # the crop, a gap, the legend
+    crop = inset[:, :240, 0]
+    assert (crop > 200).mean() > 0.02  # the bright tip fills a good part of the magnified crop

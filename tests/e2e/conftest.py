@@ -22,13 +22,12 @@ CHROMIUM_ARGS = [
 VIEWPORT = {"width": 1280, "height": 800}
 TIMEOUT_MS = 60_000
 
-pytestmark = pytest.mark.browser
+BROWSER_TEST_FILES = {"test_review.py", "test_access.py", "test_crash_restart.py"}
 
 
 def pytest_collection_modifyitems(config, items):
-    here = Path(__file__).parent
     for item in items:
-        if here in Path(str(item.fspath)).parents:
+        if Path(str(item.fspath)).name in BROWSER_TEST_FILES:
             item.add_marker(pytest.mark.browser)
             if not CHROMIUM.exists():
                 item.add_marker(pytest.mark.skip(reason=f"Chromium is not installed at {CHROMIUM} (make browser)"))
@@ -52,7 +51,7 @@ def workspace_dir(demo_template, tmp_path) -> Path:
     return folder
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def browser():
     from playwright.sync_api import sync_playwright
 
