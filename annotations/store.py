@@ -61,6 +61,7 @@ from annotations.store_records import (
     box_from_json,
     box_json,
     boxes_json,
+    case_thresholds,
     current_decision,
     default_user,
     now,
@@ -162,7 +163,7 @@ class Workspace:
             pixel_spacing_mm=row["pixel_spacing_mm"],
             spacing_source=row["spacing_source"],
             frame_time_ms=row["frame_time_ms"],
-            thresholds=Thresholds.from_options(json.loads(row["thresholds"])),
+            thresholds=case_thresholds(row),
             labels=tuple(json.loads(row["labels"])),
             problems=tuple(Problem(**item) for item in json.loads(row["problems"])),
         )
@@ -266,7 +267,7 @@ class Workspace:
         )
 
     def _frame_rows(self, connection, case_row, frame: int | None = None):
-        """(frame row, A reading, B reading, tracker row, current decision, basis) per frame."""
+        """(frame row, {source: its current reading row}, decision in force or None) per frame, in frame order."""
         query = "SELECT * FROM frames WHERE case_id = ?" + (" AND frame = ?" if frame is not None else "") + " ORDER BY frame"
         params = (case_row["id"],) if frame is None else (case_row["id"], frame)
         frames = connection.execute(query, params).fetchall()
@@ -364,7 +365,7 @@ class Workspace:
     def frame_states(self, case: str) -> list[FrameState]:
         with self._reading() as connection:
             case_row = self._case_row(connection, case)
-            thresholds = Thresholds.from_options(json.loads(case_row["thresholds"]))
+            thresholds = case_thresholds(case_row)
             return [self._state(case_row, thresholds, *item) for item in self._frame_rows(connection, case_row)]
 
     def frame_state(self, case: str, frame: int) -> FrameState:
@@ -373,9 +374,12 @@ class Workspace:
 
     def _frame_state_in(self, connection, case: str, frame: int) -> FrameState:
         case_row = self._case_row(connection, case)
-        thresholds = Thresholds.from_options(json.loads(case_row["thresholds"]))
-        (item,) = list(self._frame_rows(connection, case_row, frame))
-        return self._state(case_row, thresholds, *item)
+        return self._state(case_row, case_thresholds(case_row), *self._one_frame(connection, case_row, frame))
+
+    def _one_frame(self, connection, case_row, frame: int):
+        """``_frame_rows`` of one frame: (frame row, readings, decision in force)."""
+        (item,) = self._frame_rows(connection, case_row, frame)
+        return item
 
     def review_queue(self, case: str) -> list[FrameState]:
         """Frames that need a reviewer, most severe first (then in frame order)."""
@@ -386,7 +390,7 @@ class Workspace:
         """The protocol's verdicts, ignoring review (what ``reconcile`` would say)."""
         with self._reading() as connection:
             case_row = self._case_row(connection, case)
-            thresholds = Thresholds.from_options(json.loads(case_row["thresholds"]))
+            thresholds = case_thresholds(case_row)
             result = []
             for frame_row, readings, _ in self._frame_rows(connection, case_row):
                 result.append(self._compare(case_row, thresholds, frame_row["frame"], readings))
@@ -427,23 +431,22 @@ class Workspace:
             except (TypeError, ValueError) as exc:
                 raise BadInputError(f"not a box: {exc}", f"frame {frame}") from None
         with self._transaction() as connection:
-            state = self._frame_state_in(connection, case, frame)
+            case_row = self._case_row(connection, case)
+            thresholds = case_thresholds(case_row)
+            frame_row, readings, decision = self._one_frame(connection, case_row, frame)
+            state = self._state(case_row, thresholds, frame_row, readings, decision)
             if expected_revision is not None and expected_revision != state.revision:
                 raise ConflictError(
                     f"frame {frame} changed since you saw it (revision {expected_revision}, now {state.revision}: "
                     f"{state.status}{', by ' + state.decided_by if state.decided_by else ''})",
                     f"case {case}",
                 )
-            case_row = self._case_row(connection, case)
-            comparison = self._comparison_in(connection, case_row, frame)
             outcome = review_outcome(
-                comparison, action, reviewer, box=box, proposal=state.proposal,
+                self._compare(case_row, thresholds, frame, readings), action, reviewer, box=box, proposal=state.proposal,
                 annotator_a=case_row["annotator_a"], annotator_b=case_row["annotator_b"],
                 height=case_row["height"], width=case_row["width"],
             )
-            frame_id = connection.execute(
-                "SELECT id FROM frames WHERE case_id = ? AND frame = ?", (case_row["id"], frame)
-            ).fetchone()["id"]
+            frame_id = frame_row["id"]
             stamp = now()
             reading_id = None
             if action == DRAW:
@@ -452,35 +455,26 @@ class Workspace:
                     (frame_id, boxes_json([outcome.box]), reviewer, stamp),
                 ).lastrowid
             elif action == ACCEPT_PROPOSAL:
-                reading_id = connection.execute(
-                    "SELECT id FROM readings WHERE frame_id = ? AND source = 'tracker' AND superseded_at IS NULL "
-                    "ORDER BY id DESC LIMIT 1", (frame_id,)
-                ).fetchone()["id"]
+                reading_id = readings["tracker"]["id"]  # review_outcome refused a frame without a proposal
             # A new decision ends the reviewer's redo chain in this case.
             connection.execute(
                 "UPDATE decisions SET redo_closed = 1 WHERE reviewer = ? AND undone_at IS NOT NULL AND redo_closed = 0 "
                 "AND frame_id IN (SELECT id FROM frames WHERE case_id = ?)",
                 (reviewer, case_row["id"]),
             )
-            decision_id = connection.execute(
+            connection.execute(
                 "INSERT INTO decisions (frame_id, reviewer, action, status, box, visible, source, reason, reading_id, basis, "
                 "created_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
                 (
                     frame_id, reviewer, action, outcome.status, box_json(outcome.box), int(outcome.visible), outcome.source,
                     reason, reading_id, json.dumps(reading_basis(connection, frame_id)), stamp,
                 ),
-            ).lastrowid
+            )
             connection.execute("UPDATE frames SET revision = revision + 1 WHERE id = ?", (frame_id,))
             new_state = self._frame_state_in(connection, case, frame)
             write_audit(connection, reviewer, "decide", case, frame, self._state_record(state),
                         dict(self._state_record(new_state), action=action, reason=reason))
         return new_state
-
-    def _comparison_in(self, connection, case_row, frame: int) -> FrameComparison:
-        thresholds = Thresholds.from_options(json.loads(case_row["thresholds"]))
-        (item,) = list(self._frame_rows(connection, case_row, frame))
-        _, readings, _ = item
-        return self._compare(case_row, thresholds, frame, readings)
 
     def undo(self, case: str, reviewer: str) -> FrameState | None:
         """Take back the reviewer's latest decision in force in this case (None: nothing to undo).

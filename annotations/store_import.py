@@ -19,6 +19,7 @@ from annotations.store_records import (
     ANNOTATORS,
     ImportResult,
     boxes_json,
+    case_thresholds,
     current_decision,
     now,
     reading_basis,
@@ -77,7 +78,7 @@ def import_into(
                 f"{facts.frames} of {facts.width}x{facts.height}; import it under another name",
                 facts.path,
             )
-        used = thresholds or Thresholds.from_options(json.loads(row["thresholds"]))
+        used = thresholds or case_thresholds(row)
         _update_case(connection, row, who, dict(
             sequence_path=facts.path, a_dir=a_dir, b_dir=b_dir, annotator_a=annotator_a, annotator_b=annotator_b,
             pixel_spacing_mm=facts.pixel_spacing_mm, spacing_source=facts.spacing_source,

@@ -117,6 +117,11 @@ def boxes_json(boxes: Iterable[Box]) -> str:
     return json.dumps([box.as_list() for box in boxes])
 
 
+def case_thresholds(case_row) -> Thresholds:
+    """The thresholds a case row keeps as JSON."""
+    return Thresholds.from_options(json.loads(case_row["thresholds"]))
+
+
 def default_user() -> str:
     try:
         return getpass.getuser()
