@@ -7,7 +7,13 @@ from pathlib import Path
 
 from annotations.case_files import read_case_files
 from annotations.store import Workspace
-from app.commands.reconcile import add_threshold_arguments, print_problems
+from app.commands.reconcile import (
+    THRESHOLD_OPTIONS,
+    add_threshold_arguments,
+    print_problems,
+    state_counts,
+    thresholds_from_arguments,
+)
 
 NAME = "import"
 HELP = "add a case (sequence + two annotators' LabelMe folders) to a workspace and reconcile it"
@@ -44,10 +50,9 @@ def _default_case_name(sequence: str) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from app.commands.reconcile import thresholds_from_arguments
-
-    given = {key: getattr(args, key) for key in ("max_center_mm", "max_center_px", "min_iou", "max_size_ratio")}
-    thresholds = thresholds_from_arguments(args) if any(v is not None for v in given.values()) else None
+    # No threshold option keeps a re-imported case's thresholds.
+    given = any(getattr(args, key) is not None for key in THRESHOLD_OPTIONS)
+    thresholds = thresholds_from_arguments(args) if given else None
     name = args.case or _default_case_name(args.sequence)
     labels = tuple(args.label or ("tip",))
     # Read the files first: bad input leaves no half-made workspace behind.
@@ -57,7 +62,6 @@ def run(args: argparse.Namespace) -> int:
             name, files, thresholds=thresholds, labels=labels, annotator_a=args.annotator_a, annotator_b=args.annotator_b,
         )
     print_problems(result.problems)
-    counts = ", ".join(f"{state} {count}" for state, count in result.summary.items())
     if result.created:
         what = f"added case {name!r}"
     elif result.changed:
@@ -65,5 +69,5 @@ def run(args: argparse.Namespace) -> int:
                 f"{result.readings_removed} removed; {len(result.needs_rereview)} decision(s) need re-review")
     else:
         what = f"case {name!r} is up to date (nothing changed)"
-    print(f"{what}; {result.frames} frames: {counts}; {len(result.problems)} problem(s) -> {args.workspace}")
+    print(f"{what}; {result.frames} frames: {state_counts(result.summary)}; {len(result.problems)} problem(s) -> {args.workspace}")
     return 0

@@ -28,6 +28,10 @@ ratio is at most --max-size-ratio. Files that cannot be used are listed under
 "problems" (and on stderr); the job goes on without them."""
 
 
+# The Thresholds fields the command line sets (argparse dest names).
+THRESHOLD_OPTIONS = ("max_center_mm", "max_center_px", "min_iou", "max_size_ratio")
+
+
 def add_threshold_arguments(parser: argparse.ArgumentParser) -> None:
     defaults = Thresholds()
     parser.add_argument("--max-center-mm", metavar="X", type=float, default=None,
@@ -41,10 +45,13 @@ def add_threshold_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def thresholds_from_arguments(args: argparse.Namespace) -> Thresholds:
-    return Thresholds.from_options(
-        max_center_mm=args.max_center_mm, max_center_px=args.max_center_px, min_iou=args.min_iou,
-        max_size_ratio=args.max_size_ratio,
-    )
+    """The defaults, with every threshold option that was given."""
+    return Thresholds.from_options(**{key: getattr(args, key) for key in THRESHOLD_OPTIONS})
+
+
+def state_counts(summary: dict[str, int]) -> str:
+    """``confirmed 80, disagreement 3, ...`` for the closing line."""
+    return ", ".join(f"{state} {count}" for state, count in summary.items())
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -85,6 +92,5 @@ def run(args: argparse.Namespace) -> int:
             "problems": [problem.to_dict() for problem in files.problems],
             "summary": summary,
         })
-    counts = ", ".join(f"{state} {count}" for state, count in summary.items())
-    print(f"{facts.frames} frames: {counts}; {len(files.problems)} problem(s) -> {args.json_out}")
+    print(f"{facts.frames} frames: {state_counts(summary)}; {len(files.problems)} problem(s) -> {args.json_out}")
     return 0
