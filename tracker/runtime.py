@@ -3,9 +3,9 @@
 Crop and post-processing are kept apart from the network (pysot's base_tracker), so one
 network serves several policies:
 
-- search region: a ``search_size`` crop (128 px for the default model: the tip may be
-  up to ~48 px from the crop centre) at native resolution around the predicted position,
-  cut as a plain pixel-aligned slice;
+- search region: a ``search_size`` crop (96 px, the training crop: the tip may be up to
+  ~40 px from the crop centre, and moves up to ~22 px a frame) at native resolution
+  around the predicted position, cut as a plain pixel-aligned slice;
 - motion prior: a cosine (Hann) window over the response map, mixed in with
   ``window_influence``; an optional constant-velocity prediction of the crop centre;
 - sub-pixel position: the score-weighted mean of the regressed centres of the peak cell
@@ -14,9 +14,10 @@ network serves several policies:
 - confidence: the peak's score mapped through a Platt calibration fitted on held-out
   synthetic runs, P(centre error <= 2 px), stored with the weights;
 - target loss: a peak score under ``lost_score`` triggers a re-detection over a wider
-  crop (``redetect_size``, 256 px) around the last confident position; while lost, every
-  frame is searched that way and the last confident position is reported with a low
-  confidence;
+  region (``redetect_size``, 256 px) around the last confident position, by default as a
+  3 x 3 scan of search-size crops (the crop size the network was trained on; one larger
+  crop is the alternative); while lost, every frame is searched that way and the last
+  confident position is reported with a low confidence;
 - ``forward_backward`` tracks between two confirmed frames in both directions and
   reports per frame both estimates, their disagreement and a blended box.
 """
@@ -31,6 +32,7 @@ import torch
 
 from annotations.boxes import Box
 from tracker.base import Tracker
+from tracker.models.fuse import fuse_batchnorm
 from tracker.models.siamese import decode, normalise_crop
 from tracker.models.weights import load_weights
 from tracker.training.processing import crop_transform, warp_crop
@@ -38,10 +40,13 @@ from tracker.training.processing import crop_transform, warp_crop
 
 @dataclass
 class SearchPolicy:
+    search_size: int | None = 96  # px; None: the model config's search_size. 96 is the
+    # training crop size and covers +-40 px of motion (the tip moves up to ~22 px a frame)
     window_influence: float = 0.2
     velocity_gain: float = 0.0  # share of the last displacement added to the crop centre
     lost_score: float = 0.12  # raw peak score under which the target counts as lost
-    redetect_size: int = 256
+    redetect_mode: str = "tiles"  # "tiles": a 3x3 scan of search-size crops; "wide": one larger crop
+    redetect_size: int = 256  # px, the wide crop, or the span the tiles cover
     redetect_accept: float = 0.2  # a re-detection is taken when its peak score reaches this
     neighbourhood: int = 1  # cells around the peak averaged for the sub-pixel centre
 
@@ -74,7 +79,7 @@ class SiameseTracker(Tracker):
             torch.set_num_threads(num_threads)
         self.device = torch.device(device)
         loaded = load_weights(weights, self.device)
-        self.network = loaded.network
+        self.network = fuse_batchnorm(loaded.network.eval())
         self.config = loaded.config
         self.calibration = loaded.calibration
         self.weights_path = loaded.path
@@ -85,6 +90,10 @@ class SiameseTracker(Tracker):
         self._template_features: torch.Tensor | None = None
         self.lost = False
         self.last_score = 0.0
+
+    @property
+    def search_size(self) -> int:
+        return self.policy.search_size or self.config.model.search_size
 
     @property
     def model_version(self) -> str:
@@ -114,10 +123,9 @@ class SiameseTracker(Tracker):
             velocity = (self.center[0] - self.previous_center[0], self.center[1] - self.previous_center[1])
             gain = self.policy.velocity_gain
             predicted = (self.center[0] + gain * velocity[0], self.center[1] + gain * velocity[1])
-            peak = self._search(frame, predicted, self.config.model.search_size, self.policy.window_influence)
+            peak = self._search(frame, predicted, self.search_size, self.policy.window_influence)
         if peak is None or peak.score < self.policy.lost_score:
-            wide = self._search(frame, self.confident_center, self.policy.redetect_size,
-                                self.policy.window_influence * 0.5)
+            wide = self._redetect(frame)
             if peak is None or wide.score > peak.score:
                 peak = wide if (wide.score >= self.policy.redetect_accept or not self.lost) else None
         if peak is None or peak.score < self.policy.lost_score:
@@ -171,6 +179,22 @@ class SiameseTracker(Tracker):
         cy = float((cells["cy"][rows, cols] * weights).sum()) - matrix[1, 2]
         size_estimate = (float((cells["w"][rows, cols] * weights).sum()), float((cells["h"][rows, cols] * weights).sum()))
         return _Peak((cx, cy), float(score[row, col]), size_estimate)
+
+    def _redetect(self, frame: np.ndarray) -> _Peak:
+        """The best peak over a wider region around the last confident position."""
+        if self.policy.redetect_mode == "wide":
+            return self._search(frame, self.confident_center, self.policy.redetect_size,
+                                self.policy.window_influence * 0.5)
+        size = self.search_size
+        spacing = max(1.0, (self.policy.redetect_size - size) / 2)
+        cx, cy = self.confident_center
+        best = None
+        for dy in (-spacing, 0.0, spacing):
+            for dx in (-spacing, 0.0, spacing):
+                peak = self._search(frame, (cx + dx, cy + dy), size, 0.0)
+                if best is None or peak.score > best.score:
+                    best = peak
+        return best
 
     # --- consistency between confirmed frames ---------------------------------------------
     def track_range(self, frames, start: int, box: Box, stop: int) -> list[tuple[int, Box, float]]:

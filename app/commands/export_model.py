@@ -18,6 +18,8 @@ template_features: run once per target). Crops are grey float (1, 1, N, N) norma
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--onnx", required=True, metavar="FILE", help="the tracking graph's file (e.g. tracker.onnx)")
     parser.add_argument("--weights", default=None, metavar="W", help="weights file (default: the shipped weights)")
+    parser.add_argument("--search-size", type=int, default=96, metavar="PX",
+                        help="search crop size of the tracking graph (default 96, the runtime tracker's)")
     parser.add_argument("--opset", type=int, default=17, help="ONNX opset (default 17)")
     parser.add_argument("--no-verify", action="store_true", help="skip the onnxruntime comparison")
 
@@ -30,11 +32,13 @@ def run(args: argparse.Namespace) -> int:
     from tracker.models.weights import load_weights
 
     target = Path(args.onnx)
+    if args.search_size < 32 or args.search_size % 8:
+        raise BadInputError(f"search size must be a multiple of 8 and at least 32, got {args.search_size}", "--search-size")
     if not target.parent.is_dir():
         raise BadInputError("folder does not exist", str(target.parent))
     loaded = load_weights(args.weights)
     try:
-        template_file, track_file = export_onnx(loaded.network, target, args.opset)
+        template_file, track_file = export_onnx(loaded.network, target, args.opset, args.search_size)
     except ValueError as exc:
         raise BadInputError(str(exc), args.weights or "weights") from None
     print(f"template graph: {template_file}")

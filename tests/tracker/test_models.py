@@ -104,3 +104,22 @@ def test_model_shapes_gradients_and_cached_template():
         torch.testing.assert_close(cached[key], direct[key])
     assert wide["cls"].shape == (2, 1, 32, 32)
     assert parameter_count(model) > 0
+
+
+def test_batchnorm_folding_keeps_the_outputs():
+    from tracker.models.fuse import fuse_batchnorm
+
+    torch.manual_seed(1)
+    model = build_model(tiny_model_config())
+    model.train()
+    with torch.no_grad():  # give the running statistics something to fold
+        model(torch.randn(4, 1, 32, 32) * 3, torch.randn(4, 1, 64, 64) * 3)
+    model.eval()
+    z, x = torch.randn(1, 1, 32, 32), torch.randn(1, 1, 64, 64)
+    with torch.no_grad():
+        before = model(z, x)
+        fuse_batchnorm(model)
+        after = model(z, x)
+    assert not any(isinstance(m, torch.nn.BatchNorm2d) for m in model.modules())
+    for key in before:
+        torch.testing.assert_close(after[key], before[key], atol=1e-4, rtol=1e-4)

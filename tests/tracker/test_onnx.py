@@ -39,7 +39,7 @@ def test_fft_correlation_refuses_to_export(tmp_path):
 def test_export_model_command(tmp_path, capsys):
     weights = tmp_path / "tiny.pt"
     save_weights(weights, build_model(tiny_model_config()), Config(model=tiny_model_config()))
-    assert main(["export-model", "--onnx", str(tmp_path / "out.onnx"), "--weights", str(weights)]) == 0
+    assert main(["export-model", "--onnx", str(tmp_path / "out.onnx"), "--weights", str(weights), "--search-size", "64"]) == 0
     assert "max |onnxruntime - torch|" in capsys.readouterr().out
     assert (tmp_path / "out.onnx").is_file() and (tmp_path / "out.template.onnx").is_file()
     assert main(["export-model", "--onnx", str(tmp_path / "missing" / "x.onnx"), "--weights", str(weights)]) == 2

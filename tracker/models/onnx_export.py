@@ -49,13 +49,16 @@ def template_path(track_path: str | Path) -> Path:
     return track_path.with_name(track_path.stem + ".template.onnx")
 
 
-def export_onnx(network: SiameseNet, path: str | Path, opset: int = 17) -> tuple[Path, Path]:
+def export_onnx(network: SiameseNet, path: str | Path, opset: int = 17, search_size: int | None = None
+                ) -> tuple[Path, Path]:
+    """``search_size`` None: the model config's (the runtime tracker's crop is given by its policy)."""
     network = network.eval()
     if network.config.correlation != "dft":
         raise ValueError("only the 'dft' correlation exports to ONNX (torch.fft has no ONNX form)")
     config = network.config
     template = torch.zeros(1, 1, config.template_size, config.template_size)
-    search = torch.zeros(1, 1, config.search_size, config.search_size)
+    search_size = search_size or config.search_size
+    search = torch.zeros(1, 1, search_size, search_size)
     path = Path(path)
     with torch.no_grad(), warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -84,7 +87,8 @@ def verify(network: SiameseNet, path: str | Path, trials: int = 3, seed: int = 0
     worst = 0.0
     for _ in range(trials):
         template = rng.normal(size=(1, 1, config.template_size, config.template_size)).astype(np.float32)
-        search = rng.normal(size=(1, 1, config.search_size, config.search_size)).astype(np.float32)
+        shape = [d if isinstance(d, int) else 1 for d in track_session.get_inputs()[1].shape]
+        search = rng.normal(size=shape).astype(np.float32)
         with torch.no_grad():
             features = network.template(torch.from_numpy(template))
             expected = network.track(features, torch.from_numpy(search))

@@ -1,0 +1,116 @@
+"""The runtime tracker with the shipped weights: follows a synthetic run, detects loss and
+re-detects, forward-backward consistency, calibrated confidence, version."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+import torch
+
+from annotations.boxes import Box
+from annotations.errors import BadInputError
+from annotations.synthetic import generate_case
+from tracker.builder import build_tracker
+from tracker.models.config import Config
+from tracker.models.siamese import build_model
+from tracker.models.weights import DEFAULT_WEIGHTS
+from tracker.runtime import SiameseTracker
+from tracker.training.trainer import save_weights
+
+pytestmark = pytest.mark.skipif(not DEFAULT_WEIGHTS.is_file(), reason="no shipped weights")
+
+SEED = 8800  # not a training seed (those are 10000 and up)
+
+
+@pytest.fixture(scope="module")
+def case():
+    return generate_case(SEED, frames=40, size=512)
+
+
+@pytest.fixture(scope="module")
+def tracker():
+    return SiameseTracker(num_threads=1)
+
+
+def _errors(tracker, frames, boxes, visible):
+    start = visible.index(True)
+    tracker.init(frames[start], boxes[start])
+    errors, confidences = [], []
+    for index in range(start + 1, len(frames)):
+        box, confidence = tracker.update(frames[index])
+        confidences.append(confidence)
+        if visible[index]:
+            errors.append(box.center_distance(boxes[index]))
+    return np.asarray(errors), np.asarray(confidences)
+
+
+def test_shipped_weights_follow_a_synthetic_run_and_untrained_ones_do_not(case, tracker, tmp_path):
+    errors, confidences = _errors(tracker, case.frames, case.boxes, list(case.visible))
+    assert errors.size >= 10
+    assert errors.mean() < 3.0 and (errors > 5).mean() < 0.1
+    assert ((confidences >= 0) & (confidences <= 1)).all()
+    torch.manual_seed(0)
+    untrained = tmp_path / "untrained.pt"
+    save_weights(untrained, build_model(), Config())
+    untrained_errors, _ = _errors(SiameseTracker(str(untrained), num_threads=1), case.frames, case.boxes,
+                                  list(case.visible))
+    assert untrained_errors.mean() > 3.0
+
+
+def test_loss_is_detected_and_the_tip_found_again_after_a_jump(case, tracker):
+    visible = [i for i, v in enumerate(case.visible) if v]
+    start = visible[0]
+    frames = [case.frames[i] for i in range(start, start + 8)]
+    boxes = [case.boxes[i] for i in range(start, start + 8)]
+    blank = np.full_like(case.frames[0], int(np.median(case.frames[start])))
+    frames += [blank] * 4
+    boxes += [None] * 4
+    shift = 40  # the tip comes back 40 px to the right: outside the usual search window's reach
+    for index in range(start + 8, start + 16):
+        frames.append(np.roll(case.frames[index], shift, axis=1))
+        boxes.append(case.boxes[index].translated(shift, 0) if case.visible[index] else None)
+    tracker.init(frames[0], boxes[0])
+    lost_flags, confidences, errors = [], [], []
+    for index in range(1, len(frames)):
+        box, confidence = tracker.update(frames[index])
+        lost_flags.append(tracker.lost)
+        confidences.append(confidence)
+        errors.append(box.center_distance(boxes[index]) if boxes[index] is not None else None)
+    during_blank = slice(7, 11)  # updates 8..11 are the blank frames
+    assert all(lost_flags[during_blank]) and max(confidences[during_blank]) < 0.3
+    assert not any(lost_flags[:7]) and min(confidences[:7]) > max(confidences[during_blank])
+    after = [e for e in errors[13:] if e is not None]  # two frames to find it again
+    assert after and np.mean(after) < 3.0
+
+
+def test_forward_backward_between_two_confirmed_frames(case, tracker):
+    visible = [i for i, v in enumerate(case.visible) if v]
+    start, end = visible[0], visible[0] + 10
+    estimates = tracker.forward_backward(case.frames, start, case.boxes[start], end, case.boxes[end])
+    assert [e.frame for e in estimates] == list(range(start, end + 1))
+    assert estimates[0].box == case.boxes[start] and estimates[-1].box == case.boxes[end]
+    disagreements = [e.disagreement_px for e in estimates]
+    assert np.median(disagreements) < 3.0
+    blended = [e.box.center_distance(case.boxes[e.frame]) for e in estimates if case.visible[e.frame]]
+    assert np.mean(blended) < 3.0
+    assert all(0.0 <= e.confidence <= 1.0 for e in estimates)
+
+
+def test_version_builder_and_bad_use(tracker, tmp_path):
+    assert re.fullmatch(r"siamese-light-[0-9a-f]{12}", tracker.model_version)
+    assert tracker.calibration and tracker.calibration["method"] == "platt"
+    assert tracker.calibrate(0.9) > tracker.calibrate(0.1)
+    built = build_tracker("siamese")
+    assert isinstance(built, SiameseTracker) and built.model_version == tracker.model_version
+    fresh = SiameseTracker(num_threads=1)
+    with pytest.raises(RuntimeError):
+        fresh.update(np.zeros((64, 64), np.uint8))
+    with pytest.raises(ValueError):
+        fresh.init(np.zeros((64, 64), np.float32), Box(10, 10, 22, 22))
+    with pytest.raises(BadInputError):
+        SiameseTracker(weights=str(tmp_path / "missing.pt"))
+    (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
+    with pytest.raises(BadInputError):
+        SiameseTracker(weights=str(tmp_path / "junk.pt"))

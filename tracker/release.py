@@ -1,0 +1,85 @@
+"""Turn a training run into the shipped weights: calibrate, evaluate, write the card data.
+
+    python -m tracker.release --run runs/default [--out tracker/weights/default.pt]
+
+Copies RUN/model.pt (fp16), fits the confidence calibration on held-out synthetic runs
+(seeds ``CALIBRATION_SEEDS``), measures the figures on other held-out runs
+(``EVALUATION_SEEDS``; training uses seeds 10000 and up) and writes ``default.json``
+next to the weights: config, training command, seed, training time, per-epoch validation,
+held-out figures and the file's sha256.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import shutil
+import time
+from pathlib import Path
+
+import torch
+
+from annotations.atomic import write_json_atomic
+from tracker.evaluate import evaluate, fit_platt, store_calibration
+from tracker.models.weights import DEFAULT_WEIGHTS
+
+CALIBRATION_SEEDS = list(range(9000, 9008))
+EVALUATION_SEEDS = list(range(9100, 9112))
+TRAINING_COMMAND = "tiptrack train --out runs/default --synthetic 32 --epochs 20 --seed 0"
+
+
+def release(run: Path, out: Path, command: str, frames: int = 90) -> dict:
+    from tracker.runtime import SiameseTracker
+
+    history = json.loads((run / "history.json").read_text())
+    out.parent.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(run / "model.pt", out)
+    tracker = SiameseTracker(weights=str(out))
+    calibration_run = evaluate(tracker, CALIBRATION_SEEDS, frames)
+    calibration = fit_platt(calibration_run["_scores"], [e <= 2.0 for e in calibration_run["_errors"]])
+    calibration["seeds"] = CALIBRATION_SEEDS
+    sha256 = store_calibration(out, calibration)
+    tracker = SiameseTracker(weights=str(out))
+    figures = evaluate(tracker, EVALUATION_SEEDS, frames)
+    card = {
+        "model_version": tracker.model_version,
+        "sha256": sha256,
+        "config": history["config"],
+        "parameters": history["parameters"],
+        "training_command": command,
+        "seed": history["config"]["train"]["seed"],
+        "training_data": (f"{history['config']['train']['synthetic_cases']} synthetic runs of "
+                          f"{history['config']['train']['synthetic_frames']} frames at "
+                          f"{history['config']['train']['synthetic_size']} px "
+                          f"(annotations.synthetic.generate_case, seeds 10000..), split by sequence"),
+        "train_sequences": history["train_sequences"],
+        "validation_sequences": history["validation_sequences"],
+        "epochs_done": history["epochs_done"],
+        "training_seconds": round(sum(h["epoch_seconds"] for h in history["history"]), 1),
+        "history": history["history"],
+        "calibration": calibration,
+        "held_out": {k: v for k, v in figures.items() if not k.startswith("_")},
+        "released": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "machine": f"{platform.machine()} {platform.processor() or ''}".strip(),
+        "torch": torch.__version__,
+    }
+    write_json_atomic(out.with_suffix(".json"), card)
+    return card
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description="calibrate and evaluate a training run and ship its weights")
+    parser.add_argument("--run", required=True, type=Path, help="training output folder (with model.pt, history.json)")
+    parser.add_argument("--out", type=Path, default=DEFAULT_WEIGHTS, help="where the weights go")
+    parser.add_argument("--command", default=TRAINING_COMMAND, help="the training command, for the card")
+    parser.add_argument("--frames", type=int, default=90, help="frames per held-out synthetic run")
+    args = parser.parse_args(argv)
+    card = release(args.run, args.out, args.command, args.frames)
+    print(json.dumps({"sha256": card["sha256"], "held_out": card["held_out"], "calibration": card["calibration"]},
+                     indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
