@@ -20,6 +20,8 @@ visible" and 0 for a frame that simply has no trusted label, so the two stay apa
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from exporters.common import BOX, ABSENT, SPLITS, ExportContext, ExportOptions, ExportResult, iter_frames, run_export
 
 FORMAT = "got10k"
@@ -98,7 +100,7 @@ def read_groundtruth(path):
     from annotations.boxes import Box
 
     boxes = []
-    for line in open(path, encoding="utf-8").read().splitlines():
+    for line in Path(path).read_text(encoding="utf-8").splitlines():
         x, y, width, height = (float(v) for v in line.split(","))
         boxes.append(Box.from_xywh(x, y, width, height) if width > 0 and height > 0 else None)
     return boxes
