@@ -18,7 +18,7 @@ and the label's status and provenance (``status``, ``trusted``, ``source``,
 
 from __future__ import annotations
 
-from exporters.common import BOX, CATEGORY_NAME, SPLITS, ExportContext, ExportOptions, ExportResult, iter_frames, run_export
+from exporters.common import BOX, CATEGORY_NAME, SPLITS, ExportContext, ExportOptions, ExportResult, run_export
 
 FORMAT = "coco"
 CATEGORIES = [{"id": 1, "name": CATEGORY_NAME, "supercategory": "guidewire"}]
@@ -47,10 +47,7 @@ def write(context: ExportContext) -> None:
         dataset = datasets[planned.split]
         info = context.sequence_info(planned)
         dataset["videos"].append({"id": video_id, **info})
-        frames = [f for f in range(planned.case.frames) if context.role(planned, f)]
-        for frame, image in iter_frames(planned, frames):
-            label = planned.label(frame)
-            role = context.role(planned, frame)
+        for frame, image, label, role in context.selected_frames(planned):
             file_name = f"{planned.name}/frame_{frame:04d}.png"
             context.write_png(f"images/{file_name}", image)
             image_id += 1

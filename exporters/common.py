@@ -104,6 +104,16 @@ class ExportContext:
     def record(self, planned: PlannedCase, frame: int, role: str) -> None:
         self.exported[(planned.name, frame)] = role
 
+    def selected_frames(self, planned: PlannedCase) -> Iterator[tuple[int, np.ndarray, FrameLabel, str]]:
+        """(frame, display image, label, role) of every frame the selection rule exports, in frame order."""
+        roles = {}
+        for frame in range(planned.case.frames):
+            role = self.role(planned, frame)
+            if role:
+                roles[frame] = role
+        for frame, image in iter_frames(planned, list(roles)):
+            yield frame, image, planned.label(frame), roles[frame]
+
     def path(self, relative: str) -> Path:
         path = self.root / relative
         path.parent.mkdir(parents=True, exist_ok=True)

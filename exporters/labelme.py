@@ -16,7 +16,7 @@ selection rule get neither a JSON nor a PNG.
 from __future__ import annotations
 
 from annotations.labelme_io import rectangle_shape
-from exporters.common import ABSENT, BOX, CATEGORY_NAME, ExportContext, ExportOptions, ExportResult, iter_frames, run_export
+from exporters.common import ABSENT, BOX, CATEGORY_NAME, ExportContext, ExportOptions, ExportResult, run_export
 
 FORMAT = "labelme"
 
@@ -29,10 +29,7 @@ def write(context: ExportContext) -> None:
     from labelme._label_file import LabelFile  # imported here: labelme pulls in Qt
 
     for planned in context.cases:
-        frames = [f for f in range(planned.case.frames) if context.role(planned, f)]
-        for frame, image in iter_frames(planned, frames):
-            label = planned.label(frame)
-            role = context.role(planned, frame)
+        for frame, image, label, role in context.selected_frames(planned):
             stem = f"{planned.name}/frame_{frame:04d}"
             context.write_png(f"{stem}.png", image)
             shapes = []
