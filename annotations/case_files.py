@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Sequence
 
+from annotations.labelme_io import SIZE_MISMATCH, read_annotator_folder
 from annotations.protocol import FLAG_IMAGE_SIZE_MISMATCH
 from annotations.readings import Problem, Reading
 
@@ -27,7 +28,7 @@ def problem_frame_flags(problems, frames: int) -> dict[int, tuple[str, ...]]:
     """
     flags: dict[int, set[str]] = {}
     for problem in problems:
-        if "does not match the sequence" not in problem.message:
+        if SIZE_MISMATCH not in problem.message:
             continue
         match = _LAST_NUMBER.search(Path(problem.file).stem)
         if match and 0 <= int(match.group(1)) < frames:
@@ -68,7 +69,6 @@ def read_case_files(
     pixel_spacing_mm: float | None = None,
 ) -> CaseFiles:
     """Open the sequence (its header only) and read both annotator folders against it."""
-    from annotations.labelme_io import read_annotator_folder
     from annotations.sequence import open_sequence
 
     with open_sequence(sequence_path, pixel_spacing_mm=pixel_spacing_mm) as sequence:

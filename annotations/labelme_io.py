@@ -44,6 +44,9 @@ FLAG_BOX_OUTSIDE_IMAGE = "box_outside_image"
 FLAG_IGNORED_TIP_SHAPE = "ignored_tip_shape"  # a tip label drawn as a line, mask, ...
 
 TIP_SHAPE_TYPES = ("rectangle", "point", "circle", "polygon")
+# In the Problem of a file drawn on an image of another size; stored problems are matched
+# by it (annotations.case_files.problem_frame_flags), so it must not change.
+SIZE_MISMATCH = "does not match the sequence"
 
 _INTEGER = re.compile(r"[0-9]+")
 _MISSING = object()
@@ -219,9 +222,9 @@ def _embedded_image_size(image_data: str, path: Path) -> tuple[int, int]:
 def _check_sequence_size(image_height: int, image_width: int, height: int | None, width: int | None, path: Path) -> None:
     mismatches = []
     if height is not None and image_height != height:
-        mismatches.append(f"imageHeight {image_height} does not match the sequence ({height})")
+        mismatches.append(f"imageHeight {image_height} {SIZE_MISMATCH} ({height})")
     if width is not None and image_width != width:
-        mismatches.append(f"imageWidth {image_width} does not match the sequence ({width})")
+        mismatches.append(f"imageWidth {image_width} {SIZE_MISMATCH} ({width})")
     if mismatches:
         raise BadInputError("; ".join(mismatches), path)
 
