@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import pickle
 import sys
 import time
 from pathlib import Path
@@ -52,7 +53,7 @@ def build_config(args: argparse.Namespace):
     try:
         config.merge(parse_overrides(args.config))
     except (KeyError, ValueError) as exc:
-        raise BadInputError(str(exc).strip("'\""), "--config") from None
+        raise BadInputError(str(exc.args[0] if exc.args else exc), "--config") from None
     if args.epochs is not None:
         config.train.epochs = args.epochs
     if args.seed is not None:
@@ -84,12 +85,15 @@ def run(args: argparse.Namespace) -> int:
         print(f"generated {count} synthetic runs in {time.time() - started:.1f} s", file=sys.stderr)
     if not sequences:
         raise BadInputError("nothing to train on: give --data DIR or --synthetic N", "command line")
-    trainer = Trainer(config, args.out, sequences, device=args.device, progress=not args.no_progress,
-                      log=lambda line: print(line, file=sys.stderr, flush=True))
+    try:
+        trainer = Trainer(config, args.out, sequences, device=args.device, progress=not args.no_progress,
+                          log=lambda line: print(line, file=sys.stderr, flush=True))
+    except ValueError as exc:  # e.g. no sequence with two labelled frames
+        raise BadInputError(str(exc), ", ".join(args.data) or "--synthetic") from None
     if args.resume:
         try:
             trainer.resume(args.resume)
-        except (ValueError, KeyError, RuntimeError) as exc:
+        except (ValueError, KeyError, RuntimeError, AttributeError, EOFError, pickle.UnpicklingError) as exc:
             raise BadInputError(f"cannot resume: {exc}", args.resume) from None
     history = trainer.fit()
     if trainer.distributed.is_main and history:

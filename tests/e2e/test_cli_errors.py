@@ -19,6 +19,7 @@ import re
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from app.cli import build_parser, main
@@ -113,6 +114,7 @@ def files(tmp_path_factory) -> dict[str, Path]:
     case = root / "data" / "case_000"
     workspace = root / "workspace"
     tiptrack("import", workspace, "--sequence", case / "run.dcm", "--a", case / "annotator_a", "--b", case / "annotator_b")
+    trainable, untrainable = _got10k_folder(root / "got10k_two", labelled=4), _got10k_folder(root / "got10k_one", labelled=1)
     bad = root / "bad"
     bad.mkdir()
     (bad / "garbage.dcm").write_bytes(b"this is not a DICOM file at all\n" * 8)
@@ -125,7 +127,20 @@ def files(tmp_path_factory) -> dict[str, Path]:
     (bad / "bogus.pt").write_bytes(b"not a torch file")
     (bad / "a_file").write_text("a file where a folder should be", encoding="utf-8")
     return {"root": root, "case": case, "run": case / "run.dcm", "a": case / "annotator_a", "b": case / "annotator_b",
-            "workspace": workspace, "bad": bad, "out": root / "out"}
+            "workspace": workspace, "trainable": trainable, "untrainable": untrainable, "bad": bad, "out": root / "out"}
+
+
+def _got10k_folder(root: Path, labelled: int, frames: int = 4) -> Path:
+    """A GOT-10k-style folder by hand: one sequence of noise frames, ``labelled`` of them with a box."""
+    from PIL import Image
+
+    sequence = root / "seq_001"
+    sequence.mkdir(parents=True)
+    rng = np.random.default_rng(0)
+    for index in range(frames):
+        Image.fromarray(rng.integers(0, 255, (64, 64), dtype=np.uint8)).save(sequence / f"{index + 1:08d}.png")
+    (sequence / "groundtruth.txt").write_text("".join("20,20,10,10\n" for _ in range(labelled)), encoding="utf-8")
+    return root
 
 
 def expand(args, files):
@@ -177,6 +192,14 @@ BAD_INPUT = [
     (["bench", "{bad}/no_such_folder", "--trackers", "ncc", "--out", "{out}/bench"], "no_such_folder"),
     (["bench", "{root}/data", "--trackers", "nope", "--out", "{out}/bench"], "--trackers"),
     (["synth", "{out}/synth", "--cases", "0"], None),
+    # train, export-model
+    (["train", "--out", "{out}/train", "--data", "{bad}/no_such_folder", "--epochs", "1"], "no_such_folder"),
+    (["train", "--out", "{out}/train", "--data", "{trainable}", "--config", "nonsense", "--epochs", "1"], "--config"),
+    (["train", "--out", "{out}/train", "--data", "{untrainable}", "--epochs", "1", "--no-progress"], "got10k_one"),
+    (["train", "--out", "{out}/train", "--data", "{trainable}", "--resume", "{bad}/bogus.pt", "--epochs", "1",
+      "--no-progress"], "bogus.pt"),
+    (["export-model", "--onnx", "{bad}/no_such_folder/tracker.onnx", "--weights", "{bad}/bogus.pt"], "no_such_folder"),
+    (["export-model", "--onnx", "{out}/tracker.onnx", "--weights", "{bad}/bogus.pt"], "bogus.pt"),
     # serve, demo (they fail before serving anything)
     (["serve", "{bad}/empty_folder", "--port", "0"], "empty_folder"),
     (["demo", "--workspace", "{bad}/a_file", "--port", "0"], "a_file"),
