@@ -170,8 +170,8 @@ def main(argv: list[str] | None = None) -> int:
     print(HEADER)
     results = evaluate(args.cases, args.seed, args.frames, thresholds, use_spacing=not args.ignore_spacing,
                        progress=lambda result: print(row(result), flush=True))
-    print(row(total(results)))
     summary = total(results)
+    print(row(summary))
     goals = {
         "gross recall >= 0.98": summary.gross_recall >= 0.98,
         "clean frames flagged <= 5%": summary.clean_flag_rate <= 0.05,
