@@ -25,6 +25,9 @@ from annotations.sources.display import DisplayMapping, percentile_window
 IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
 SIDECAR = "dicominfo.txt"
 _DEEP_MODES = {"I", "I;16", "I;16B", "I;16L", "I;16N", "F"}
+# What PIL raises for a file that is not a usable image; a header claiming an enormous
+# size is refused (DecompressionBombError) before any pixel is decoded.
+_UNREADABLE = (OSError, ValueError, SyntaxError, Image.DecompressionBombError)
 _SIDECAR_KEYWORDS = (
     "ImagerPixelSpacing",
     "EstimatedRadiographicMagnificationFactor",
@@ -78,7 +81,7 @@ class ImageFolderSequence(Sequence):
                 if image.mode in _DEEP_MODES:
                     return np.clip(np.asarray(image), 0, 65535).astype(np.uint16)
                 return np.asarray(image if image.mode == "L" else image.convert("L"))
-        except (OSError, ValueError, SyntaxError) as exc:
+        except _UNREADABLE as exc:
             raise BadInputError(f"cannot decode image: {' '.join(str(exc).split())}", path) from exc
 
     def _display_mapping(self) -> DisplayMapping:
@@ -96,7 +99,7 @@ def _probe(path: Path) -> tuple[tuple[int, int], bool]:
     try:
         with Image.open(path) as image:
             return image.size, image.mode in _DEEP_MODES
-    except (OSError, ValueError, SyntaxError) as exc:
+    except _UNREADABLE as exc:
         raise BadInputError(f"cannot read image: {' '.join(str(exc).split())}", path) from None
 
 

@@ -140,6 +140,23 @@ def test_corrupt_image_in_a_folder(tmp_path):
     fails(folder, names=folder / "f3.png")
 
 
+def test_image_whose_header_claims_an_enormous_size(tmp_path):
+    import struct
+    import zlib
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
+    # A 20000 x 20000 PNG header over a few bytes of data: PIL refuses it as a decompression bomb.
+    header = chunk(b"IHDR", struct.pack(">IIBBBBB", 20000, 20000, 8, 0, 0, 0, 0))
+    png = b"\x89PNG\r\n\x1a\n" + header + chunk(b"IDAT", zlib.compress(b"\0" * 64)) + chunk(b"IEND", b"")
+    folder = tmp_path / "frames"
+    folder.mkdir()
+    for frame in range(2):
+        (folder / f"frame_{frame:04d}.png").write_bytes(png)
+    fails(folder, names=folder / "frame_0000.png", match="cannot read image")
+
+
 def test_garbage_file_in_a_dicom_folder(tmp_path):
     folder = tmp_path / "series"
     write_dicom_folder(folder, ramp_frames(2, 16, 16, 255), [1, 0])
