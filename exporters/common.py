@@ -53,7 +53,7 @@ class ExportOptions:
 
     def __post_init__(self) -> None:
         fractions = tuple(float(f) for f in self.split_fractions)
-        if len(fractions) != 3 or any(f < 0 for f in fractions) or abs(sum(fractions) - 1.0) > 1e-6:
+        if len(fractions) != 3 or not all(0 <= f <= 1 for f in fractions) or abs(sum(fractions) - 1.0) > 1e-6:
             raise BadInputError(
                 f"split fractions must be three non-negative numbers that sum to 1, got {list(self.split_fractions)}",
                 "--split",

@@ -121,6 +121,8 @@ def test_an_empty_existing_folder_is_filled(identified_case, tmp_path):
 def test_bad_options_are_bad_input(identified_case, tmp_path):
     with pytest.raises(BadInputError):
         ExportOptions(split_fractions=(0.5, 0.5, 0.5))
+    with pytest.raises(BadInputError):  # NaN compares false with everything, so it once slipped through
+        ExportOptions(split_fractions=parse_split_argument("nan,0,1"))
     with pytest.raises(BadInputError):
         parse_split_argument("0.7,0.3")
     with pytest.raises(BadInputError):
