@@ -22,6 +22,13 @@ _DRIVE_PATH = re.compile(r"^[A-Za-z]:")  # C:\x.png, C:x.png, C:/x.png
 _URL = re.compile(r"^[A-Za-z][A-Za-z0-9+.-]*://")
 
 
+def safe_file_name(name: str) -> str:
+    """``name`` (a case name) reduced to characters every file system and zip tool accepts:
+    letters, digits, '.', '_' and '-'; never empty."""
+    cleaned = re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("._")
+    return cleaned or "case"
+
+
 def is_within(path: Path, root: Path) -> bool:
     """Lexically: ``path`` is ``root`` or below it (both absolute and normalised)."""
     return path == root or root in path.parents

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import io
 import math
-import re
 
 import numpy as np
 
@@ -23,12 +22,6 @@ def _png(figure) -> bytes:
     figure.savefig(buffer, format="png", dpi=110)
     _pyplot().close(figure)
     return buffer.getvalue()
-
-
-def safe_file_stem(name: str) -> str:
-    """A case name as a file-name part (letters, digits, '-', '_', '.')."""
-    stem = re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("._")
-    return stem or "case"
 
 
 def agreement_over_frames(series: dict, title: str, center_limit_px: float | None = None, min_iou: float | None = None) -> bytes:

@@ -29,6 +29,8 @@ from typing import Iterable
 
 from pydicom.dataset import Dataset
 
+from annotations.safe_paths import safe_file_name
+
 # Value representations whose values can carry text a person could be identified by. Numbers
 # (DS, IS), times, ages and coded strings are left to the profile: as text they identify no
 # one, and short numbers would match exported coordinates by chance.
@@ -130,12 +132,6 @@ class Deidentifier:
         for value in sorted(set(identifying), key=len, reverse=True):
             text = re.sub(re.escape(value), REMOVED, text, flags=re.IGNORECASE)
         return text
-
-
-def safe_file_name(name: str) -> str:
-    """``name`` reduced to characters every file system and zip tool accepts."""
-    cleaned = re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("._")
-    return cleaned or "case"
 
 
 def find_leaks(root: str | os.PathLike, identifying: Iterable[str]) -> list[str]:

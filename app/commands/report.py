@@ -6,8 +6,9 @@ import argparse
 from pathlib import Path
 
 from annotations.atomic import write_bytes_atomic, write_json_atomic
+from annotations.safe_paths import safe_file_name
 from annotations.stats import CaseData, case_statistics, frame_series, overall_statistics
-from annotations.stats_plots import agreement_over_frames, offset_scatter, safe_file_stem
+from annotations.stats_plots import agreement_over_frames, offset_scatter
 from annotations.store import Workspace
 from app.commands._output import writing
 
@@ -72,7 +73,7 @@ def _plots(infos, cases):
     for info, case in zip(infos, cases):
         limit, unit = info.thresholds.center_limit(info.pixel_spacing_mm)
         limit_px = limit / info.pixel_spacing_mm if unit == "mm" else limit
-        stem = safe_file_stem(case.name)
+        stem = safe_file_name(case.name)
         while stem in used_stems:
             stem += "_"
         used_stems.add(stem)
