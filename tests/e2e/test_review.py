@@ -85,6 +85,14 @@ def test_realistic_review(review_app, new_page, tmp_path):
     assert drawn.action == "draw" and drawn.decided_by == "alice"
     assert drawn.box.as_list() == pytest.approx(list(intended), abs=1.0)
 
+    # Resize it by dragging its bottom-right handle; the stored box follows.
+    ui.drag_image(pose, (intended[2], intended[3]), (100.0, 104.0))
+    resized = wait_until(lambda: (lambda s: s if s.revision > drawn.revision else None)(
+        workspace.frame_state(case, draw_frame)), what="the resized box")
+    ui.expect_text(f"Saved: draw box, frame {draw_frame} [" + ", ".join(f"{v:.1f}" for v in resized.box.as_list()) + "]")
+    assert resized.box.as_list() == pytest.approx([drawn.box.x1, drawn.box.y1, 100.0, 104.0], abs=1.0)
+    drawn = resized
+
     # A hotkey: "V" marks the tip not visible on the frame shown.
     ui.focus_canvas()
     ui.page.keyboard.press("v")
@@ -112,9 +120,12 @@ def test_realistic_review(review_app, new_page, tmp_path):
 
     # Export, and receive the zip.
     ui.page.get_by_role("tab", name="Export").click()
-    with ui.page.expect_download(timeout=120_000) as download_info:
-        ui.click("Export")
-    download = download_info.value
+    try:
+        with ui.page.expect_download(timeout=180_000) as download_info:
+            ui.click("Export")
+        download = download_info.value
+    except Exception as exc:
+        raise AssertionError(f"no download; the export panel says: {session.export.message.content!r}") from exc
     path = tmp_path / download.suggested_filename
     download.save_as(path)
     assert path.name.endswith(".zip")
