@@ -184,16 +184,54 @@ def test_info_on_the_frames_folder(root, cases):
     assert given["spacing_source"]
 
 
+def test_a_folder_of_single_frame_dicoms_is_ordered_by_instance_number(root, cases):
+    """The run split into single-frame files whose names sort in another order than InstanceNumber:
+    info and track see the same sequence as in the multi-frame file."""
+    source = cases[0] / "run.dcm"
+    run = pydicom.dcmread(source)
+    pixels = run.pixel_array
+    folder = root / "dicom_folder"
+    folder.mkdir()
+    order = np.random.default_rng(0).permutation(len(pixels))
+    for index in range(len(pixels)):
+        single = run.copy()
+        single.NumberOfFrames = 1
+        single.InstanceNumber = index + 1
+        single.SOPInstanceUID = pydicom.uid.generate_uid()
+        single.file_meta.MediaStorageSOPInstanceUID = single.SOPInstanceUID
+        single.PixelData = pixels[index].tobytes()
+        single.save_as(folder / f"IM{order[index]:04d}.dcm", enforce_file_format=True)
+    info_file, info_folder = root / "info_run.json", root / "info_folder.json"
+    tiptrack("info", source, "--json", info_file)
+    tiptrack("info", folder, "--json", info_folder)
+    from_file, from_folder = read_json(info_file), read_json(info_folder)
+    _check_info_types(from_folder)
+    assert {k: from_folder[k] for k in ("frames", "height", "width", "bits_stored", "modality")} == \
+        {k: from_file[k] for k in ("frames", "height", "width", "bits_stored", "modality")}
+    assert from_folder["pixel_spacing_mm"] == pytest.approx(from_file["pixel_spacing_mm"])
+
+    truth = read_json(cases[0] / "ground_truth.json")
+    init = ",".join(f"{v:.2f}" for v in truth["boxes"][2])
+    tracks = []
+    for sequence in (source, folder):
+        out = root / f"track_{sequence.name}.json"
+        tiptrack("track", sequence, "--init", init, "--start-frame", 2, "--tracker", "ncc", "--json", out)
+        tracks.append([(e["frame"], e["box"]) for e in read_json(out)["frames"]])
+    assert tracks[0] == tracks[1], "the folder's frames are not the run's frames in InstanceNumber order"
+
+
 # --- reconcile ------------------------------------------------------------------------
-def check_reconcile_contract(result: dict, case: Path, a_dir: Path, b_dir: Path) -> None:
-    """Every key and type of the contract, and every decision re-derived from the LabelMe files."""
+def check_reconcile_contract(result: dict, case: Path, a_dir: Path, b_dir: Path, renamed: dict | None = None) -> None:
+    """Every key and type of the contract, and every decision re-derived from the LabelMe files
+    (``renamed``: {(side, frame): file} for files not called frame_NNNN.json)."""
+    renamed = renamed or {}
     assert set(result) == {"frames", "pixel_spacing_mm", "thresholds", "decisions", "problems", "summary"}, sorted(result)
     frames = result["frames"]
     header = pydicom.dcmread(case / "run.dcm", stop_before_pixels=True)
     assert frames == int(header.NumberOfFrames)
     height, width = int(header.Rows), int(header.Columns)
     spacing = result["pixel_spacing_mm"]
-    assert isinstance(spacing, float) and spacing > 0
+    assert spacing is None or (isinstance(spacing, float) and spacing > 0)
     thresholds = result["thresholds"]
     assert {"max_center_mm", "min_iou"} <= set(thresholds), thresholds
     assert is_number(thresholds["max_center_mm"]) and is_number(thresholds["min_iou"])
@@ -221,9 +259,10 @@ def check_reconcile_contract(result: dict, case: Path, a_dir: Path, b_dir: Path)
             assert decision["box"] is None, f"frame {decision['frame']}: box must be null unless confirmed"
 
         name = f"frame_{decision['frame']:04d}.json"
-        file_a, file_b = a_dir / name, b_dir / name
-        usable_a = file_a.exists() and not _named(result, name, a_dir)
-        usable_b = file_b.exists() and not _named(result, name, b_dir)
+        file_a = renamed.get(("a", decision["frame"]), a_dir / name)
+        file_b = renamed.get(("b", decision["frame"]), b_dir / name)
+        usable_a = file_a.exists() and not _named(result, file_a.name, a_dir)
+        usable_b = file_b.exists() and not _named(result, file_b.name, b_dir)
         boxes_a = labelme_box(file_a) if usable_a else []
         boxes_b = labelme_box(file_b) if usable_b else []
         if decision["a"] is not None:
@@ -235,10 +274,16 @@ def check_reconcile_contract(result: dict, case: Path, a_dir: Path, b_dir: Path)
             box_a, box_b = Box.from_list(decision["a"]), Box.from_list(decision["b"])
             distance_px = box_a.center_distance(box_b)
             assert decision["center_distance_px"] == pytest.approx(distance_px, abs=0.01)
-            assert decision["center_distance_mm"] == pytest.approx(distance_px * spacing, abs=0.01)
+            if spacing is None:
+                assert decision["center_distance_mm"] is None
+            else:
+                assert decision["center_distance_mm"] == pytest.approx(distance_px * spacing, abs=0.01)
             assert decision["iou"] == pytest.approx(box_a.iou(box_b), abs=0.002)
             assert status in ("confirmed", "disagreement"), decision
-            agree_center = distance_px * spacing <= thresholds["max_center_mm"] + 1e-6
+            if spacing is None:
+                agree_center = distance_px <= thresholds["max_center_px"] + 1e-6
+            else:
+                agree_center = distance_px * spacing <= thresholds["max_center_mm"] + 1e-6
             agree_iou = box_a.iou(box_b) >= thresholds["min_iou"] - 1e-6
             if status == "confirmed":
                 assert agree_center and agree_iou, decision
@@ -279,6 +324,18 @@ def test_reconcile_follows_the_contract(reconciled, cases):
     assert totals["confirmed"] > 0 and totals["disagreement"] + totals["single_a"] + totals["single_b"] > 0
 
 
+def test_reconcile_without_calibration_uses_the_pixel_limit(root, cases):
+    """PNG frames carry no spacing: distances stay in px, judged by --max-center-px."""
+    case = cases[0]
+    out = root / "reconcile_frames.json"
+    tiptrack("reconcile", case / "frames", "--a", case / "annotator_a", "--b", case / "annotator_b", "--json", out,
+             "--max-center-px", "2.5")
+    result = read_json(out)
+    assert result["pixel_spacing_mm"] is None
+    assert result["thresholds"]["max_center_px"] == pytest.approx(2.5)
+    check_reconcile_contract(result, case, case / "annotator_a", case / "annotator_b")
+
+
 def _rewrite_labelme(path: Path, change) -> None:
     data = json.loads(path.read_text(encoding="utf-8"))
     change(data)
@@ -309,7 +366,13 @@ def edited_case(root, cases) -> dict:
     (a_dir / "frame_0004.json").unlink()
     (b_dir / "frame_0005.json").write_text("{ this is not json", encoding="utf-8")
     _rewrite_labelme(a_dir / "frame_0006.json", lambda d: d.update(imageHeight=SIZE * 2, imageWidth=SIZE * 2))
-    return {"sequence": source / "run.dcm", "a": a_dir, "b": b_dir, "case": source}
+    # Matched by the index in imagePath: A's file for frame 9 has a name without one.
+    renamed = {("a", 9): a_dir / "reading_nine.json"}
+    (a_dir / "frame_0009.json").rename(renamed[("a", 9)])
+    # Matched by the index in the file name: B's file for frame 10 points to an image named without one.
+    shutil.copyfile(folder / "frames" / "frame_0010.png", folder / "frames" / "current.png")
+    _rewrite_labelme(b_dir / "frame_0010.json", lambda d: d.update(imagePath="../frames/current.png"))
+    return {"sequence": source / "run.dcm", "a": a_dir, "b": b_dir, "case": source, "renamed": renamed}
 
 
 def _any_with_box(folder: Path) -> Path:
@@ -324,7 +387,8 @@ def test_reconcile_reports_problems_and_every_status(root, edited_case):
     done = tiptrack("reconcile", edited_case["sequence"], "--a", edited_case["a"], "--b", edited_case["b"], "--json", out,
                     "--max-center-mm", "0.9", "--min-iou", "0.35")
     result = read_json(out)  # read_json decodes strictly as UTF-8
-    check_reconcile_contract(result, edited_case["case"], edited_case["a"], edited_case["b"])
+    check_reconcile_contract(result, edited_case["case"], edited_case["a"], edited_case["b"], edited_case["renamed"])
+    assert result["decisions"][9]["a"] is not None and result["decisions"][10]["b"] is not None
     assert result["thresholds"]["max_center_mm"] == pytest.approx(0.9)
     assert result["thresholds"]["min_iou"] == pytest.approx(0.35)
     statuses = {d["frame"]: d["status"] for d in result["decisions"]}
@@ -631,7 +695,7 @@ def test_stream_and_listen(cases):
                                  "--timeout", "60"], **env_args)
     streamer = subprocess.Popen([sys.executable, "-u", "-m", "app", "stream", str(case / "run.dcm"),
                                  "--init", ",".join(f"{v:.2f}" for v in truth["boxes"][0]), "--publish", address,
-                                 "--tracker", "ncc", "--fps", "30", "--wait-subscriber", "60"], **env_args)
+                                 "--tracker", "ncc", "--wait-subscriber", "60"], **env_args)  # replayed as fast as possible
     try:
         listened, listen_err = listener.communicate(timeout=120)
         streamed, stream_err = streamer.communicate(timeout=120)
@@ -644,8 +708,8 @@ def test_stream_and_listen(cases):
     assert listener.returncode == 0, listen_err
     messages = [json.loads(line) for line in listened.splitlines() if line.strip()]
     assert len(messages) == count
-    frames = [m["frame"] for m in messages]
-    assert frames == sorted(frames) and len(set(frames)) == count and all(0 <= f < FRAMES for f in frames)
+    # The listener joined before streaming began and a file replayed as fast as possible drops nothing.
+    assert [m["frame"] for m in messages] == list(range(count))
     for message in messages:
         assert set(message) == STREAM_KEYS, sorted(message)
         assert isinstance(message["frame"], int)
@@ -656,4 +720,4 @@ def test_stream_and_listen(cases):
         assert isinstance(message["lost"], bool)
         assert is_number(message["t_capture"]) and message["t_capture"] <= message["t_publish"]
     summary = json.loads(streamed.strip().splitlines()[-1])
-    assert summary["frames_published"] == FRAMES
+    assert summary["frames_published"] == FRAMES and summary["frames_dropped"] == 0
