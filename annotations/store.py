@@ -1,7 +1,8 @@
 """The workspace: one SQLite file holding cases, readings, review decisions and an audit log.
 
 A workspace is a folder with ``tiptrack.sqlite`` in it (schema and durability in
-``annotations.schema``). The source files it refers to are never modified.
+``annotations.schema``; how a frame's rows become its state in ``annotations.store_state``,
+imports in ``annotations.store_import``). The source files it refers to are never modified.
 
 Rules the store keeps:
 
@@ -34,21 +35,7 @@ from typing import Iterable, Sequence
 from annotations.boxes import Box
 from annotations.case_files import CaseFiles, SequenceFacts, read_case_files
 from annotations.errors import BadInputError, ConflictError
-from annotations.protocol import (
-    ACCEPT_PROPOSAL,
-    CONFIRMED,
-    CONFIRMED_ABSENT,
-    DRAW,
-    FLAG_NEEDS_REREVIEW,
-    FrameComparison,
-    Proposal,
-    Thresholds,
-    compare_frame,
-    order_flags,
-    review_outcome,
-    severity,
-    summarize,
-)
+from annotations.protocol import ACCEPT_PROPOSAL, DRAW, FrameComparison, Thresholds, order_flags, review_outcome, summarize
 from annotations.readings import Problem, Reading
 from annotations.reconciled import FrameLabel, ReconciledCase
 from annotations.schema import DATABASE_NAME, connect, migrate
@@ -58,17 +45,16 @@ from annotations.store_records import (
     CaseInfo,
     FrameState,
     ImportResult,
-    box_from_json,
     box_json,
     boxes_json,
     case_thresholds,
     current_decision,
     default_user,
     now,
-    problem_flags,
     reading_basis,
     write_audit,
 )
+from annotations.store_state import comparison_of, frame_rows, one_frame, state_of, state_record
 
 __all__ = ["Workspace", "CaseInfo", "FrameState", "AuditEntry", "ImportResult", "SequenceFacts", "ConflictError"]
 
@@ -256,117 +242,11 @@ class Workspace:
         return result
 
     # --- reading the state --------------------------------------------------------
-    @staticmethod
-    def _reading_from_row(row, frame: int) -> Reading:
-        return Reading(
-            frame=frame,
-            file=row["file"] or "",
-            checksum=row["checksum"] or "",
-            boxes=tuple(Box.from_list(b) for b in json.loads(row["boxes"])),
-            flags=tuple(json.loads(row["flags"])),
-        )
-
-    def _frame_rows(self, connection, case_row, frame: int | None = None):
-        """(frame row, {source: its current reading row}, decision in force or None) per frame, in frame order."""
-        query = "SELECT * FROM frames WHERE case_id = ?" + (" AND frame = ?" if frame is not None else "") + " ORDER BY frame"
-        params = (case_row["id"],) if frame is None else (case_row["id"], frame)
-        frames = connection.execute(query, params).fetchall()
-        if frame is not None and not frames:
-            raise BadInputError(f"case {case_row['name']!r} has no frame {frame} (frames 0..{case_row['frames'] - 1})", "frame")
-        ids = [row["id"] for row in frames]
-        readings: dict[int, dict[str, object]] = {i: {} for i in ids}
-        decisions: dict[int, object] = {}
-        for chunk_start in range(0, len(ids), 500):
-            chunk = ids[chunk_start:chunk_start + 500]
-            marks = ",".join("?" * len(chunk))
-            for row in connection.execute(
-                f"SELECT * FROM readings WHERE frame_id IN ({marks}) AND superseded_at IS NULL "
-                "AND source IN ('annotator_a', 'annotator_b', 'tracker') ORDER BY id", chunk
-            ):
-                readings[row["frame_id"]][row["source"]] = row
-            for row in connection.execute(
-                f"SELECT * FROM decisions WHERE frame_id IN ({marks}) AND undone_at IS NULL ORDER BY id", chunk
-            ):
-                decisions[row["frame_id"]] = row  # the latest in force wins
-        for row in frames:
-            yield row, readings[row["id"]], decisions.get(row["id"])
-
-    def _compare(self, case_row, thresholds: Thresholds, frame: int, readings: dict) -> FrameComparison:
-        """The protocol's verdict on one frame from its current annotator readings."""
-        a, b = readings.get("annotator_a"), readings.get("annotator_b")
-        return compare_frame(
-            frame,
-            None if a is None else self._reading_from_row(a, frame),
-            None if b is None else self._reading_from_row(b, frame),
-            thresholds,
-            height=case_row["height"],
-            width=case_row["width"],
-            pixel_spacing_mm=case_row["pixel_spacing_mm"],
-            extra_flags=problem_flags(case_row["problems"], case_row["frames"]).get(frame, ()),
-        )
-
-    def _state(self, case_row, thresholds: Thresholds, frame_row, readings: dict, decision) -> FrameState:
-        frame = frame_row["frame"]
-        a = readings.get("annotator_a")
-        b = readings.get("annotator_b")
-        comparison = self._compare(case_row, thresholds, frame, readings)
-        tracker = readings.get("tracker")
-        proposal, tracker_flags = None, ()
-        if tracker is not None:
-            tracker_flags = tuple(json.loads(tracker["flags"]))
-            boxes = json.loads(tracker["boxes"])
-            if boxes:
-                proposal = Proposal(Box.from_list(boxes[0]), tracker["confidence"], tracker["model_version"], tracker_flags)
-        flags = list(comparison.flags) + list(tracker_flags)
-        limit, unit = thresholds.center_limit(case_row["pixel_spacing_mm"])
-        distance = comparison.center_distance_mm if unit == "mm" else comparison.center_distance_px
-
-        common = dict(
-            frame=frame, a=comparison.a, b=comparison.b, consensus=comparison.consensus, proposal=proposal,
-            revision=frame_row["revision"], frame_key=frame_row["frame_key"], protocol_status=comparison.status,
-            center_distance_px=comparison.center_distance_px, center_distance_mm=comparison.center_distance_mm,
-            iou=comparison.iou,
-        )
-        if decision is None:
-            ordered = order_flags(flags)
-            return FrameState(
-                status=comparison.status,
-                box=comparison.box,
-                flags=ordered,
-                severity=severity(ordered, distance, limit),
-                decided_by=None,
-                reason=None,
-                visible=comparison.status != CONFIRMED_ABSENT,
-                source="consensus" if comparison.status == CONFIRMED else "none",
-                **common,
-            )
-        stale = json.loads(decision["basis"]) != {
-            "annotator_a": None if a is None else a["checksum"],
-            "annotator_b": None if b is None else b["checksum"],
-        }
-        if stale:
-            flags.append(FLAG_NEEDS_REREVIEW)
-        ordered = order_flags(flags)
-        return FrameState(
-            status=decision["status"],
-            box=box_from_json(decision["box"]),
-            flags=ordered,
-            # A decision settles the frame's flags until the readings change under it.
-            severity=severity(ordered, distance, limit) if stale else 0.0,
-            decided_by=decision["reviewer"],
-            reason=decision["reason"],
-            visible=bool(decision["visible"]),
-            source=decision["source"],
-            action=decision["action"],
-            decision_id=decision["id"],
-            **common,
-        )
-
     def frame_states(self, case: str) -> list[FrameState]:
         with self._reading() as connection:
             case_row = self._case_row(connection, case)
             thresholds = case_thresholds(case_row)
-            return [self._state(case_row, thresholds, *item) for item in self._frame_rows(connection, case_row)]
+            return [state_of(case_row, thresholds, *item) for item in frame_rows(connection, case_row)]
 
     def frame_state(self, case: str, frame: int) -> FrameState:
         with self._reading() as connection:
@@ -374,12 +254,7 @@ class Workspace:
 
     def _frame_state_in(self, connection, case: str, frame: int) -> FrameState:
         case_row = self._case_row(connection, case)
-        return self._state(case_row, case_thresholds(case_row), *self._one_frame(connection, case_row, frame))
-
-    def _one_frame(self, connection, case_row, frame: int):
-        """``_frame_rows`` of one frame: (frame row, readings, decision in force)."""
-        (item,) = self._frame_rows(connection, case_row, frame)
-        return item
+        return state_of(case_row, case_thresholds(case_row), *one_frame(connection, case_row, frame))
 
     def review_queue(self, case: str) -> list[FrameState]:
         """Frames that need a reviewer, most severe first (then in frame order)."""
@@ -392,23 +267,11 @@ class Workspace:
             case_row = self._case_row(connection, case)
             thresholds = case_thresholds(case_row)
             result = []
-            for frame_row, readings, _ in self._frame_rows(connection, case_row):
-                result.append(self._compare(case_row, thresholds, frame_row["frame"], readings))
+            for frame_row, readings, _ in frame_rows(connection, case_row):
+                result.append(comparison_of(case_row, thresholds, frame_row["frame"], readings))
             return result
 
     # --- review -------------------------------------------------------------------
-    @staticmethod
-    def _state_record(state: FrameState) -> dict:
-        return {
-            "status": state.status,
-            "box": None if state.box is None else state.box.as_list(),
-            "visible": state.visible,
-            "source": state.source,
-            "decided_by": state.decided_by,
-            "decision_id": state.decision_id,
-            "revision": state.revision,
-        }
-
     def decide(
         self,
         case: str,
@@ -433,8 +296,8 @@ class Workspace:
         with self._transaction() as connection:
             case_row = self._case_row(connection, case)
             thresholds = case_thresholds(case_row)
-            frame_row, readings, decision = self._one_frame(connection, case_row, frame)
-            state = self._state(case_row, thresholds, frame_row, readings, decision)
+            frame_row, readings, decision = one_frame(connection, case_row, frame)
+            state = state_of(case_row, thresholds, frame_row, readings, decision)
             if expected_revision is not None and expected_revision != state.revision:
                 raise ConflictError(
                     f"frame {frame} changed since you saw it (revision {expected_revision}, now {state.revision}: "
@@ -442,7 +305,7 @@ class Workspace:
                     f"case {case}",
                 )
             outcome = review_outcome(
-                self._compare(case_row, thresholds, frame, readings), action, reviewer, box=box, proposal=state.proposal,
+                comparison_of(case_row, thresholds, frame, readings), action, reviewer, box=box, proposal=state.proposal,
                 annotator_a=case_row["annotator_a"], annotator_b=case_row["annotator_b"],
                 height=case_row["height"], width=case_row["width"],
             )
@@ -472,8 +335,8 @@ class Workspace:
             )
             connection.execute("UPDATE frames SET revision = revision + 1 WHERE id = ?", (frame_id,))
             new_state = self._frame_state_in(connection, case, frame)
-            write_audit(connection, reviewer, "decide", case, frame, self._state_record(state),
-                        dict(self._state_record(new_state), action=action, reason=reason))
+            write_audit(connection, reviewer, "decide", case, frame, state_record(state),
+                        dict(state_record(new_state), action=action, reason=reason))
         return new_state
 
     def undo(self, case: str, reviewer: str) -> FrameState | None:
@@ -505,8 +368,8 @@ class Workspace:
                 (now(), sequence, before.revision + 1, decision["id"]),
             )
             after = self._frame_state_in(connection, case, frame)
-            write_audit(connection, reviewer, "undo", case, frame, self._state_record(before),
-                        dict(self._state_record(after), undone_decision=decision["id"]))
+            write_audit(connection, reviewer, "undo", case, frame, state_record(before),
+                        dict(state_record(after), undone_decision=decision["id"]))
         return after
 
     def redo(self, case: str, reviewer: str) -> FrameState | None:
@@ -536,8 +399,8 @@ class Workspace:
                 connection.execute("UPDATE decisions SET undone_at = NULL, undo_seq = NULL WHERE id = ?", (decision["id"],))
                 connection.execute("UPDATE frames SET revision = revision + 1 WHERE id = ?", (decision["frame_id"],))
                 after = self._frame_state_in(connection, case, frame)
-                write_audit(connection, reviewer, "redo", case, frame, self._state_record(before),
-                            dict(self._state_record(after), redone_decision=decision["id"]))
+                write_audit(connection, reviewer, "redo", case, frame, state_record(before),
+                            dict(state_record(after), redone_decision=decision["id"]))
         if conflict is not None:
             raise conflict
         return after
