@@ -12,10 +12,13 @@ import csv
 import json
 import math
 import shutil
+import signal
 import socket
 import statistics
 import subprocess
 import sys
+import time
+import urllib.request
 from pathlib import Path
 
 import numpy as np
@@ -721,3 +724,49 @@ def test_stream_and_listen(cases):
         assert is_number(message["t_capture"]) and message["t_capture"] <= message["t_publish"]
     summary = json.loads(streamed.strip().splitlines()[-1])
     assert summary["frames_published"] == FRAMES and summary["frames_dropped"] == 0
+
+
+# --- serve / demo ---------------------------------------------------------------------
+def _serve_until_interrupted(args: list[str]) -> tuple[int, str, str]:
+    """Start a serving command, wait for its printed URL, fetch the page, interrupt it (Ctrl-C)."""
+    process = subprocess.Popen([sys.executable, "-u", "-m", "app", *args], cwd=REPO, stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True, encoding="utf-8")
+    lines = []
+    try:
+        deadline = time.monotonic() + 120
+        url = None
+        while url is None and time.monotonic() < deadline:
+            line = process.stdout.readline()
+            if not line:
+                break
+            lines.append(line)
+            if line.startswith("tiptrack review UI: "):
+                url = line.split(": ", 1)[1].strip()
+        assert url, f"no URL printed: {''.join(lines)}"
+        assert url.startswith("http://127.0.0.1:")
+        with urllib.request.urlopen(url, timeout=30) as response:
+            assert response.status == 200
+            assert b"<html" in response.read().lower()
+        process.send_signal(signal.SIGINT)
+        out, err = process.communicate(timeout=60)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    return process.returncode, "".join(lines) + out, err
+
+
+def test_serve_answers_and_stops_on_ctrl_c(workspace):
+    code, out, err = _serve_until_interrupted(["serve", str(workspace), "--port", "0"])
+    assert code == 0, err
+    assert "Traceback" not in err
+
+
+def test_demo_builds_once_and_serves(root):
+    folder = root / "demo"
+    code, out, err = _serve_until_interrupted(["demo", "--workspace", str(folder), "--cases", "1", "--frames", "4",
+                                               "--port", "0"])
+    assert code == 0, err
+    with Workspace.open(folder) as opened:
+        (case,) = opened.cases()
+        assert len(opened.frame_states(case.name)) == 4
