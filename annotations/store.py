@@ -46,12 +46,12 @@ from annotations.store_records import (
     FrameState,
     ImportResult,
     box_json,
+    basis_of,
     boxes_json,
     case_thresholds,
     current_decision,
     default_user,
     now,
-    reading_basis,
     write_audit,
 )
 from annotations.store_state import comparison_of, frame_rows, one_frame, state_of, state_record
@@ -330,7 +330,7 @@ class Workspace:
                 "created_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
                 (
                     frame_id, reviewer, action, outcome.status, box_json(outcome.box), int(outcome.visible), outcome.source,
-                    reason, reading_id, json.dumps(reading_basis(connection, frame_id)), stamp,
+                    reason, reading_id, json.dumps(basis_of(readings)), stamp,
                 ),
             )
             connection.execute("UPDATE frames SET revision = revision + 1 WHERE id = ?", (frame_id,))

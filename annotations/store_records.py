@@ -161,13 +161,16 @@ def current_decision(connection, frame_id: int):
     ).fetchone()
 
 
+def basis_of(readings) -> dict:
+    """Checksums of the current annotator readings ({source: row}): what a decision is based on."""
+    return {source: None if readings.get(source) is None else readings[source]["checksum"] for source in ANNOTATORS}
+
+
 def reading_basis(connection, frame_id: int) -> dict:
-    """Checksums of the current annotator readings: what a decision is based on."""
-    basis = {source: None for source in ANNOTATORS}
-    for row in connection.execute(
+    """``basis_of`` the frame's current annotator readings, read from the database."""
+    rows = connection.execute(
         "SELECT source, checksum FROM readings WHERE frame_id = ? AND source IN ('annotator_a', 'annotator_b') "
         "AND superseded_at IS NULL",
         (frame_id,),
-    ):
-        basis[row["source"]] = row["checksum"]
-    return basis
+    )
+    return basis_of({row["source"]: row for row in rows})

@@ -24,7 +24,7 @@ from annotations.protocol import (
     severity,
 )
 from annotations.readings import Reading
-from annotations.store_records import FrameState, box_from_json, problem_flags
+from annotations.store_records import FrameState, basis_of, box_from_json, problem_flags
 
 
 def reading_from_row(row, frame: int) -> Reading:
@@ -88,8 +88,6 @@ def comparison_of(case_row, thresholds: Thresholds, frame: int, readings: dict) 
 def state_of(case_row, thresholds: Thresholds, frame_row, readings: dict, decision) -> FrameState:
     """What a reviewer sees of one frame, from its rows (see ``frame_rows``)."""
     frame = frame_row["frame"]
-    a = readings.get("annotator_a")
-    b = readings.get("annotator_b")
     comparison = comparison_of(case_row, thresholds, frame, readings)
     tracker = readings.get("tracker")
     proposal, tracker_flags = None, ()
@@ -121,10 +119,7 @@ def state_of(case_row, thresholds: Thresholds, frame_row, readings: dict, decisi
             source="consensus" if comparison.status == CONFIRMED else "none",
             **common,
         )
-    stale = json.loads(decision["basis"]) != {
-        "annotator_a": None if a is None else a["checksum"],
-        "annotator_b": None if b is None else b["checksum"],
-    }
+    stale = json.loads(decision["basis"]) != basis_of(readings)
     if stale:
         flags.append(FLAG_NEEDS_REREVIEW)
     ordered = order_flags(flags)
