@@ -149,6 +149,13 @@ class Thresholds:
             return self.max_center_mm, "mm"
         return self.max_center_px, "px"
 
+    def distance_and_limit(
+        self, distance_px: float | None, distance_mm: float | None, pixel_spacing_mm: float | None
+    ) -> tuple[float | None, float]:
+        """A centre distance in the unit its limit is judged in (see ``center_limit``), and the limit."""
+        limit, unit = self.center_limit(pixel_spacing_mm)
+        return (distance_mm if unit == "mm" else distance_px), limit
+
     def side_limits_px(self, height: int, width: int, pixel_spacing_mm: float | None) -> tuple[float, float]:
         """Plausible box sides in px for a frame of this size."""
         if pixel_spacing_mm and self.min_side_mm is not None and self.max_side_mm is not None:
@@ -176,8 +183,7 @@ class BoxComparison:
 def compare_boxes(a: Box, b: Box, thresholds: Thresholds, pixel_spacing_mm: float | None = None) -> BoxComparison:
     distance_px = a.center_distance(b)
     distance_mm = distance_px * pixel_spacing_mm if pixel_spacing_mm else None
-    limit, unit = thresholds.center_limit(pixel_spacing_mm)
-    distance = distance_mm if unit == "mm" else distance_px
+    distance, limit = thresholds.distance_and_limit(distance_px, distance_mm, pixel_spacing_mm)
     iou = a.iou(b)
     ratio = size_ratio(a, b)
     agree = distance <= limit and iou >= thresholds.min_iou and ratio <= thresholds.max_size_ratio
@@ -304,8 +310,7 @@ def compare_frame(
         status = UNLABELED
         flags.add(FLAG_SINGLE_READER if (a is not None or b is not None) else FLAG_NO_READER)
 
-    limit, unit = thresholds.center_limit(pixel_spacing_mm)
-    distance = distance_mm if unit == "mm" else distance_px
+    distance, limit = thresholds.distance_and_limit(distance_px, distance_mm, pixel_spacing_mm)
     ordered = order_flags(flags)
     return FrameComparison(
         frame=frame,

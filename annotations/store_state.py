@@ -97,8 +97,9 @@ def state_of(case_row, thresholds: Thresholds, frame_row, readings: dict, decisi
         if boxes:
             proposal = Proposal(Box.from_list(boxes[0]), tracker["confidence"], tracker["model_version"], tracker_flags)
     flags = list(comparison.flags) + list(tracker_flags)
-    limit, unit = thresholds.center_limit(case_row["pixel_spacing_mm"])
-    distance = comparison.center_distance_mm if unit == "mm" else comparison.center_distance_px
+    distance, limit = thresholds.distance_and_limit(
+        comparison.center_distance_px, comparison.center_distance_mm, case_row["pixel_spacing_mm"]
+    )
 
     common = dict(
         frame=frame, a=comparison.a, b=comparison.b, consensus=comparison.consensus, proposal=proposal,
