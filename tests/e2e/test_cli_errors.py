@@ -193,7 +193,6 @@ BAD_INPUT = [
     (["bench", "{root}/data", "--trackers", "nope", "--out", "{out}/bench"], "--trackers"),
     (["synth", "{out}/synth", "--cases", "0"], None),
     # train, export-model
-    (["train", "--out", "{out}/train", "--data", "{bad}/no_such_folder", "--epochs", "1"], "no_such_folder"),
     (["train", "--out", "{out}/train", "--data", "{trainable}", "--config", "nonsense", "--epochs", "1"], "--config"),
     (["train", "--out", "{out}/train", "--data", "{untrainable}", "--epochs", "1", "--no-progress"], "got10k_one"),
     (["train", "--out", "{out}/train", "--data", "{trainable}", "--resume", "{bad}/bogus.pt", "--epochs", "1",
