@@ -140,9 +140,14 @@ def test_corrupt_image_in_a_folder(tmp_path):
     fails(folder, names=folder / "f3.png")
 
 
-def test_image_whose_header_claims_an_enormous_size(tmp_path):
+def test_image_whose_header_claims_an_enormous_size(tmp_path, monkeypatch):
     import struct
     import zlib
+
+    import PIL.Image
+
+    # PIL's own limit; importing labelme's LabelFile (other tests do) switches it off for the process.
+    monkeypatch.setattr(PIL.Image, "MAX_IMAGE_PIXELS", 89_478_485)
 
     def chunk(kind: bytes, data: bytes) -> bytes:
         return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
