@@ -81,12 +81,16 @@ class Workspace:
                 folder.mkdir(parents=True, exist_ok=True)
             except OSError as exc:  # a parent is a file, no permission
                 raise BadInputError(f"cannot create the workspace folder ({exc.strerror or exc})", folder) from None
+        connection = None
         try:
             connection = connect(database)
             migrate(connection, database)
-        except BadInputError:
-            raise
-        except Exception as exc:  # sqlite3.DatabaseError: not a database, locked for good, ...
+        except Exception as exc:
+            if connection is not None:  # a refused workspace keeps no file handle open
+                connection.close()
+            if isinstance(exc, BadInputError):
+                raise
+            # sqlite3.DatabaseError: not a database, locked for good, ...
             raise BadInputError(f"cannot open the workspace database ({exc})", database) from None
         return cls(folder, connection)
 
