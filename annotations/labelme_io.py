@@ -491,6 +491,22 @@ def _shape_dict(label: str, shape_type: str, points: list[list[float]]) -> dict:
     }
 
 
+def label_file_class():
+    """labelme's own ``LabelFile``, imported on first use (labelme pulls in Qt).
+
+    Importing it sets ``PIL.Image.MAX_IMAGE_PIXELS`` to None for the whole process; the
+    limit is put back, so that image frames tiptrack opens afterwards (a review server that
+    exported LabelMe once) are still refused when a header claims an enormous size.
+    """
+    import PIL.Image
+
+    limit = PIL.Image.MAX_IMAGE_PIXELS
+    from labelme._label_file import LabelFile
+
+    PIL.Image.MAX_IMAGE_PIXELS = limit
+    return LabelFile
+
+
 def write_labelme_file(
     path: str | os.PathLike,
     *,
@@ -505,12 +521,10 @@ def write_labelme_file(
     ``image_data`` is the image file's bytes (PNG/JPEG) to embed, or None for a file that
     refers to ``image_path`` only (what LabelMe saves with "Save image data" off).
     """
-    from labelme._label_file import LabelFile  # imported here: labelme pulls in Qt
-
     path = Path(path)
     try:
         with atomic_replace(path) as temporary:
-            LabelFile().save(str(temporary), list(shapes), image_path, int(height), int(width), image_data)
+            label_file_class()().save(str(temporary), list(shapes), image_path, int(height), int(width), image_data)
     except Exception as exc:
         if isinstance(exc, (OSError, ValueError, TypeError)) or type(exc).__name__.startswith("LabelFile"):
             raise BadInputError(f"cannot write the LabelMe file: {exc}", path) from None

@@ -15,7 +15,7 @@ selection rule get neither a JSON nor a PNG.
 
 from __future__ import annotations
 
-from annotations.labelme_io import rectangle_shape
+from annotations.labelme_io import label_file_class, rectangle_shape
 from exporters.common import ABSENT, BOX, CATEGORY_NAME, ExportContext, ExportOptions, ExportResult, run_export
 
 FORMAT = "labelme"
@@ -26,7 +26,7 @@ def export(cases, out, options: ExportOptions = ExportOptions()) -> ExportResult
 
 
 def write(context: ExportContext) -> None:
-    from labelme._label_file import LabelFile  # imported here: labelme pulls in Qt
+    LabelFile = label_file_class()
 
     for planned in context.cases:
         for frame, image, label, role in context.selected_frames(planned):

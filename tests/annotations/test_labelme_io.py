@@ -278,6 +278,22 @@ def test_writer_is_atomic_and_leaves_no_temporary_file(case):
     assert sorted(p.name for p in (case / "annotator_a").iterdir()) == ["frame_0001.json"]
 
 
+def test_writing_keeps_pils_image_size_limit(tmp_path):
+    # A fresh process: importing labelme's LabelFile sets PIL.Image.MAX_IMAGE_PIXELS to None.
+    import subprocess
+
+    code = (
+        "import PIL.Image\n"
+        "before = PIL.Image.MAX_IMAGE_PIXELS\n"
+        "from annotations.labelme_io import write_labelme_file\n"
+        f"write_labelme_file({str(tmp_path / 'frame_0000.json')!r}, image_path='frame_0000.png', height=4, width=4, shapes=[])\n"
+        "assert before and PIL.Image.MAX_IMAGE_PIXELS == before, PIL.Image.MAX_IMAGE_PIXELS\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], cwd=Path(__file__).resolve().parents[2], capture_output=True,
+                            text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+
+
 # --- frame matching -----------------------------------------------------------------------------
 def test_frame_from_image_path_then_from_the_file_name(case):
     write(case, "annotation.json", [point_shape(5, 5)], image_path="../frames/run3_frame_0004.png")
