@@ -22,7 +22,7 @@ def tiptrack(*args, expect: int | None = 0, timeout: float = TIMEOUT_S) -> subpr
     env = dict(os.environ, PYTHONUNBUFFERED="1", PYTHONIOENCODING="utf-8")
     done = subprocess.run(
         [sys.executable, "-m", "app", *map(str, args)], cwd=REPO, env=env, capture_output=True, text=True,
-        encoding="utf-8", timeout=timeout,
+        encoding="utf-8", timeout=timeout, check=False,
     )
     if expect is not None:
         assert done.returncode == expect, (

@@ -299,6 +299,6 @@ def test_json_with_non_ascii_text_is_utf8(files):
     (problem,) = result["problems"]
     assert "Leserin_Ü" in problem["file"] and problem["file"].endswith(broken.name)
     if b"\\u" not in data:
-        assert "Leserin_Ü".encode("utf-8") in data
+        assert "Leserin_Ü".encode() in data
     # The partial problem is also one warning line on stderr naming the file.
     assert any(broken.name in line for line in done.stderr.splitlines())
