@@ -10,6 +10,7 @@ from annotations.store import Workspace
 from app.commands.reconcile import (
     THRESHOLD_OPTIONS,
     add_threshold_arguments,
+    check_two_readers,
     print_problems,
     state_counts,
     thresholds_from_arguments,
@@ -56,6 +57,7 @@ def run(args: argparse.Namespace) -> int:
     name = args.case or _default_case_name(args.sequence)
     labels = tuple(args.label or ("tip",))
     # Read the files first: bad input leaves no half-made workspace behind.
+    check_two_readers(args.a, args.b)
     files = read_case_files(args.sequence, args.a, args.b, labels=labels, pixel_spacing_mm=args.pixel_spacing_mm)
     with Workspace.open(args.workspace, create=True) as workspace:
         result = workspace.import_files(

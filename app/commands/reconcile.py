@@ -66,6 +66,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="pixel spacing in mm to use when the sequence carries no calibration")
 
 
+def check_two_readers(a_dir: str, b_dir: str) -> None:
+    """Double confirmation needs two readers: the same folder given twice would confirm every box."""
+    from pathlib import Path
+
+    from annotations.errors import BadInputError
+
+    if Path(a_dir).exists() and Path(a_dir).resolve() == Path(b_dir).resolve():
+        raise BadInputError("--a and --b are the same folder; double confirmation needs two readers", str(b_dir))
+
+
 def print_problems(problems) -> None:
     for problem in problems:
         print(f"tiptrack: warning: {problem.message} ({problem.file})", file=sys.stderr)
@@ -74,6 +84,7 @@ def print_problems(problems) -> None:
 def run(args: argparse.Namespace) -> int:
     thresholds = thresholds_from_arguments(args)
     labels = tuple(args.label or ("tip",))
+    check_two_readers(args.a, args.b)
     files = read_case_files(args.sequence, args.a, args.b, labels=labels, pixel_spacing_mm=args.pixel_spacing_mm)
     print_problems(files.problems)
     facts = files.sequence

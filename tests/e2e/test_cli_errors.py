@@ -166,9 +166,11 @@ BAD_INPUT = [
     (["reconcile", "{run}", "--a", "{bad}/no_such_folder", "--b", "{b}", "--json", "{out}/rec.json"], "no_such_folder"),
     (["reconcile", "{run}", "--a", "{a}", "--b", "{bad}/a_file", "--json", "{out}/rec.json"], "a_file"),
     (["reconcile", "{run}", "--a", "{a}", "--b", "{b}", "--min-iou", "2", "--json", "{out}/rec.json"], None),
+    (["reconcile", "{run}", "--a", "{a}", "--b", "{a}/", "--json", "{out}/rec.json"], "annotator_a"),  # one reader twice
     # import
     (["import", "{root}/ws_new", "--sequence", "{bad}/garbage.dcm", "--a", "{a}", "--b", "{b}"], "garbage.dcm"),
     (["import", "{bad}/a_file", "--sequence", "{run}", "--a", "{a}", "--b", "{b}"], "a_file"),
+    (["import", "{root}/ws_new", "--sequence", "{run}", "--a", "{a}", "--b", "{a}"], "annotator_a"),
     # track
     (["track", "{bad}/garbage.dcm", "--init", BOX, "--tracker", "ncc", "--json", "{out}/track.json"], "garbage.dcm"),
     (["track", "{run}", "--init", BOX, "--tracker", "nope", "--json", "{out}/track.json"], "--tracker"),
