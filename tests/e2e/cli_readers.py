@@ -10,10 +10,12 @@ from pathlib import Path
 import numpy as np
 import pydicom
 import pytest
-from labelme._label_file import LabelFile
 
 from annotations.boxes import Box
+from annotations.labelme_io import label_file_class
 from tests.e2e.cli_helpers import STATUSES, assert_box, is_number, read_json
+
+LabelFile = label_file_class()  # labelme's own reader (keeps PIL's image size limit in place)
 
 DECISION_KEYS = {"frame", "status", "box", "a", "b", "center_distance_px", "center_distance_mm", "iou", "flags"}
 

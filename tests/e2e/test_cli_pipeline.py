@@ -23,10 +23,10 @@ from pathlib import Path
 import numpy as np
 import pydicom
 import pytest
-from labelme._label_file import LabelFile
 from PIL import Image
 
 from annotations.boxes import Box
+from annotations.labelme_io import label_file_class
 from annotations.reconciled import TRUSTED_STATES
 from annotations.store import Workspace
 from tests.e2e.cli_helpers import (
@@ -45,6 +45,8 @@ from tests.e2e.cli_readers import (
     labelme_box,
     leaks,
 )
+
+LabelFile = label_file_class()  # labelme's own reader (keeps PIL's image size limit in place)
 
 CASES = 2
 FRAMES = 20
