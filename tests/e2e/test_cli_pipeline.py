@@ -225,6 +225,32 @@ def test_a_folder_of_single_frame_dicoms_is_ordered_by_instance_number(root, cas
     assert tracks[0] == tracks[1], "the folder's frames are not the run's frames in InstanceNumber order"
 
 
+@pytest.mark.parametrize("suffix, codec", [("mp4", "mp4v"), ("avi", "MJPG")])
+def test_info_and_track_on_a_video(root, cases, suffix, codec):
+    """The run's PNG frames as a video file at 15 fps: a SEQUENCE like any other."""
+    import cv2
+
+    frames = sorted((cases[0] / "frames").glob("*.png"))
+    video = root / f"run.{suffix}"
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*codec), 15, (SIZE, SIZE), isColor=False)
+    for path in frames:
+        writer.write(cv2.imread(str(path), cv2.IMREAD_GRAYSCALE))
+    writer.release()
+    out = root / f"info_{suffix}.json"
+    tiptrack("info", video, "--json", out)
+    info = read_json(out)
+    _check_info_types(info)
+    assert (info["frames"], info["height"], info["width"]) == (len(frames), SIZE, SIZE)
+    assert info["frame_time_ms"] == pytest.approx(1000 / 15, abs=0.1)
+    assert info["pixel_spacing_mm"] is None
+    truth = read_json(cases[0] / "ground_truth.json")
+    track = root / f"track_{suffix}.json"
+    tiptrack("track", video, "--init", ",".join(f"{v:.2f}" for v in truth["boxes"][4]), "--start-frame", 4,
+             "--tracker", "ncc", "--json", track)
+    errors = _check_track(read_json(track), "ncc", 4, len(frames), truth)
+    assert errors and statistics.median(errors) < 10.0, f"the tracker lost the tip in the {suffix}: {errors}"
+
+
 # --- reconcile ------------------------------------------------------------------------
 def test_reconcile_follows_the_contract(reconciled, cases):
     for result, case in zip(reconciled, cases):
