@@ -291,7 +291,7 @@ def edited_case(root, cases) -> dict:
     shutil.copytree(source / "annotator_a", a_dir)
     shutil.copytree(source / "annotator_b", b_dir)
     for side in (a_dir, b_dir):
-        for frame in (1, 3, 4):  # frames the edits below need a boxed file in both folders
+        for frame in (1, 3, 4, 11, 12, 13):  # frames the edits below need a boxed file in both folders
             path = side / f"frame_{frame:04d}.json"
             if not path.exists() or not labelme_box(path):
                 shutil.copyfile(_any_with_box(side), path)
@@ -304,6 +304,13 @@ def edited_case(root, cases) -> dict:
     (b_dir / "frame_0005.json").write_text("{ this is not json", encoding="utf-8")
     _rewrite_labelme(a_dir / "frame_0006.json", lambda d: d.update(imageHeight=SIZE * 2, imageWidth=SIZE * 2))
     # Matched by the index in imagePath: A's file for frame 9 has a name without one.
+    # Frame 11: A drew a second tip box far from the first; 12: B's box runs off the image;
+    # 13: B's box is ten times the tip's size.
+    _rewrite_labelme(a_dir / "frame_0011.json", lambda d: d["shapes"].append(
+        dict(d["shapes"][0], points=[[x + 40.0, y + 40.0] for x, y in d["shapes"][0]["points"]])))
+    _rewrite_labelme(b_dir / "frame_0012.json", lambda d: d["shapes"][0].update(
+        points=[[SIZE - 6.0, SIZE - 6.0], [SIZE + 6.0, SIZE + 6.0]]))
+    _rewrite_labelme(b_dir / "frame_0013.json", lambda d: d["shapes"][0].update(points=[[40.0, 40.0], [200.0, 200.0]]))
     renamed = {("a", 9): a_dir / "reading_nine.json"}
     (a_dir / "frame_0009.json").rename(renamed[("a", 9)])
     # Matched by the index in the file name: B's file for frame 10 points to an image named without one.
@@ -334,6 +341,12 @@ def test_reconcile_reports_problems_and_every_status(root, edited_case):
     assert statuses[3] == "single_a" and statuses[4] == "single_b"
     assert statuses[5] in ("single_a", "unlabeled")  # B's broken file is not used
     assert statuses[6] in ("single_b", "unlabeled")  # nor is A's file for another image size
+    # Flags name every reason a reviewer should look.
+    flags = {d["frame"]: " ".join(d["flags"]) for d in result["decisions"]}
+    assert "several" in flags[11], flags[11]
+    assert "outside" in flags[12], flags[12]
+    assert "size" in flags[13] and statuses[13] == "disagreement", flags[13]
+    assert "single" in flags[3] and "single" in flags[4]
     files = sorted(Path(p["file"]).as_posix() for p in result["problems"])
     assert len(files) == 2, result["problems"]
     assert any(f.endswith("reader_b/frame_0005.json") for f in files), files
