@@ -54,9 +54,9 @@ def default_control_address(publish: str) -> str | None:
 
 
 def run(args) -> int:
+    from app.commands.track import build_checked_tracker
     from app.stream.publisher import StreamPublisher
     from app.stream.sources import open_source
-    from tracker import build_tracker
 
     try:
         box = parse_box_argument(args.init)
@@ -65,7 +65,7 @@ def run(args) -> int:
     control = args.control if args.control is not None else default_control_address(args.publish)
     if control == "none":
         control = None
-    tracker = build_tracker(args.tracker, weights=args.weights, device=args.device)
+    tracker = build_checked_tracker(args.tracker, args.weights, args.device)
     source = open_source(args.source, fps=args.fps, rgb_preprocess=args.rgb_preprocess)
     sequence = getattr(source, "sequence", None)  # a file: its frame size is known before streaming
     if sequence is not None and box.clipped(sequence.width, sequence.height) is None:

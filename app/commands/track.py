@@ -61,6 +61,11 @@ def checked_weights(weights: str | None) -> str | None:
 def build_checked_tracker(name: str, weights: str | None, device: str):
     """build_tracker, with a tracker whose code or model cannot load reported as bad input."""
     weights = checked_weights(weights)
+    if device == "cuda":
+        import torch
+
+        if not torch.cuda.is_available():
+            raise BadInputError("CUDA is not available on this machine", "--device")
     try:
         return build_tracker(name, weights=weights, device=device)
     except ImportError as exc:

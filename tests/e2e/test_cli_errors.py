@@ -233,6 +233,21 @@ def test_bad_input_is_one_line_and_exit_2(files, case):
     assert after == before, f"a failed command left files behind: {sorted(set(after) - set(before))}"
 
 
+@pytest.mark.parametrize("command", ["track", "propose", "stream", "bench"])
+def test_cuda_without_cuda_is_one_line(files, command):
+    import torch
+
+    if torch.cuda.is_available():
+        pytest.skip("this machine has CUDA")
+    args = {
+        "track": ["track", files["run"], "--init", BOX, "--json", files["out"] / "track.json"],
+        "propose": ["propose", files["workspace"]],
+        "stream": ["stream", files["run"], "--init", BOX, "--publish", "tcp://127.0.0.1:1"],
+        "bench": ["bench", files["root"] / "data", "--trackers", "siamese", "--out", files["out"] / "bench"],
+    }[command]
+    assert_one_error_line(tiptrack(*args, "--device", "cuda", expect=None), where="--device")
+
+
 def test_failed_import_leaves_no_workspace(files):
     target = files["root"] / "ws_never"
     assert_one_error_line(tiptrack("import", target, "--sequence", files["bad"] / "garbage.dcm", "--a", files["a"],
