@@ -36,8 +36,11 @@ def add_server_arguments(parser: argparse.ArgumentParser) -> None:
 
 def serve(workspace, host: str, port: int, token: str | None) -> int:
     """Start the review server for ``workspace`` and run until interrupted."""
+    from annotations.errors import BadInputError
     from app.ui.server import ReviewApp, access_token, is_loopback
 
+    if not 0 <= port <= 65535:
+        raise BadInputError(f"port must be in 0..65535 (0: any free port), got {port}", "--port")
     token, generated = access_token(host, token)
     if not is_loopback(host):
         print(f"tiptrack: warning: serving on {host}, reachable from other machines; "

@@ -118,6 +118,21 @@ def test_realistic_review(review_app, new_page, tmp_path):
     wait_until(lambda: session.state.revision == workspace.frame_state(case, session.frame).revision,
                what="the shown frame refreshed with the proposals")
 
+    # Window/level from the Display tab re-windows the frame shown.
+    ui.page.get_by_role("tab", name="Display").click()
+    ui.text_field("Window").fill("64")
+    ui.text_field("Window").press("Enter")
+    wait_until(lambda: session.window == 64, what="the new window")
+    assert app.frames(case).is_ready(session.frame, 64, session.level)
+
+    # Play steps through the run at its frame rate; pressing again pauses.
+    start = session.frame
+    ui.click("Play")
+    wait_until(lambda: session.frame >= min(start + 2, session.info.frames - 1) and session.frame != start,
+               what="playback to advance")
+    ui.click("Pause")
+    wait_until(lambda: not session.playing, what="playback to pause")
+
     # Export, and receive the zip.
     ui.page.get_by_role("tab", name="Export").click()
     try:
