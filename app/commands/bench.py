@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from annotations.errors import BadInputError
+from app.commands._output import writing
 from app.commands.track import build_checked_tracker, checked_weights
 from tracker.bench import FAILURE_PX, run_bench, write_reports
 from tracker.bench_data import read_bench_data
@@ -55,6 +57,8 @@ def _tracker_names(text: str) -> tuple[list[str], bool]:
 
 def run(args: argparse.Namespace) -> int:
     names, explicit = _tracker_names(args.trackers)
+    if Path(args.out).exists() and not Path(args.out).is_dir():  # found before the trackers run, not after
+        raise BadInputError("exists and is not a folder", args.out)
     weights = checked_weights(args.weights)
     factories = {}
     for name in names:
@@ -77,7 +81,8 @@ def run(args: argparse.Namespace) -> int:
 
     report = run_bench(sequences, factories, failure_px=args.failure_px, progress=progress)
     report["data"] = str(args.data)
-    written = write_reports(report, args.out)
+    with writing(args.out, "the benchmark"):
+        written = write_reports(report, args.out)
     print(written["table"], end="")
     print(f"-> {written['json']}, {written['markdown']}, {len(written['plots'])} plot(s) in {args.out}")
     return 0

@@ -6,10 +6,12 @@ import json
 import re
 import signal
 import sys
+from pathlib import Path
 
 from annotations.atomic import write_json_atomic
 from annotations.boxes import parse_box_argument
 from annotations.errors import BadInputError
+from app.commands._output import writing
 
 NAME = "stream"
 HELP = "track a live or replayed source and publish the tip on a ZeroMQ PUB socket"
@@ -62,6 +64,8 @@ def run(args) -> int:
         box = parse_box_argument(args.init)
     except ValueError as exc:
         raise BadInputError(str(exc), "--init") from None
+    if args.stats_json and Path(args.stats_json).is_dir():  # found before streaming, not after
+        raise BadInputError("is a folder; give a file name", args.stats_json)
     control = args.control if args.control is not None else default_control_address(args.publish)
     if control == "none":
         control = None
@@ -86,5 +90,6 @@ def run(args) -> int:
     if summary["frames_dropped"]:
         print(f"dropped {summary['frames_dropped']} frames (tracking slower than the source)", file=sys.stderr)
     if args.stats_json:
-        write_json_atomic(args.stats_json, summary)
+        with writing(args.stats_json, "the timing summary"):
+            write_json_atomic(args.stats_json, summary)
     return 0

@@ -9,6 +9,7 @@ from annotations.atomic import write_json_atomic
 from annotations.boxes import Box, parse_box_argument
 from annotations.errors import BadInputError
 from annotations.sequence import open_sequence
+from app.commands._output import writing
 from tracker.builder import TRACKER_NAMES, build_tracker
 from tracker.loop import track_frames
 
@@ -82,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
         indices = list(range(args.start_frame, count))
         frames = [sequence.frame(index) for index in indices]
     result = track_frames(tracker, frames, box, indices)
-    write_json_atomic(args.json_out, {
+    track = {
         "tracker": args.tracker,
         "fps": round(result.fps, 1),
         "frames": [
@@ -90,7 +91,9 @@ def run(args: argparse.Namespace) -> int:
              "latency_ms": round(item.latency_ms, 3)}
             for item in result.frames
         ],
-    })
+    }
+    with writing(args.json_out, "the track"):
+        write_json_atomic(args.json_out, track)
     print(f"{args.sequence}: tracked {len(result.frames)} frame(s) after frame {args.start_frame} with "
           f"{args.tracker} at {result.fps:.1f} fps -> {args.json_out}")
     return 0

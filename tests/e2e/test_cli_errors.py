@@ -189,6 +189,13 @@ BAD_INPUT = [
     (["export", "{workspace}", "--format", "nope", "--out", "{out}/export"], None),
     (["export", "{bad}/empty_folder", "--format", "coco", "--out", "{out}/export"], "empty_folder"),
     (["export", "{workspace}", "--format", "coco", "--out", "{bad}/a_file"], "a_file"),
+    # an output that cannot be written
+    (["info", "{run}", "--json", "{bad}/empty_folder"], "empty_folder"),
+    (["track", "{run}", "--init", BOX, "--tracker", "ncc", "--json", "{bad}/a_file/track.json"], "a_file"),
+    (["track", "{run}", "--init", BOX, "--tracker", "ncc", "--json", "{bad}/empty_folder"], "empty_folder"),
+    (["bench", "{root}/data", "--trackers", "ncc", "--out", "{bad}/a_file"], "a_file"),
+    (["stream", "{run}", "--init", BOX, "--publish", "tcp://127.0.0.1:1", "--tracker", "ncc",
+      "--stats-json", "{bad}/empty_folder"], "empty_folder"),
     # report, bench, synth
     (["report", "{bad}/empty_folder", "--out", "{out}/report"], "empty_folder"),
     (["bench", "{bad}/no_such_folder", "--trackers", "ncc", "--out", "{out}/bench"], "no_such_folder"),
