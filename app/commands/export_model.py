@@ -36,6 +36,8 @@ def run(args: argparse.Namespace) -> int:
         raise BadInputError(f"search size must be a multiple of 8 and at least 32, got {args.search_size}", "--search-size")
     if not target.parent.is_dir():
         raise BadInputError("folder does not exist", str(target.parent))
+    if target.is_dir():
+        raise BadInputError("is a folder; give the graph's file name", str(target))
     loaded = load_weights(args.weights)
     try:
         template_file, track_file = export_onnx(loaded.network, target, args.opset, args.search_size)

@@ -67,6 +67,8 @@ def run(args: argparse.Namespace) -> int:
     from tracker.training.trainer import Trainer
 
     config = build_config(args)
+    if Path(args.out).exists() and not Path(args.out).is_dir():  # found now, not after the first epoch
+        raise BadInputError("exists and is not a folder", args.out)
     if args.resume and not Path(args.resume).is_file():
         raise BadInputError("checkpoint not found", args.resume)
     if args.device == "cuda":

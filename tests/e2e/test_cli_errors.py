@@ -208,6 +208,8 @@ BAD_INPUT = [
       "--no-progress"], "bogus.pt"),
     (["export-model", "--onnx", "{bad}/no_such_folder/tracker.onnx", "--weights", "{bad}/bogus.pt"], "no_such_folder"),
     (["export-model", "--onnx", "{out}/tracker.onnx", "--weights", "{bad}/bogus.pt"], "bogus.pt"),
+    (["export-model", "--onnx", "{bad}/empty_folder", "--no-verify"], "empty_folder"),
+    (["train", "--out", "{bad}/a_file", "--data", "{trainable}", "--epochs", "1", "--no-progress"], "a_file"),
     # serve, demo (they fail before serving anything)
     (["serve", "{bad}/empty_folder", "--port", "0"], "empty_folder"),
     (["demo", "--workspace", "{bad}/a_file", "--port", "0"], "a_file"),
