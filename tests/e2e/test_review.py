@@ -83,14 +83,15 @@ def test_realistic_review(review_app, new_page, tmp_path):
     ui.expect_text(f"Saved: draw box, frame {draw_frame}")
     drawn = workspace.frame_state(case, draw_frame)
     assert drawn.action == "draw" and drawn.decided_by == "alice"
-    assert drawn.box.as_list() == pytest.approx(list(intended), abs=1.0)
+    # Exact up to float noise once the half-CSS-pixel pointer offset is taken off (it would be ~0.17 px here).
+    assert drawn.box.as_list() == pytest.approx(list(intended), abs=0.1)
 
     # Resize it by dragging its bottom-right handle; the stored box follows.
     ui.drag_image(pose, (intended[2], intended[3]), (100.0, 104.0))
     resized = wait_until(lambda: (lambda s: s if s.revision > drawn.revision else None)(
         workspace.frame_state(case, draw_frame)), what="the resized box")
     ui.expect_text(f"Saved: draw box, frame {draw_frame} [" + ", ".join(f"{v:.1f}" for v in resized.box.as_list()) + "]")
-    assert resized.box.as_list() == pytest.approx([drawn.box.x1, drawn.box.y1, 100.0, 104.0], abs=1.0)
+    assert resized.box.as_list() == pytest.approx([drawn.box.x1, drawn.box.y1, 100.0, 104.0], abs=0.5)
     drawn = resized
 
     # A hotkey: "V" marks the tip not visible on the frame shown.
