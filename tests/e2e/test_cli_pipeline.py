@@ -251,6 +251,33 @@ def test_info_and_track_on_a_video(root, cases, suffix, codec):
     assert errors and statistics.median(errors) < 10.0, f"the tracker lost the tip in the {suffix}: {errors}"
 
 
+REAL_DICOMS = ["rubo_pci_guidewire_17f.dcm", "XA-MONO2-8-12x-catheter.dcm", "vukicevic_phantom_IM6.dcm",
+               "wg04_XA1_JPLL.dcm"]
+
+
+@pytest.mark.parametrize("name", REAL_DICOMS)
+def test_real_runs_through_info_and_track(real_xa_dir, root, name):
+    """Real XA files (JPEG baseline, JPEG lossless, 10-bit): the contract's info, and a track of every later frame."""
+    sequence = real_xa_dir / name
+    if not sequence.exists():
+        pytest.skip(f"{name} is not among the real samples")
+    header = pydicom.dcmread(sequence, stop_before_pixels=True)
+    out = root / f"info_{sequence.stem}.json"
+    tiptrack("info", sequence, "--json", out)
+    info = read_json(out)
+    _check_info_types(info)
+    assert info["frames"] == int(header.get("NumberOfFrames", 1) or 1)
+    assert (info["height"], info["width"]) == (int(header.Rows), int(header.Columns))
+    assert info["bits_stored"] == int(header.BitsStored)
+    if "ImagerPixelSpacing" not in header and "PixelSpacing" not in header:
+        assert info["pixel_spacing_mm"] is None
+    center_x, center_y = info["width"] / 2, info["height"] / 2
+    init = f"{center_x - 8},{center_y - 8},{center_x + 8},{center_y + 8}"
+    track = root / f"track_{sequence.stem}.json"
+    tiptrack("track", sequence, "--init", init, "--tracker", "ncc", "--json", track)
+    _check_track(read_json(track), "ncc", 0, info["frames"])
+
+
 # --- reconcile ------------------------------------------------------------------------
 def test_reconcile_follows_the_contract(reconciled, cases):
     for result, case in zip(reconciled, cases):
@@ -408,7 +435,7 @@ def test_reimport_with_a_changed_file_keeps_the_review_decision(root, edited_cas
 def _check_track(result: dict, tracker: str, start: int, frames: int, truth: dict | None = None) -> list[float]:
     assert set(result) == {"tracker", "fps", "frames"}, sorted(result)
     assert result["tracker"] == tracker
-    assert is_number(result["fps"]) and result["fps"] > 0
+    assert is_number(result["fps"]) and (result["fps"] > 0 or not result["frames"])
     assert [e["frame"] for e in result["frames"]] == list(range(start + 1, frames)), "one entry per frame after K, in order"
     errors = []
     for entry in result["frames"]:
