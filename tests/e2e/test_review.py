@@ -9,7 +9,7 @@ import zipfile
 import pytest
 
 from app.ui.frame_view import PANEL_WIDTH_CSS
-from app.ui.pointer import fit_view, is_straight
+from app.ui.pointer import fit_view, image_to_screen, is_straight
 from tests.e2e.conftest import wait_until
 from tests.e2e.review_page import ReviewPage
 
@@ -78,6 +78,15 @@ def test_realistic_review(review_app, new_page, tmp_path):
     ui.expect_text(f"frame **{draw_frame}**".replace("**", ""))
     pose = fitted_pose(session)
     ui.dismiss_notifications()
+    # A drag on the background beside the image would orbit the camera: it snaps back straight.
+    left_edge, _ = image_to_screen(pose, 0, 0)
+    assert left_edge > 60
+    mouse = ui.page.mouse
+    mouse.move(20, 300)
+    mouse.down()
+    mouse.move(50, 360, steps=10)
+    mouse.up()
+    pose = fitted_pose(session)
     intended = (60.0, 70.0, 92.0, 94.0)
     ui.drag_image(pose, intended[:2], intended[2:])
     ui.expect_text(f"Saved: draw box, frame {draw_frame}")
