@@ -30,7 +30,7 @@ BOX_STYLES: dict[str, tuple[tuple[int, int, int], str, float]] = {
 DRAFT_COLOR = (255, 255, 255)
 HANDLE_COLOR = (235, 40, 235)
 MIN_BOX_SIDE = 1.0  # px; a shorter drag is a click, not a box
-PANEL_WIDTH_CSS = 360  # the floating control panel on the right covers this much of the canvas
+PANEL_FRACTION = 0.3  # the floating control panel covers about this much of the canvas width (1280 px window)
 INSET_SIZE = 240
 
 
@@ -105,7 +105,7 @@ class FrameView:
             return
         if not self.width or not canvas[0]:
             return
-        view = fit_view(self.width, self.height, canvas[0], canvas[1], panel_width=PANEL_WIDTH_CSS)
+        view = fit_view(self.width, self.height, canvas[0], canvas[1], panel_fraction=PANEL_FRACTION)
         self._canvas_size = canvas
         self._fitting = True
         with self.client.atomic():

@@ -6,7 +6,11 @@ which is viser's own OpenCV-style image frame. The camera looks along +z from
 z < 0 with its up vector along -y, so the view is straight on and unmirrored.
 
 The viser client adds half a CSS pixel to every pointer position it reports,
-so ``screen_to_image`` takes it off again before un-projecting.
+so ``screen_to_image`` takes it off again before un-projecting. Camera sizes are
+the client's drawing-buffer pixels (CSS pixels times its device pixel ratio,
+which it lowers while rendering is slow); screen positions are fractions of the
+canvas and do not depend on it. The offset is taken as half a buffer pixel, exact
+at a ratio of 1 and off by a fraction of a CSS pixel otherwise.
 """
 
 from __future__ import annotations
@@ -83,14 +87,19 @@ def fit_view(
     canvas_width: int,
     canvas_height: int,
     *,
-    panel_width: int = 0,
+    panel_fraction: float = 0.0,
     margin: float = 0.04,
     fov: float = DEFAULT_FOV_RAD,
 ) -> StraightView:
-    """Camera that shows the whole frame, centred in the canvas area left free by the panel."""
+    """Camera that shows the whole frame, centred in the canvas area left free by the panel.
+
+    The canvas size the client reports is its drawing buffer, which the client scales
+    with its (adaptive) device pixel ratio; so the panel is given as a fraction of the
+    canvas width, which does not change with that ratio.
+    """
     canvas_width = max(canvas_width, 1)
     canvas_height = max(canvas_height, 1)
-    free_width = max(canvas_width - panel_width, canvas_width * 0.4)
+    free_width = canvas_width * (1.0 - min(max(panel_fraction, 0.0), 0.6))
     # World units per CSS pixel that make the frame fit both ways.
     scale = max(frame_height / (canvas_height * (1 - 2 * margin)), frame_width / (free_width * (1 - 2 * margin)))
     visible_height = scale * canvas_height
@@ -102,10 +111,14 @@ def fit_view(
     return StraightView(position=(center_x, center_y, -distance), look_at=(center_x, center_y, 0.0), fov=fov)
 
 
-def is_straight(wxyz, tolerance: float = 1e-3) -> bool:
-    """True when a camera orientation is the straight-on one (identity, up to sign)."""
+def is_straight(wxyz, tolerance: float = 1e-5) -> bool:
+    """True when a camera orientation is the straight-on one (identity, up to sign).
+
+    Tight on purpose: a tilt of 0.01 degrees already moves the far edge of a frame by
+    a tenth of a pixel, so anything more is snapped back.
+    """
     w, x, y, z = (float(v) for v in wxyz)
-    return abs(abs(w) - 1.0) < tolerance and max(abs(x), abs(y), abs(z)) < math.sqrt(2 * tolerance)
+    return abs(abs(w) - 1.0) < tolerance and max(abs(x), abs(y), abs(z)) < tolerance
 
 
 def image_to_screen(pose: CameraPose, x: float, y: float) -> tuple[float, float]:

@@ -19,7 +19,7 @@ from app.ui.timeline import STATUS_COLORS, render_timeline
 
 
 def pose_for(frame_size=(512, 512), canvas=(1280, 800)) -> CameraPose:
-    view = fit_view(*frame_size, *canvas, panel_width=360)
+    view = fit_view(*frame_size, *canvas, panel_fraction=0.3)
     return CameraPose(position=view.position, wxyz=(1.0, 0.0, 0.0, 0.0), fov=view.fov,
                       canvas_width=canvas[0], canvas_height=canvas[1])
 
@@ -28,9 +28,13 @@ def test_fitted_view_shows_the_whole_frame_left_of_the_panel():
     pose = pose_for()
     left, top = image_to_screen(pose, 0, 0)
     right, bottom = image_to_screen(pose, 512, 512)
-    assert 0 <= left < right <= 1280 - 360 and 0 <= top < bottom <= 800
+    free = 1280 * 0.7
+    assert 0 <= left < right <= free and 0 <= top < bottom <= 800
     assert right - left == pytest.approx(bottom - top)  # square pixels, no stretch
-    assert (left + right) / 2 == pytest.approx((1280 - 360) / 2)
+    assert (left + right) / 2 == pytest.approx(free / 2)
+    # The same view at another device pixel ratio (the client reports buffer pixels).
+    half = pose_for(canvas=(640, 400))
+    assert image_to_screen(half, 512, 512)[0] == pytest.approx(right / 2)
 
 
 @pytest.mark.parametrize("point", [(0.0, 0.0), (100.25, 37.5), (511.9, 300.0)])

@@ -49,8 +49,12 @@ class ReviewPage:
 
     def drag_image(self, pose: CameraPose, start: tuple[float, float], end: tuple[float, float], steps: int = 12) -> None:
         """Drag on the canvas from image point ``start`` to image point ``end``."""
-        x0, y0 = image_to_screen(pose, *start)
-        x1, y1 = image_to_screen(pose, *end)
+        # The pose is in drawing-buffer pixels; the mouse moves in CSS pixels.
+        canvas = self.page.locator("canvas").first.bounding_box()
+        scale_x, scale_y = canvas["width"] / pose.canvas_width, canvas["height"] / pose.canvas_height
+        (x0, y0), (x1, y1) = image_to_screen(pose, *start), image_to_screen(pose, *end)
+        x0, x1 = canvas["x"] + x0 * scale_x, canvas["x"] + x1 * scale_x
+        y0, y1 = canvas["y"] + y0 * scale_y, canvas["y"] + y1 * scale_y
         mouse = self.page.mouse
         mouse.move(x0, y0)
         mouse.down()

@@ -8,7 +8,7 @@ import zipfile
 
 import pytest
 
-from app.ui.frame_view import PANEL_WIDTH_CSS
+from app.ui.frame_view import PANEL_FRACTION
 from app.ui.pointer import fit_view, image_to_screen, is_straight
 from tests.e2e.conftest import wait_until
 from tests.e2e.review_page import ReviewPage
@@ -22,7 +22,8 @@ def session_of(app, reviewer: str):
 
 
 def fitted_pose(session):
-    """The camera pose once the browser has taken the straight-on fitted view."""
+    """The camera pose once the browser has taken the straight-on fitted view and stays there."""
+    import time
 
     def ready():
         try:
@@ -30,13 +31,17 @@ def fitted_pose(session):
         except AssertionError:
             return None
         expected = fit_view(session.info.width, session.info.height, pose.canvas_width, pose.canvas_height,
-                            panel_width=PANEL_WIDTH_CSS)
+                            panel_fraction=PANEL_FRACTION)
         if is_straight(pose.wxyz) and abs(pose.position[0] - expected.position[0]) < 1e-3 \
                 and abs(pose.position[2] - expected.position[2]) < 1e-3:
             return pose
         return None
 
-    return wait_until(ready, what="the fitted camera")
+    while True:
+        pose = wait_until(ready, what="the fitted camera")
+        time.sleep(0.5)  # the camera may still be settling after an orbit
+        if ready() == pose:
+            return pose
 
 
 def decision_of(workspace, case, frame):
@@ -80,7 +85,7 @@ def test_realistic_review(review_app, new_page, tmp_path):
     ui.dismiss_notifications()
     # A drag on the background beside the image would orbit the camera: it snaps back straight.
     left_edge, _ = image_to_screen(pose, 0, 0)
-    assert left_edge > 60
+    assert left_edge / pose.canvas_width > 0.05  # background to the left of the image
     mouse = ui.page.mouse
     mouse.move(20, 300)
     mouse.down()
