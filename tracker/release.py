@@ -25,7 +25,7 @@ from tracker.evaluate import evaluate, fit_platt, store_calibration
 from tracker.models.weights import DEFAULT_WEIGHTS
 
 CALIBRATION_SEEDS = list(range(9000, 9008))
-EVALUATION_SEEDS = list(range(9100, 9112))
+EVALUATION_SEEDS = list(range(9200, 9212))  # fresh: 9000-9007 and 9100-9111 tuned the policy
 TRAINING_COMMAND = "tiptrack train --out runs/default --synthetic 32 --epochs 20 --seed 0"
 
 

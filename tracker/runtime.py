@@ -13,7 +13,9 @@ network serves several policies:
   better known from the annotation than from a regression on one frame);
 - confidence: the peak's score mapped through a Platt calibration fitted on held-out
   synthetic runs, P(centre error <= 2 px), stored with the weights;
-- target loss: a peak score under ``lost_score`` triggers a re-detection over a wider
+- target loss: a peak score under ``lost_score``, or a jump beyond what the heart moves a
+  tip in one frame (``max_jump_px``) without a very strong score, counts as lost: the last
+  confident position is held; from the second such frame on, a re-detection runs over a wider
   region (``redetect_size``, 256 px) around the last confident position, by default as a
   3 x 3 scan of search-size crops (the crop size the network was trained on; one larger
   crop is the alternative); while lost, every frame is searched that way and the last
@@ -42,12 +44,18 @@ from tracker.training.processing import crop_transform, warp_crop
 class SearchPolicy:
     search_size: int | None = 96  # px; None: the model config's search_size. 96 is the
     # training crop size and covers +-40 px of motion (the tip moves up to ~22 px a frame)
-    window_influence: float = 0.2
+    window_influence: float = 0.35
     velocity_gain: float = 0.0  # share of the last displacement added to the crop centre
     lost_score: float = 0.12  # raw peak score under which the target counts as lost
+    max_jump_px: float = 30.0  # farther from the prediction than this (the tip moves <= ~22 px a
+    # frame) a peak is taken only when its score reaches confident_jump_score: a noisy frame
+    # or a hidden tip must not hand the track to the other end of the wire
+    jump_growth_px: float = 15.0  # the reach grows by this per frame the target stays lost
+    confident_jump_score: float = 0.9
+    redetect_after: int = 2  # frames lost before the wider scan (a brief occlusion is held)
     redetect_mode: str = "tiles"  # "tiles": a 3x3 scan of search-size crops; "wide": one larger crop
     redetect_size: int = 256  # px, the wide crop, or the span the tiles cover
-    redetect_accept: float = 0.2  # a re-detection is taken when its peak score reaches this
+    redetect_accept: float = 0.5  # a re-detection is taken when its peak score reaches this
     neighbourhood: int = 1  # cells around the peak averaged for the sub-pixel centre
 
 
@@ -89,6 +97,7 @@ class SiameseTracker(Tracker):
         self._windows: dict[int, np.ndarray] = {}
         self._template_features: torch.Tensor | None = None
         self.lost = False
+        self.frames_lost = 0
         self.last_score = 0.0
 
     @property
@@ -111,6 +120,7 @@ class SiameseTracker(Tracker):
         self.previous_center = box.center
         self.confident_center = box.center
         self.lost = False
+        self.frames_lost = 0
         self.last_score = 1.0
 
     @torch.inference_mode()
@@ -118,27 +128,42 @@ class SiameseTracker(Tracker):
         if self._template_features is None:
             raise RuntimeError("init() must be called before update()")
         frame = _check_frame(frame)
-        peak = None
-        if not self.lost:
-            velocity = (self.center[0] - self.previous_center[0], self.center[1] - self.previous_center[1])
-            gain = self.policy.velocity_gain
-            predicted = (self.center[0] + gain * velocity[0], self.center[1] + gain * velocity[1])
-            peak = self._search(frame, predicted, self.search_size, self.policy.window_influence)
-        if peak is None or peak.score < self.policy.lost_score:
-            wide = self._redetect(frame)
-            if peak is None or wide.score > peak.score:
-                peak = wide if (wide.score >= self.policy.redetect_accept or not self.lost) else None
-        if peak is None or peak.score < self.policy.lost_score:
-            self.lost = True
-            self.last_score = 0.0 if peak is None else peak.score
-            box = Box.from_center(*self.confident_center, *self.box_size)
-            return _clip_box(box, frame.shape), self.calibrate(self.last_score)
+        policy = self.policy
+        velocity = (self.center[0] - self.previous_center[0], self.center[1] - self.previous_center[1])
+        gain = policy.velocity_gain if not self.frames_lost else 0.0
+        predicted = (self.center[0] + gain * velocity[0], self.center[1] + gain * velocity[1])
+        peak = self._search(frame, predicted, self.search_size, policy.window_influence)
+        reach = policy.max_jump_px + policy.jump_growth_px * self.frames_lost
+        if self._plausible(peak, predicted, reach):
+            return self._accept(peak, frame.shape)
+        self.frames_lost += 1
+        if self.frames_lost >= policy.redetect_after:
+            found = self._redetect(frame, policy.max_jump_px + policy.jump_growth_px * self.frames_lost)
+            if found is not None and found.score >= policy.redetect_accept:
+                return self._accept(found, frame.shape)
+        # Hold the last confident position: a hidden tip reappears near where it went.
+        self.lost = True
+        self.last_score = min(peak.score, policy.lost_score)
+        box = Box.from_center(*self.confident_center, *self.box_size)
+        return _clip_box(box, frame.shape), self.calibrate(self.last_score)
+
+    def _plausible(self, peak: "_Peak", predicted: tuple[float, float], reach: float) -> bool:
+        """A peak strong enough, and near enough to the prediction unless it is very strong.
+        Taking the target back after a loss needs ``redetect_accept``, not just ``lost_score``:
+        while the tip is hidden, weak look-alikes must not capture the track."""
+        if peak.score < (self.policy.lost_score if not self.frames_lost else self.policy.redetect_accept):
+            return False
+        jump = math.hypot(peak.center[0] - predicted[0], peak.center[1] - predicted[1])
+        return jump <= reach or peak.score >= self.policy.confident_jump_score
+
+    def _accept(self, peak: "_Peak", shape: tuple[int, int]) -> tuple[Box, float]:
         self.lost = False
+        self.frames_lost = 0
         self.previous_center, self.center = self.center, peak.center
         self.confident_center = peak.center
         self.last_score = peak.score
         box = Box.from_center(peak.center[0], peak.center[1], *self.box_size)
-        return _clip_box(box, frame.shape), self.calibrate(peak.score)
+        return _clip_box(box, shape), self.calibrate(peak.score)
 
     # --- pieces -------------------------------------------------------------------------
     def calibrate(self, score: float) -> float:
@@ -180,21 +205,20 @@ class SiameseTracker(Tracker):
         size_estimate = (float((cells["w"][rows, cols] * weights).sum()), float((cells["h"][rows, cols] * weights).sum()))
         return _Peak((cx, cy), float(score[row, col]), size_estimate)
 
-    def _redetect(self, frame: np.ndarray) -> _Peak:
-        """The best peak over a wider region around the last confident position."""
+    def _redetect(self, frame: np.ndarray, reach: float) -> _Peak | None:
+        """The best plausible peak (within ``reach`` of the last confident position, or very
+        strong) over a wider region around that position."""
         if self.policy.redetect_mode == "wide":
-            return self._search(frame, self.confident_center, self.policy.redetect_size,
-                                self.policy.window_influence * 0.5)
-        size = self.search_size
-        spacing = max(1.0, (self.policy.redetect_size - size) / 2)
-        cx, cy = self.confident_center
-        best = None
-        for dy in (-spacing, 0.0, spacing):
-            for dx in (-spacing, 0.0, spacing):
-                peak = self._search(frame, (cx + dx, cy + dy), size, 0.0)
-                if best is None or peak.score > best.score:
-                    best = peak
-        return best
+            candidates = [self._search(frame, self.confident_center, self.policy.redetect_size,
+                                       self.policy.window_influence * 0.5)]
+        else:
+            size = self.search_size
+            spacing = max(1.0, (self.policy.redetect_size - size) / 2)
+            cx, cy = self.confident_center
+            candidates = [self._search(frame, (cx + dx, cy + dy), size, 0.0)
+                          for dy in (-spacing, 0.0, spacing) for dx in (-spacing, 0.0, spacing)]
+        plausible = [p for p in candidates if self._plausible(p, self.confident_center, reach)]
+        return max(plausible, key=lambda p: p.score) if plausible else None
 
     # --- consistency between confirmed frames ---------------------------------------------
     def track_range(self, frames, start: int, box: Box, stop: int) -> list[tuple[int, Box, float]]:

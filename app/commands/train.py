@@ -38,6 +38,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--epochs", type=int, default=None, metavar="E", help="number of epochs (train.epochs)")
     parser.add_argument("--seed", type=int, default=None, metavar="S", help="seed of everything random (train.seed)")
     parser.add_argument("--resume", default=None, metavar="CKPT", help="continue from a checkpoint_last.pt")
+    parser.add_argument("--init", default=None, metavar="WEIGHTS",
+                        help="start from these weights (fine-tuning; optimiser and schedule start afresh)")
     parser.add_argument("--config", action="append", default=[], metavar="KEY=VALUE",
                         help="override a config value, e.g. model.neck_channels=32 or train.lr=0.01 (repeatable); "
                              "unknown keys are an error")
@@ -92,6 +94,10 @@ def run(args: argparse.Namespace) -> int:
                           log=lambda line: print(line, file=sys.stderr, flush=True))
     except ValueError as exc:  # e.g. no sequence with two labelled frames
         raise BadInputError(str(exc), ", ".join(args.data) or "--synthetic") from None
+    if args.init:
+        if not Path(args.init).is_file():
+            raise BadInputError("weights not found", args.init)
+        trainer.initialise_from(args.init)
     if args.resume:
         try:
             trainer.resume(args.resume)

@@ -152,3 +152,15 @@ def test_resume_continues_exactly_as_an_uninterrupted_run(tmp_path):
 def test_config_from_a_checkpoint_round_trips(tmp_path):
     config = tiny_config()
     assert Config.from_dict(config.to_dict()).model == config.model
+
+
+def test_hard_negative_term_picks_the_strongest_wrong_cells():
+    from tracker.training.losses import hard_negative_bce
+
+    logits = torch.full((1, 4, 4), -5.0)
+    target = torch.zeros(1, 4, 4)
+    target[0, 0, 0] = 1.0
+    logits[0, 0, 0] = 9.0  # a confident positive is not a negative
+    logits[0, 3, 3] = 4.0  # a distractor
+    loss = hard_negative_bce(logits, target, 1)
+    assert float(loss) == pytest.approx(float(torch.nn.functional.softplus(torch.tensor(4.0))), rel=1e-5)

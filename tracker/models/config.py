@@ -52,6 +52,9 @@ class TrainConfig:
     lambda_giou: float = 1.0  # lambda_1
     lambda_bce: float = 1.0  # lambda_2 (classification and centerness)
     lambda_l1: float = 1.0  # lambda_3 (Smooth-L1 on centre offset and log size)
+    hard_negatives: int = 8  # per pair, the highest-scoring negative cells ...
+    hard_negative_weight: float = 0.0  # ... weigh this much more in BCE (distractors: the other
+    # end of the radiopaque segment, catheter bends); 0 is plain balanced BCE
     rotation_deg: float = 30.0
     scale_range: float = 0.1
     intensity_range: float = 0.1

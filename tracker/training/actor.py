@@ -19,7 +19,8 @@ class TrackingActor:
     def __call__(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
         outputs = self.network(normalise_crop(batch["template"]), normalise_crop(batch["search"]))
         train = self.config.train
-        return tracking_loss(outputs, batch, self.stride, (train.lambda_giou, train.lambda_bce, train.lambda_l1))
+        return tracking_loss(outputs, batch, self.stride, (train.lambda_giou, train.lambda_bce, train.lambda_l1),
+                             train.hard_negatives, train.hard_negative_weight)
 
 
 def peak_estimate(outputs: dict[str, torch.Tensor], stride: int) -> dict[str, torch.Tensor]:

@@ -143,6 +143,12 @@ class Trainer:
             "weights_sha256": sha, "parameters": parameter_count(self.network),
             "train_sequences": self.train_names, "validation_sequences": self.validation_names})
 
+    def initialise_from(self, path: str | Path) -> None:
+        """Start from trained weights (a fine-tune): the optimiser and schedule start afresh."""
+        state = torch.load(path, map_location=self.device, weights_only=False)
+        weights = state.get("state_dict", state.get("model"))
+        self.network.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in weights.items()})
+
     def resume(self, path: str | Path) -> None:
         state = torch.load(path, map_location=self.device, weights_only=False)
         if state.get("format") != "tiptrack-checkpoint-1":
