@@ -62,6 +62,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if not getattr(args, "_run", None):
         parser.print_help()
+        print(f"{PROG}: error: no command given (command line)", file=sys.stderr)
         return 2
     try:
         return int(args._run(args) or 0)

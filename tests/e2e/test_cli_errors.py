@@ -103,6 +103,9 @@ def test_help_in_a_real_process():
 
 def test_unknown_command_and_option_are_one_line_errors():
     assert_one_error_line(tiptrack("frobnicate", expect=None), where="command line")
+    bare = tiptrack(expect=None)  # no command: the help on stdout, the error on stderr
+    assert_one_error_line(bare, where="command line")
+    assert "COMMAND" in bare.stdout
     assert_one_error_line(tiptrack("info", "x.dcm", "--no-such-option", expect=None), where="command line")
 
 
