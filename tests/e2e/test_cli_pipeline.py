@@ -670,3 +670,41 @@ def test_demo_builds_once_and_serves(root):
     with Workspace.open(folder) as opened:
         (case,) = opened.cases()
         assert len(opened.frame_states(case.name)) == 4
+
+
+# --- deviations found and not fixed here (strict xfail: remove the mark once fixed) --------
+@pytest.mark.xfail(strict=True, reason="import accepts another run under an existing case name and re-points the "
+                   "case to it (annotations/store_import.py); its review decisions stay, against another patient's frames")
+def test_import_refuses_another_sequence_under_an_existing_case_name(root, cases):
+    folder = root / "workspace_renamed"
+    first, second = cases
+    tiptrack("import", folder, "--sequence", first / "run.dcm", "--a", first / "annotator_a", "--b", first / "annotator_b",
+             "--case", "patient_1")
+    done = tiptrack("import", folder, "--sequence", second / "run.dcm", "--a", second / "annotator_a",
+                    "--b", second / "annotator_b", "--case", "patient_1", expect=None)
+    assert done.returncode == 2, f"exit {done.returncode}: {done.stdout}"
+
+
+@pytest.mark.xfail(strict=True, reason="open question for store/exporters: a decision whose readings changed under "
+                   "it (needs_rereview) stays in force and is exported as a trusted label; remove this test if intended")
+def test_a_decision_that_needs_rereview_is_not_exported_as_trusted(root, cases, edited_case):
+    folder = root / "workspace_rereview"
+    args = ("--sequence", edited_case["sequence"], "--a", edited_case["a"], "--b", edited_case["b"], "--case", "stale")
+    tiptrack("import", folder, *args)
+    with Workspace.open(folder) as opened:
+        single = next(s for s in opened.frame_states("stale") if s.protocol_status == "single_a")
+        opened.decide("stale", single.frame, "dr_review", "accept_a")
+    moved = edited_case["a"] / f"frame_{single.frame:04d}.json"
+    original = moved.read_bytes()
+    try:
+        _rewrite_labelme(moved, lambda d: [p.__setitem__(0, p[0] + 9.0) for s in d["shapes"] for p in s["points"]])
+        tiptrack("import", folder, *args)
+    finally:
+        moved.write_bytes(original)
+    with Workspace.open(folder) as opened:
+        assert opened.frame_state("stale", single.frame).needs_rereview
+    out = root / "export_rereview"
+    tiptrack("export", folder, "--format", "coco", "--out", out)
+    with (out / "decisions.csv").open(encoding="utf-8", newline="") as handle:
+        row = next(r for r in csv.DictReader(handle) if int(r["frame"]) == single.frame)
+    assert row["exported"] != "box", f"frame {single.frame} needs re-review but was exported as a label: {row}"
