@@ -14,6 +14,7 @@ from __future__ import annotations
 import ipaddress
 import secrets
 import threading
+from concurrent.futures import ThreadPoolExecutor
 
 import viser
 
@@ -56,6 +57,9 @@ class ReviewApp:
         self._infos: dict = {}
         self._jobs: dict[str, threading.Thread] = {}
         self.sessions: dict[int, ClientSession] = {}
+        # Other browsers are told of changes from here, never from inside the acting
+        # session's lock: two reviewers acting at once would otherwise wait on each other.
+        self._notifier = ThreadPoolExecutor(max_workers=1, thread_name_prefix="notify")
         self.server = viser.ViserServer(host=host, port=port, label="tiptrack review", verbose=verbose)
         self.server.on_client_connect(self._connected)
         self.server.on_client_disconnect(self._disconnected)
@@ -87,6 +91,7 @@ class ReviewApp:
 
     def stop(self) -> None:
         self.running = False
+        self._notifier.shutdown(wait=True, cancel_futures=True)
         self.server.stop()
         with self._lock:
             for source in self._sources.values():
@@ -125,7 +130,7 @@ class ReviewApp:
         the frame they look at keeps the revision they saw, so acting on it tells them of the conflict."""
         for session in self.sessions_on(case):
             if session is not by:
-                session.frames_changed(frames, refresh_view=refresh_view)
+                self._notifier.submit(_tell, session, frames, refresh_view)
 
     # --- tracker runs -------------------------------------------------------------
     def tracker_names(self) -> list[str]:
@@ -153,7 +158,9 @@ class ReviewApp:
         job.start()
         return True
 
-    def wait_for_proposals(self, case: str, timeout: float | None = None) -> None:
-        job = self._jobs.get(case)
-        if job is not None:
-            job.join(timeout)
+
+def _tell(session, frames, refresh_view: bool) -> None:
+    try:
+        session.frames_changed(frames, refresh_view=refresh_view)
+    except Exception as exc:  # a browser that just left: nothing to update
+        print(f"tiptrack: could not update a browser: {exc}")
