@@ -28,7 +28,9 @@ class FrameLabel:
 
     @property
     def trusted(self) -> bool:
-        return self.status in TRUSTED_STATES
+        # A decision whose readings changed under it stays in force for review, but is no
+        # label to train on until someone has looked again.
+        return self.status in TRUSTED_STATES and "needs_rereview" not in self.flags
 
 
 @dataclass(frozen=True)

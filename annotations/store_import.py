@@ -92,9 +92,18 @@ def import_into(
     frame_rows = connection.execute(
         "SELECT id, frame, frame_key FROM frames WHERE case_id = ? ORDER BY frame", (case_id,)
     ).fetchall()
+    changed_keys = [r["frame"] for r in frame_rows if r["frame_key"] != keys[r["frame"]]]
+    if changed_keys:
+        # Frame keys carry the SOPInstanceUID: other keys mean another run, and the case's
+        # review decisions would end up on another patient's frames.
+        first = changed_keys[0]
+        stored = next(r["frame_key"] for r in frame_rows if r["frame"] == first)
+        raise BadInputError(
+            f"case {name!r} was imported from another run (frame {first} is {stored!r}, here {keys[first]!r}); "
+            "import it under another name",
+            facts.path,
+        )
     for frame_row in frame_rows:
-        if frame_row["frame_key"] != keys[frame_row["frame"]]:
-            connection.execute("UPDATE frames SET frame_key = ? WHERE id = ?", (keys[frame_row["frame"]], frame_row["id"]))
         _import_frame(connection, name, frame_row, readings_a, readings_b, who, result, stamp)
     if created:
         write_audit(connection, who, "import_case", name, None, None, {

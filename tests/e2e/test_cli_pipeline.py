@@ -672,9 +672,7 @@ def test_demo_builds_once_and_serves(root):
         assert len(opened.frame_states(case.name)) == 4
 
 
-# --- deviations found and not fixed here (strict xfail: remove the mark once fixed) --------
-@pytest.mark.xfail(strict=True, reason="import accepts another run under an existing case name and re-points the "
-                   "case to it (annotations/store_import.py); its review decisions stay, against another patient's frames")
+# --- deviations found by the contract tests, since fixed --------
 def test_import_refuses_another_sequence_under_an_existing_case_name(root, cases):
     folder = root / "workspace_renamed"
     first, second = cases
@@ -685,8 +683,6 @@ def test_import_refuses_another_sequence_under_an_existing_case_name(root, cases
     assert done.returncode == 2, f"exit {done.returncode}: {done.stdout}"
 
 
-@pytest.mark.xfail(strict=True, reason="open question for store/exporters: a decision whose readings changed under "
-                   "it (needs_rereview) stays in force and is exported as a trusted label; remove this test if intended")
 def test_a_decision_that_needs_rereview_is_not_exported_as_trusted(root, cases, edited_case):
     folder = root / "workspace_rereview"
     args = ("--sequence", edited_case["sequence"], "--a", edited_case["a"], "--b", edited_case["b"], "--case", "stale")
