@@ -25,7 +25,7 @@ from tracker.evaluate import evaluate, fit_platt, store_calibration
 from tracker.models.weights import DEFAULT_WEIGHTS
 
 CALIBRATION_SEEDS = list(range(9000, 9008))
-EVALUATION_SEEDS = list(range(9200, 9212))  # fresh: 9000-9007 and 9100-9111 tuned the policy
+EVALUATION_SEEDS = list(range(9300, 9324))  # fresh: 9000-9007, 9100-9111 and 9200-9211 tuned the policy
 TRAINING_COMMAND = "tiptrack train --out runs/default --synthetic 32 --epochs 20 --seed 0"
 
 
@@ -35,12 +35,12 @@ def release(run: Path, out: Path, command: str, frames: int = 90) -> dict:
     history = json.loads((run / "history.json").read_text())
     out.parent.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(run / "model.pt", out)
-    tracker = SiameseTracker(weights=str(out))
+    tracker = SiameseTracker(weights=str(out), num_threads=1)  # one thread: steadier on shared cores
     calibration_run = evaluate(tracker, CALIBRATION_SEEDS, frames)
     calibration = fit_platt(calibration_run["_scores"], [e <= 2.0 for e in calibration_run["_errors"]])
     calibration["seeds"] = CALIBRATION_SEEDS
     sha256 = store_calibration(out, calibration)
-    tracker = SiameseTracker(weights=str(out))
+    tracker = SiameseTracker(weights=str(out), num_threads=1)
     figures = evaluate(tracker, EVALUATION_SEEDS, frames)
     card = {
         "model_version": tracker.model_version,

@@ -44,14 +44,15 @@ from tracker.training.processing import crop_transform, warp_crop
 class SearchPolicy:
     search_size: int | None = 96  # px; None: the model config's search_size. 96 is the
     # training crop size and covers +-40 px of motion (the tip moves up to ~22 px a frame)
-    window_influence: float = 0.35
-    velocity_gain: float = 0.0  # share of the last displacement added to the crop centre
+    window_influence: float = 0.5
+    velocity_gain: float = 0.5  # share of the last displacement added to the crop centre
+    # (systole moves the tip tens of px in one direction over a few frames)
     lost_score: float = 0.12  # raw peak score under which the target counts as lost
     max_jump_px: float = 30.0  # farther from the prediction than this (the tip moves <= ~22 px a
     # frame) a peak is taken only when its score reaches confident_jump_score: a noisy frame
     # or a hidden tip must not hand the track to the other end of the wire
     jump_growth_px: float = 15.0  # the reach grows by this per frame the target stays lost
-    confident_jump_score: float = 0.9
+    confident_jump_score: float = 0.97
     redetect_after: int = 2  # frames lost before the wider scan (a brief occlusion is held)
     redetect_mode: str = "tiles"  # "tiles": a 3x3 scan of search-size crops; "wide": one larger crop
     redetect_size: int = 256  # px, the wide crop, or the span the tiles cover
