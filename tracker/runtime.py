@@ -245,8 +245,10 @@ class SiameseTracker(Tracker):
             wb = max(bc, 1e-3) * (position + 1e-3)
             share = wf / (wf + wb)
             blended = Box(*(share * a + (1 - share) * b for a, b in zip(fb.as_list(), bb.as_list())))
-            estimates.append(FrameEstimate(index, fb, fc, bb, bc, fb.center_distance(bb), blended,
-                                           share * fc + (1 - share) * bc))
+            confidence = share * fc + (1 - share) * bc
+            if index in (start, end):  # the confirmed frames keep their confirmed boxes
+                blended, confidence = (box_start, 1.0) if index == start else (box_end, 1.0)
+            estimates.append(FrameEstimate(index, fb, fc, bb, bc, fb.center_distance(bb), blended, confidence))
         return estimates
 
 
