@@ -101,7 +101,8 @@ class ClientSession:
         self.timeline = gui.add_image(render_timeline([], [], 0), label=None, format="png")
         gui.add_html(status_legend_html())
         self.play_button = gui.add_button("Play", hint="play at the run's frame rate (space)")
-        tabs = gui.add_tab_group()
+        # Hidden until the first frame is shown, so that no button is pressed before there is a case.
+        tabs = gui.add_tab_group(visible=False)
         with tabs.add_tab("Review"):
             self.next_button = gui.add_button(actions.NEXT_FLAGGED.label, hint="key N")
             self.previous_button = gui.add_button(actions.PREVIOUS_FLAGGED.label, hint="shift+N")
@@ -131,6 +132,9 @@ class ClientSession:
         self._wire()
         if cases:
             self.open_case(cases[0])
+        else:
+            self.say("This workspace has no cases yet: add one with tiptrack import.")
+        tabs.visible = True
 
     def _wire(self) -> None:
         gui = self.client.gui

@@ -21,6 +21,7 @@ class ProposePanel:
     def start(self) -> None:
         session = self.session
         if session.case is None:
+            self.message.content = "No case is open."
             return
         started = session.app.start_propose(session.case, self.tracker.value, started_by=session)
         if not started:
