@@ -5,12 +5,14 @@ Builds synthetic runs of each size, serves them, connects one headless Chromium
 next frame: store read, frame from the encode-ahead cache (or encoded on demand),
 image, boxes, inset, timeline and header queued for the browser. Prints a table of
 p50/p95 per size for stepping at the run's frame rate (frames encoded ahead) and
-for stepping with the cache disabled (every frame encoded on demand).
+for stepping with the JPEG cache disabled (every frame encoded on demand; decoded
+frames stay cached), as wall time and as the stepping thread's CPU time.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import tempfile
 import time
@@ -28,15 +30,18 @@ def percentile(values: list[float], q: float) -> float:
     return ordered[index]
 
 
-def time_steps(session, frames: int, pace_s: float) -> list[float]:
-    timings = []
+def time_steps(session, frames: int, pace_s: float) -> tuple[list[float], list[float]]:
+    """Wall time and this thread's CPU time of each step, in ms (CPU time leaves out waiting for a
+    core, which dominates wall time on a loaded machine)."""
+    wall, cpu = [], []
     session.go_to(0)
     for frame in range(1, frames):
-        started = time.perf_counter()
+        started, started_cpu = time.perf_counter(), time.thread_time()
         session.go_to(frame)
-        timings.append((time.perf_counter() - started) * 1000.0)
+        wall.append((time.perf_counter() - started) * 1000.0)
+        cpu.append((time.thread_time() - started_cpu) * 1000.0)
         time.sleep(pace_s)
-    return timings
+    return wall, cpu
 
 
 def main(argv=None) -> int:
@@ -80,13 +85,16 @@ def main(argv=None) -> int:
                 page.close()
             finally:
                 app.stop()
-            for mode, values in (("encoded ahead", ahead), ("on demand", on_demand)):
-                rows.append((size, mode, len(values), statistics.median(values), percentile(values, 95), max(values)))
+            for mode, (wall, cpu) in (("encoded ahead", ahead), ("on demand", on_demand)):
+                rows.append((size, mode, len(wall), statistics.median(wall), percentile(wall, 95), max(wall),
+                             statistics.median(cpu), percentile(cpu, 95)))
         browser.close()
 
-    print(f"{'size':>6}  {'frames':<14} {'steps':>5}  {'p50 ms':>7}  {'p95 ms':>7}  {'max ms':>7}")
-    for size, mode, count, p50, p95, worst in rows:
-        print(f"{size:>6}  {mode:<14} {count:>5}  {p50:>7.2f}  {p95:>7.2f}  {worst:>7.2f}")
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"server-side step time, {os.cpu_count()} CPUs, load average {load:.1f}")
+    print(f"{'size':>6}  {'frames':<14} {'steps':>5}  {'p50 ms':>7}  {'p95 ms':>7}  {'max ms':>7}  {'cpu p50':>7}  {'cpu p95':>7}")
+    for size, mode, count, p50, p95, worst, cpu50, cpu95 in rows:
+        print(f"{size:>6}  {mode:<14} {count:>5}  {p50:>7.2f}  {p95:>7.2f}  {worst:>7.2f}  {cpu50:>7.2f}  {cpu95:>7.2f}")
     return 0
 
 
