@@ -13,6 +13,8 @@ import hmac
 import threading
 import time
 
+import numpy as np
+
 from annotations.boxes import Box
 from annotations.protocol import DRAW
 from app.ui import actions
@@ -376,7 +378,5 @@ class ClientSession:
         self.playing = False
 
 
-def _blank():
-    import numpy as np
-
+def _blank() -> np.ndarray:
     return np.zeros((64, 64), dtype=np.uint8)
