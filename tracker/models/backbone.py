@@ -2,7 +2,7 @@
 
 ``resnet18`` and ``resnet50`` follow He et al. (torchvision's layout, written here from
 scratch because torchvision is not a dependency and ImageNet weights cannot be fetched):
-levels are layer1..layer4 at strides 4, 8, 16 and 32. ``light`` is the default for two
+levels are layer1..layer4 at strides 4, 8, 16 and 16 (layer4 dilated). ``light`` is the default for two
 CPU cores: four residual stages at strides 2, 4, 8 and 16, narrow enough to track a
 128 x 128 search crop in a few milliseconds. All take one grey channel.
 """
@@ -20,9 +20,9 @@ from tracker.models.config import ModelConfig
 class BasicBlock(nn.Module):
     expansion = 1
 
-    def __init__(self, in_channels: int, channels: int, stride: int = 1) -> None:
+    def __init__(self, in_channels: int, channels: int, stride: int = 1, dilation: int = 1) -> None:
         super().__init__()
-        self.conv1 = nn.Conv2d(in_channels, channels, 3, stride, 1, bias=False)
+        self.conv1 = nn.Conv2d(in_channels, channels, 3, stride, dilation, dilation=dilation, bias=False)
         self.bn1 = nn.BatchNorm2d(channels)
         self.conv2 = nn.Conv2d(channels, channels, 3, 1, 1, bias=False)
         self.bn2 = nn.BatchNorm2d(channels)
@@ -42,12 +42,12 @@ class BasicBlock(nn.Module):
 class Bottleneck(nn.Module):
     expansion = 4
 
-    def __init__(self, in_channels: int, channels: int, stride: int = 1) -> None:
+    def __init__(self, in_channels: int, channels: int, stride: int = 1, dilation: int = 1) -> None:
         super().__init__()
         out_channels = channels * self.expansion
         self.conv1 = nn.Conv2d(in_channels, channels, 1, bias=False)
         self.bn1 = nn.BatchNorm2d(channels)
-        self.conv2 = nn.Conv2d(channels, channels, 3, stride, 1, bias=False)
+        self.conv2 = nn.Conv2d(channels, channels, 3, stride, dilation, dilation=dilation, bias=False)
         self.bn2 = nn.BatchNorm2d(channels)
         self.conv3 = nn.Conv2d(channels, out_channels, 1, bias=False)
         self.bn3 = nn.BatchNorm2d(out_channels)
@@ -76,14 +76,16 @@ class ResNet(nn.Module):
         in_channels = 64
         stages = []
         for index, (width, count) in enumerate(zip(widths, layers)):
-            stride = 1 if index == 0 else 2
-            blocks = [block(in_channels, width, stride)]
+            # layer4 is dilated instead of strided (as pysot does): a 32 px template would
+            # otherwise shrink to a single cell at stride 32.
+            stride, dilation = (1, 1) if index == 0 else ((1, 2) if index == 3 else (2, 1))
+            blocks = [block(in_channels, width, stride, dilation)]
             in_channels = width * block.expansion
-            blocks += [block(in_channels, width) for _ in range(count - 1)]
+            blocks += [block(in_channels, width, 1, dilation) for _ in range(count - 1)]
             stages.append(nn.Sequential(*blocks))
         self.stages = nn.ModuleList(stages)
         self.channels = tuple(w * block.expansion for w in widths)
-        self.strides = (4, 8, 16, 32)
+        self.strides = (4, 8, 16, 16)
 
     def forward(self, x: torch.Tensor) -> list[torch.Tensor]:
         x = self.stem(x)

@@ -3,8 +3,8 @@
     python -m tracker.models.profile [--threads 2] [--frames 200] [--configs light,resnet18,resnet50]
 
 For each configuration: parameters, template time (once per init), network time per
-search crop (``track``) and the whole tracker's ``update`` (crop, network, decoding,
-window, sub-pixel peak) on a synthetic frame, as mean ms and frames per second, and p95.
+search crop (``track``) and the whole tracker's ``update`` in the tracking state
+(crop, network, decoding, window, sub-pixel peak; no re-detection) on a synthetic frame, as mean ms and frames per second, and p95.
 Untrained weights are used for configurations other than the shipped one: cost does not
 depend on the values. BatchNorm is folded as the runtime does.
 """
@@ -38,7 +38,7 @@ def _time(function, repeats: int) -> np.ndarray:
 
 
 def profile(backbone: str, threads: int, frames: int, device: str = "cpu") -> dict:
-    from tracker.runtime import SiameseTracker
+    from tracker.runtime import SearchPolicy, SiameseTracker
     from tracker.training.trainer import save_weights
 
     torch.set_num_threads(threads)
@@ -64,6 +64,9 @@ def profile(backbone: str, threads: int, frames: int, device: str = "cpu") -> di
     rng = np.random.default_rng(0)
     frame = rng.integers(60, 200, (512, 512), dtype=np.uint8)
     frame[250:262, 250:262] = 20
+    # Timed in the tracking state: untrained weights would otherwise count as lost and
+    # time the re-detection scan (its cost is the 9 search crops of the tiled scan).
+    tracker.policy = SearchPolicy(lost_score=0.0, max_jump_px=1e9, redetect_after=10**9)
     tracker.init(frame, Box(250.0, 250.0, 262.0, 262.0))
     update_ms = _time(lambda: tracker.update(frame), frames)
     return {"config": backbone, "parameters": parameter_count(build_model(config.model)),
