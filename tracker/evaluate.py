@@ -91,7 +91,7 @@ def fit_platt(scores: list[float], correct: list[bool], iterations: int = 100) -
 
 def store_calibration(path, calibration: dict) -> str:
     import hashlib
-    state = torch.load(path, map_location="cpu", weights_only=False)
+    state = torch.load(path, map_location="cpu", weights_only=True)
     state["calibration"] = calibration
     buffer = io.BytesIO()
     torch.save(state, buffer)

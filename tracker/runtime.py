@@ -82,7 +82,7 @@ class _Peak:
 class SiameseTracker(Tracker):
     name = "siamese"
 
-    def __init__(self, weights: str | None = None, device: str = "cpu", num_threads: int | None = 2,
+    def __init__(self, weights: str | None = None, device: str = "cpu", num_threads: int | None = 1,
                  policy: SearchPolicy | None = None) -> None:
         if num_threads is not None and str(device).startswith("cpu"):
             torch.set_num_threads(num_threads)

@@ -37,7 +37,7 @@ def load_weights(path: str | Path | None = None, device: str | torch.device = "c
     data = path.read_bytes()
     try:
         import io
-        state = torch.load(io.BytesIO(data), map_location="cpu", weights_only=False)
+        state = torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises several types for a file that is not a checkpoint
         raise BadInputError(f"not a tiptrack weights file ({type(exc).__name__})", str(path)) from None
     if not isinstance(state, dict) or "config" not in state or not ({"state_dict", "model"} & set(state)):

@@ -145,12 +145,12 @@ class Trainer:
 
     def initialise_from(self, path: str | Path) -> None:
         """Start from trained weights (a fine-tune): the optimiser and schedule start afresh."""
-        state = torch.load(path, map_location=self.device, weights_only=False)
+        state = torch.load(path, map_location=self.device, weights_only=True)
         weights = state.get("state_dict", state.get("model"))
         self.network.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in weights.items()})
 
     def resume(self, path: str | Path) -> None:
-        state = torch.load(path, map_location=self.device, weights_only=False)
+        state = torch.load(path, map_location=self.device, weights_only=True)
         if state.get("format") != "tiptrack-checkpoint-1":
             raise ValueError(f"{path} is not a tiptrack training checkpoint")
         self.network.load_state_dict(state["model"])
