@@ -3,7 +3,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.tiptrack-installed
 
-.PHONY: setup browser demo test
+.PHONY: setup browser demo test weights
 
 $(STAMP): pyproject.toml
 	python3 -m venv $(VENV)
@@ -24,3 +24,8 @@ demo: setup
 
 test: setup browser
 	$(PY) -m pytest -q
+
+# Reproduce the shipped weights (tracker/weights/default.pt): about 20 minutes on 2 CPU cores.
+weights: setup
+	$(PY) -m app train --out runs/default --synthetic 32 --epochs 20 --seed 0 --no-progress
+	$(PY) -m tracker.release --run runs/default
