@@ -16,7 +16,9 @@ Motion models (time unit: one frame, distances in px):
 - ``ncc+ukf``: the same coordinated turn, propagated through Merwe scaled sigma
   points instead of a Jacobian.
 - ``ncc+particle``: damped-velocity particles weighted by the NCC score at their
-  position, systematic resampling when the effective sample size falls.
+  position, systematic resampling when the effective sample size falls. filterpy's
+  ``systematic_resample`` draws from numpy's global random state, so this tracker's
+  results vary from run to run unless the caller seeds ``numpy.random``.
 """
 
 from __future__ import annotations
