@@ -145,12 +145,12 @@ class Trainer:
 
     def initialise_from(self, path: str | Path) -> None:
         """Start from trained weights (a fine-tune): the optimiser and schedule start afresh."""
-        state = torch.load(path, map_location=self.device, weights_only=True)
+        state = _load_checkpoint(path, self.device)
         weights = state.get("state_dict", state.get("model"))
         self.network.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in weights.items()})
 
     def resume(self, path: str | Path) -> None:
-        state = torch.load(path, map_location=self.device, weights_only=True)
+        state = _load_checkpoint(path, self.device)
         if state.get("format") != "tiptrack-checkpoint-1":
             raise ValueError(f"{path} is not a tiptrack training checkpoint")
         self.network.load_state_dict(state["model"])
@@ -238,3 +238,14 @@ class Trainer:
         values = torch.tensor([stats[k] for k in keys], dtype=torch.float64, device=self.device)
         dist.all_reduce(values)
         return {k: float(v) / self.distributed.world_size for k, v in zip(keys, values.tolist())}
+
+
+def _load_checkpoint(path: str | Path, device) -> dict:
+    """A checkpoint holds tensors and plain values only: refuse anything else (no pickle code runs)."""
+    try:
+        state = torch.load(path, map_location=device, weights_only=True)
+    except Exception as exc:  # torch raises several types, with multi-line messages, for a file that is not one
+        raise ValueError(f"not a tiptrack checkpoint ({type(exc).__name__})") from None
+    if not isinstance(state, dict):
+        raise ValueError("not a tiptrack checkpoint (no dictionary inside)")
+    return state
