@@ -137,7 +137,7 @@ def _fmt(value, digits: int = 2) -> str:
 def markdown_table(report: dict) -> str:
     header = ("| tracker | mean px | std px | min px | max px | mean mm | std mm | min mm | max mm "
               "| IoU | failure | fps | p50 ms | p95 ms |")
-    rule = "|" + "---|" * 15
+    rule = "|" + "---|" * (header.count("|") - 1)
     rows = [header, rule]
     for name, entry in report["trackers"].items():
         px, mm = entry["center_error_px"], entry["center_error_mm"]
