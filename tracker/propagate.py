@@ -67,8 +67,11 @@ def _run(make_tracker: Callable[[], Tracker], frames: Sequence[np.ndarray], box:
 
 
 def propagate(frames: Sequence[np.ndarray], anchors: Mapping[int, Box | None],
-              make_tracker: Callable[[], Tracker], settings: PropagationSettings = PropagationSettings()
-              ) -> Propagation:
+              make_tracker: Callable[[], Tracker], settings: PropagationSettings = PropagationSettings(),
+              on_run: Callable[[list[FrameProposal]], None] | None = None) -> Propagation:
+    """Proposals for the untrusted frames, and flags; ``on_run`` is given the provisional
+    proposals (best so far, without the cross-run deviation check) after every run, so a
+    caller can show them as they arrive."""
     count = len(frames)
     trusted = sorted(frame for frame in anchors if 0 <= frame < count)
     reached: dict[int, dict[str, TrackedFrame]] = {}  # frame -> direction -> what that run gave
@@ -91,6 +94,9 @@ def propagate(frames: Sequence[np.ndarray], anchors: Mapping[int, Box | None],
             for item in _run(make_tracker, frames, box, indices):
                 reached.setdefault(item.frame, {})[direction] = item
                 origin[(item.frame, direction)] = anchor
+            if on_run is not None:
+                on_run([_best_of(frame, reached[frame], origin, settings) for frame in sorted(reached)
+                        if frame not in anchors])
 
     deviations = _deviations(anchors, reached, origin, settings)
     proposals = []

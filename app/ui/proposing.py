@@ -3,7 +3,7 @@
 The work is the propose command's own pieces (``anchors_of``, ``build_checked_tracker``,
 ``tracker.propagate.propagate``, ``Workspace.store_proposals``); this module adds the
 progress shown in every browser on the case, and the refresh that makes the stored
-proposals appear there.
+proposals appear there as the tracker runs arrive.
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ from annotations.errors import TiptrackError
 UI_TRACKERS = ("ncc", "ncc+kalman", "csrt", "kcf", "mil", "siamese")
 DEFAULT_TRACKER = "ncc"  # fast on a CPU; the siamese tracker needs its weights
 PROGRESS_INTERVAL_S = 0.15
+PARTIAL_INTERVAL_S = 0.5
 
 
 def tracker_names() -> list[str]:
@@ -92,7 +93,18 @@ def run(app, case: str, tracker_name: str) -> None:
         if not any(box is not None for box in anchors.values()):
             raise TiptrackError("no trusted box to track from: confirm or adjudicate a frame first", case)
         frames = app.frames(case).read_all()
-        result = propagate(frames, anchors, make_tracker)
+        last_shown = [0.0]
+
+        def show_arrived(proposals) -> None:
+            # Provisional proposals are stored (and so shown) as the runs arrive, at most
+            # every PARTIAL_INTERVAL_S; the final pass below replaces them with the flagged ones.
+            if time.monotonic() - last_shown[0] < PARTIAL_INTERVAL_S:
+                return
+            last_shown[0] = time.monotonic()
+            app.workspace.store_proposals(case, model_version, [(p.frame, p.box, p.confidence, p.flags) for p in proposals])
+            app.frames_changed(case, None, refresh_view=True)
+
+        result = propagate(frames, anchors, make_tracker, on_run=show_arrived)
         # As in `tiptrack propose`: frames that had a proposal or tracker flags before but get
         # none now are cleared.
         proposed = {p.frame for p in result.proposals}

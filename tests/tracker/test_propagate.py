@@ -109,3 +109,15 @@ def test_with_two_labels_the_confident_run_decides(blob):
     result = propagate(frames, anchors, NCCTracker)
     assert result.flagged("tracker_deviation") == [12]
     assert all(p.confidence < 0.5 for p in result.proposals if p.anchor == 12 and p.frame > 12)
+
+
+def test_provisional_proposals_arrive_after_every_run_and_end_as_the_final_ones(blob):
+    frames, truth = blob
+    anchors = {0: truth[0], 15: truth[15], 29: truth[29]}
+    batches = []
+    result = propagate(frames, anchors, NCCTracker, on_run=batches.append)
+    assert len(batches) == result.runs == 4
+    sizes = [len(batch) for batch in batches]
+    assert sizes == sorted(sizes) and sizes[0] > 0  # they grow as runs arrive
+    assert all(p.frame not in anchors for batch in batches for p in batch)
+    assert {p.frame: p.box for p in batches[-1]} == {p.frame: p.box for p in result.proposals}
