@@ -179,3 +179,44 @@ def test_bad_input_is_one_line_exit_2(tmp_path):
         cwd=REPO, capture_output=True, text=True, timeout=60,
     )
     assert result.returncode == 2 and "--init" in result.stderr
+
+
+def test_siamese_stream_follows_a_generated_coronary_run(tmp_path):
+    from annotations.synthetic import generate_case, write_case
+
+    case = generate_case(9411, frames=30, size=512)
+    write_case(case, tmp_path / "case")
+    port = _free_port_pair()
+    command = [
+        sys.executable, "-m", "app", "stream", str(tmp_path / "case" / "run.dcm"),
+        "--init", ",".join(f"{v:.3f}" for v in case.boxes[0].as_list()),
+        "--publish", f"tcp://127.0.0.1:{port}", "--control", "none", "--wait-subscriber", "60",
+    ]
+    process = subprocess.Popen(command, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    received = []
+    try:
+        with TipSubscriber(f"tcp://127.0.0.1:{port}") as subscriber:
+            while len(received) < 30:
+                got = subscriber.receive_raw(timeout_ms=60000)
+                assert got is not None, "the stream stopped publishing"
+                received.append(_check_schema(got[0]))
+        out, err = process.communicate(timeout=60)
+    finally:
+        process.kill()
+    assert process.returncode == 0, err
+    assert [m["frame"] for m in received] == list(range(30))
+    # What is published is what the tracker gives on the same frames, to the message's rounding...
+    from annotations.sequence import open_sequence
+    from tracker import build_tracker
+
+    sequence = open_sequence(tmp_path / "case" / "run.dcm")
+    tracker = build_tracker("siamese")
+    tracker.init(sequence.frame(0), case.boxes[0])
+    for message in received[1:]:
+        box, confidence = tracker.update(sequence.frame(message["frame"]))
+        assert message["box"] == pytest.approx(box.as_list(), abs=2e-3)
+        assert message["confidence"] == pytest.approx(confidence, abs=1e-4)
+    # ...and it is on the tip (this run's tip is lost to a look-alike near its end, as the
+    # benchmark reports for some runs: the first two thirds are checked against the truth).
+    errors = [Box.from_list(m["box"]).center_distance(case.boxes[m["frame"]]) for m in received[:20]]
+    assert max(errors) < 1.5, errors
