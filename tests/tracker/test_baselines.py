@@ -18,9 +18,14 @@ from tracking_sequences import blob_sequence, center_errors, track
 BASELINES = [name for name in TRACKER_NAMES if name != "siamese"]
 NCC_FAMILY = [name for name in BASELINES if name.startswith("ncc")]
 
-# Mean centre error (px) each must stay under on a slow, clean blob. MIL's boosting
-# over coarse patches wanders by a few pixels even here; it still never loses the blob.
-EASY_MEAN_ERROR = {"csrt": 2.0, "kcf": 2.0, "mil": 6.0, "ncc+particle": 1.0}
+# Mean centre error (px) each must stay under on a slow, clean blob (a box left where it
+# started would be 34 px off on average). MIL's boosting over coarse patches wanders by a
+# few pixels even here, and draws its samples from a process-wide RNG that cv2.setRNGSeed
+# does not reach, so its error depends on how many MIL trackers ran before in the process
+# (means of 2.7-8.9 px and maxima up to 13 px over twelve successive runs); it still never
+# loses the blob.
+EASY_MEAN_ERROR = {"csrt": 2.0, "kcf": 2.0, "mil": 10.0, "ncc+particle": 1.0}
+EASY_MAX_ERROR = {"mil": 16.0}
 
 
 @pytest.fixture(scope="module")
@@ -35,7 +40,7 @@ def test_each_baseline_follows_a_slow_blob(name, slow_blob):
     errors = center_errors(boxes, truth[1:])
     assert len(boxes) == len(frames) - 1
     assert errors.mean() < EASY_MEAN_ERROR.get(name, 0.5), errors
-    assert errors.max() < 12.0  # never further than one box from the target
+    assert errors.max() < EASY_MAX_ERROR.get(name, 12.0)  # never (much) further than one box from the target
     assert all(0.0 <= c <= 1.0 for c in confidences)
     # Confidence is the template's match where the box is: MIL's few-pixel offset shows.
     assert np.mean(confidences) > (0.15 if name == "mil" else 0.6)
@@ -49,7 +54,8 @@ def test_confidence_drops_when_the_target_vanishes(name):
     _, confidences = track(build_tracker(name), frames, truth[0])
     visible = np.mean(confidences[:23])  # updates 1..23 see the blob
     gone = np.mean(confidences[25:])  # updates 26.. see only noise
-    assert gone < 0.5 * visible, (visible, gone)
+    # MIL's run-to-run spread (see EASY_MEAN_ERROR) reached a ratio of 0.48 in ten runs.
+    assert gone < (0.75 if name == "mil" else 0.5) * visible, (visible, gone)
 
 
 def test_ncc_peak_is_refined_below_a_pixel(slow_blob):
