@@ -164,3 +164,44 @@ def test_hard_negative_term_picks_the_strongest_wrong_cells():
     logits[0, 3, 3] = 4.0  # a distractor
     loss = hard_negative_bce(logits, target, 1)
     assert float(loss) == pytest.approx(float(torch.nn.functional.softplus(torch.tensor(4.0))), rel=1e-5)
+
+
+def _two_tips_frame(apart: int = 40) -> tuple[np.ndarray, Box, tuple[float, float]]:
+    """A dark blob with a wire (the tip) and its twin ``apart`` px to the right."""
+    rng = np.random.default_rng(3)
+    frame = np.clip(rng.normal(150, 4, (128, 160)), 0, 255).astype(np.uint8)
+    for x, y in ((40, 60), (40 + apart, 60)):
+        cv2.circle(frame, (x, y), 4, 40, -1)
+        cv2.line(frame, (x, y), (x - 12, y + 20), 60, 2)
+    return frame, Box.from_center(40, 60, 12, 12), (40.0 + apart, 60.0)
+
+
+def test_look_alikes_are_the_twins_of_the_tip_and_never_the_tip():
+    from tracker.training.sampler import look_alikes
+
+    frame, box, twin = _two_tips_frame()
+    peaks = look_alikes(frame, box, frame, box.center, count=3, min_distance=12.0)
+    assert peaks and math.dist(peaks[0], twin) <= 2.0
+    assert all(math.dist(p, box.center) >= 12.0 for p in peaks)
+    assert all(math.dist(a, b) >= 12.0 for i, a in enumerate(peaks) for b in peaks[i + 1:])
+
+
+@pytest.mark.parametrize("apart, tip_in_crop", [(20, True), (70, False)])
+def test_distractor_pairs_centre_the_search_crop_on_a_look_alike(apart, tip_in_crop):
+    from tracker.training.data import TrackingSequence
+    from tracker.training.sampler import PairSampler, make_sample
+
+    frame, box, twin = _two_tips_frame(apart)
+    sequence = TrackingSequence("twins", np.stack([frame] * 4), (box,) * 4)
+    config = tiny_config().merge({"train.distractor_fraction": 1.0, "train.negative_fraction": 0.0,
+                                  "train.distractor_peaks": 1})
+    pair = PairSampler([sequence], config.train).sample(np.random.default_rng(0))
+    assert pair.search_center is not None and math.dist(pair.search_center, twin) <= 2.0
+    sample = make_sample(pair, np.random.default_rng(1), config.train, config.model, augment=False)
+    assert float(sample["has_target"]) == float(tip_in_crop)
+    rows, cols = np.nonzero(sample["cls"].numpy())
+    if tip_in_crop:  # the tip is labelled where it lies in the 64 px crop: left of its centre
+        stride = config.model.fuse_stride
+        assert cols.mean() * stride < 32 - 10 and abs(rows.mean() * stride - 32) <= 8
+    else:
+        assert rows.size == 0

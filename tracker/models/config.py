@@ -52,6 +52,12 @@ class TrainConfig:
     lambda_giou: float = 1.0  # lambda_1
     lambda_bce: float = 1.0  # lambda_2 (classification and centerness)
     lambda_l1: float = 1.0  # lambda_3 (Smooth-L1 on centre offset and log size)
+    distractor_fraction: float = 0.0  # share of positive pairs whose search crop is centred on a
+    # look-alike instead of the target: a peak of the template's normalised cross-correlation
+    # over the search frame away from the tip (the coil's other end, the catheter tip, a vessel
+    # ending). Random crops rarely hold them, yet they are what captures a track at run time
+    distractor_peaks: int = 4  # look-alikes considered per frame (the strongest, one per region)
+    distractor_min_px: float = 12.0  # a look-alike is at least this far from the tip
     hard_negatives: int = 8  # per pair, the highest-scoring negative cells ...
     hard_negative_weight: float = 0.0  # ... weigh this much more in BCE (distractors: the other
     # end of the radiopaque segment, catheter bends); 0 is plain balanced BCE

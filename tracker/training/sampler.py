@@ -25,6 +25,7 @@ class Pair:
     template_box: Box
     search_frame: np.ndarray
     search_box: Box | None  # None: a negative pair, the target is not in the search frame
+    search_center: tuple[float, float] | None = None  # crop here (a look-alike) instead of near the target
 
 
 class PairSampler:
@@ -45,7 +46,13 @@ class PairSampler:
         template = (sequence.frames[template_index], sequence.boxes[template_index])
         if rng.random() < self.config.negative_fraction:
             return self._negative(rng, sequence, template)
-        return Pair(template[0], template[1], sequence.frames[search_index], sequence.boxes[search_index])
+        search = (sequence.frames[search_index], sequence.boxes[search_index])
+        if rng.random() < self.config.distractor_fraction:
+            peaks = look_alikes(template[0], template[1], search[0], search[1].center,
+                                self.config.distractor_peaks, self.config.distractor_min_px)
+            if peaks:
+                return Pair(*template, *search, search_center=peaks[rng.integers(len(peaks))])
+        return Pair(*template, *search)
 
     def _negative(self, rng: np.random.Generator, sequence: TrackingSequence, template) -> Pair:
         """Search in another sequence (or, with one sequence only, a frame far from the tip)."""
@@ -53,6 +60,33 @@ class PairSampler:
         source = others[rng.integers(len(others))] if others else sequence
         frame_index = rng.integers(len(source))
         return Pair(template[0], template[1], source.frames[frame_index], None)
+
+
+def look_alikes(template_frame: np.ndarray, template_box: Box, frame: np.ndarray, target: tuple[float, float],
+                count: int, min_distance: float) -> list[tuple[float, float]]:
+    """Where ``frame`` looks most like the tip but is not it: the strongest peaks of the
+    normalised cross-correlation of the template's tip patch over the frame, at least
+    ``min_distance`` px from ``target`` and from each other."""
+    import cv2
+
+    side = int(max(16, round(2 * max(template_box.width, template_box.height))))
+    patch = warp_crop(template_frame, crop_transform(template_box.center, side), side)
+    if frame.shape[0] <= side or frame.shape[1] <= side:
+        return []
+    response = cv2.matchTemplate(frame.astype(np.float32), patch, cv2.TM_CCOEFF_NORMED)
+    half = side / 2.0
+    ys, xs = np.mgrid[0:response.shape[0], 0:response.shape[1]]
+    xs, ys = xs + half, ys + half  # response cell -> frame position of the patch centre
+    response[(xs - target[0]) ** 2 + (ys - target[1]) ** 2 < min_distance ** 2] = -1.0
+    peaks = []
+    for _ in range(count):
+        row, col = np.unravel_index(int(np.argmax(response)), response.shape)
+        if response[row, col] <= 0.0:
+            break
+        x, y = float(xs[row, col]), float(ys[row, col])
+        peaks.append((x, y))
+        response[(xs - x) ** 2 + (ys - y) ** 2 < min_distance ** 2] = -1.0
+    return peaks
 
 
 class PairDataset(Dataset):
@@ -88,7 +122,14 @@ def make_sample(pair: Pair, rng: np.random.Generator, train: TrainConfig, model:
     template = warp_crop(pair.template_frame, template_matrix, model.template_size)
 
     height, width = pair.search_frame.shape
-    if pair.search_box is not None:
+    search_size = train.search_size or model.search_size
+    search_box = pair.search_box
+    if pair.search_center is not None:
+        # A look-alike near the crop centre, as a captured track would see it; the tip stays
+        # labelled when it lies in the crop too.
+        shift = np.clip(rng.normal(0.0, 4.0, 2), -8.0, 8.0)
+        center = (float(round(pair.search_center[0] + shift[0])), float(round(pair.search_center[1] + shift[1])))
+    elif pair.search_box is not None:
         shift = np.clip(rng.normal(0.0, train.search_shift_sigma, 2), -train.search_shift_max, train.search_shift_max)
         cx, cy = pair.search_box.center
         center = (cx + shift[0], cy + shift[1])
@@ -98,9 +139,13 @@ def make_sample(pair: Pair, rng: np.random.Generator, train: TrainConfig, model:
         # Anywhere away from the template's position (the template box is from another
         # frame or sequence, but keep the crop off the tip if it is the same sequence).
         center = (rng.uniform(0, width), rng.uniform(0, height))
-    search_size = train.search_size or model.search_size
     search_matrix = crop_transform(center, search_size, search_geometry.angle_deg, search_geometry.scale)
     search = warp_crop(pair.search_frame, search_matrix, search_size)
+    if pair.search_center is not None and search_box is not None:
+        x, y = apply_transform(search_matrix, *search_box.center)
+        margin = max(search_box.width, search_box.height) / 2
+        if not (margin <= x <= search_size - margin and margin <= y <= search_size - margin):
+            search_box = None  # the tip is outside this crop: a pair without the target
     if augment:
         template = photometric(template, rng, train)
         search = photometric(search, rng, train)
@@ -109,10 +154,10 @@ def make_sample(pair: Pair, rng: np.random.Generator, train: TrainConfig, model:
     target_center = None
     target_size = (0.0, 0.0)
     box = np.zeros(4, np.float32)
-    if pair.search_box is not None:
-        target_center = apply_transform(search_matrix, *pair.search_box.center)
+    if search_box is not None:
+        target_center = apply_transform(search_matrix, *search_box.center)
         scale = search_geometry.scale
-        target_size = (pair.search_box.width * scale, pair.search_box.height * scale)
+        target_size = (search_box.width * scale, search_box.height * scale)
         box = np.array([target_center[0] - target_size[0] / 2, target_center[1] - target_size[1] / 2,
                         target_center[0] + target_size[0] / 2, target_center[1] + target_size[1] / 2], np.float32)
     labels = assign_labels(target_center, target_size, grid, model.fuse_stride, train.positive_radius)
@@ -124,5 +169,5 @@ def make_sample(pair: Pair, rng: np.random.Generator, train: TrainConfig, model:
         "offset": torch.from_numpy(labels["offset"]),
         "size": torch.from_numpy(labels["size"]),
         "box": torch.from_numpy(box),
-        "has_target": torch.tensor(float(pair.search_box is not None)),
+        "has_target": torch.tensor(float(search_box is not None)),
     }
