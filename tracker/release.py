@@ -25,7 +25,8 @@ from tracker.evaluate import evaluate, fit_platt, store_calibration
 from tracker.models.weights import DEFAULT_WEIGHTS
 
 CALIBRATION_SEEDS = list(range(9000, 9008))
-EVALUATION_SEEDS = list(range(9300, 9324))  # fresh: 9000-9007, 9100-9111 and 9200-9211 tuned the policy
+EVALUATION_SEEDS = list(range(9400, 9424))  # fresh: 9000-9007, 9100-9111, 9200-9211 and 9300-9323
+# tuned the policy and the training's look-alike crops
 TRAINING_COMMAND = "tiptrack train --out runs/default --synthetic 32 --epochs 20 --seed 0"
 
 

@@ -52,7 +52,7 @@ class TrainConfig:
     lambda_giou: float = 1.0  # lambda_1
     lambda_bce: float = 1.0  # lambda_2 (classification and centerness)
     lambda_l1: float = 1.0  # lambda_3 (Smooth-L1 on centre offset and log size)
-    distractor_fraction: float = 0.0  # share of positive pairs whose search crop is centred on a
+    distractor_fraction: float = 0.3  # share of positive pairs whose search crop is centred on a
     # look-alike instead of the target: a peak of the template's normalised cross-correlation
     # over the search frame away from the tip (the coil's other end, the catheter tip, a vessel
     # ending). Random crops rarely hold them, yet they are what captures a track at run time
