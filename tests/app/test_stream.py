@@ -5,10 +5,8 @@ from __future__ import annotations
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import cv2
@@ -18,24 +16,10 @@ import pytest
 from annotations.boxes import Box
 from app.stream import StreamControl, TipSubscriber
 from app.stream.messages import TipMessage
+from tests.ports import free_port_pair
 
 REPO = Path(__file__).resolve().parents[2]
 BOX_SIZE = 12.0
-
-
-def _free_port_pair() -> int:
-    """A port P such that P and P + 1 are free (publish and control)."""
-    for _ in range(50):
-        with socket.socket() as probe:
-            probe.bind(("127.0.0.1", 0))
-            port = probe.getsockname()[1]
-        try:
-            with socket.socket() as second:
-                second.bind(("127.0.0.1", port + 1))
-            return port
-        except OSError:
-            continue
-    raise RuntimeError("no free port pair")
 
 
 def _write_moving_tip(folder: Path, frames: int, step: float = 1.5) -> list[Box]:
@@ -80,7 +64,7 @@ def _check_schema(raw: bytes) -> dict:
 
 def test_stream_publishes_every_frame_in_order_and_on_target(tmp_path):
     truth = _write_moving_tip(tmp_path / "run", frames=40)
-    port = _free_port_pair()
+    port = free_port_pair()
     process = _start_stream(tmp_path / "run", truth[0], port)
     received = []
     try:
@@ -107,7 +91,7 @@ def test_stream_publishes_every_frame_in_order_and_on_target(tmp_path):
 
 def test_control_pause_resume_set_box_and_stop(tmp_path):
     truth = _write_moving_tip(tmp_path / "run", frames=400, step=0.2)
-    port = _free_port_pair()
+    port = free_port_pair()
     process = _start_stream(tmp_path / "run", truth[0], port, "--fps", "40")
     try:
         with TipSubscriber(f"tcp://127.0.0.1:{port}") as subscriber, StreamControl(f"tcp://127.0.0.1:{port + 1}") as control:
@@ -143,7 +127,7 @@ def test_control_pause_resume_set_box_and_stop(tmp_path):
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
 def test_stream_and_listen_shut_down_cleanly_on_signals(tmp_path, signum):
     truth = _write_moving_tip(tmp_path / "run", frames=400, step=0.2)
-    port = _free_port_pair()
+    port = free_port_pair()
     stream = _start_stream(tmp_path / "run", truth[0], port, "--fps", "30", "--control", "none")
     listen = subprocess.Popen(
         [sys.executable, "-m", "app", "listen", f"tcp://127.0.0.1:{port}"],
@@ -186,7 +170,7 @@ def test_siamese_stream_follows_a_generated_coronary_run(tmp_path):
 
     case = generate_case(9411, frames=30, size=512)
     write_case(case, tmp_path / "case")
-    port = _free_port_pair()
+    port = free_port_pair()
     command = [
         sys.executable, "-m", "app", "stream", str(tmp_path / "case" / "run.dcm"),
         "--init", ",".join(f"{v:.3f}" for v in case.boxes[0].as_list()),

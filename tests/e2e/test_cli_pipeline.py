@@ -12,7 +12,6 @@ import csv
 import json
 import shutil
 import signal
-import socket
 import statistics
 import subprocess
 import sys
@@ -45,6 +44,7 @@ from tests.e2e.cli_readers import (
     labelme_box,
     leaks,
 )
+from tests.ports import free_port_pair
 
 LabelFile = label_file_class()  # labelme's own reader (keeps PIL's image size limit in place)
 
@@ -573,24 +573,10 @@ def test_exports_hold_decisions_for_every_frame(root, proposed_workspace):
 
 
 # --- stream / listen ------------------------------------------------------------------
-def _free_port_pair() -> int:
-    for _ in range(50):
-        with socket.socket() as probe:
-            probe.bind(("127.0.0.1", 0))
-            port = probe.getsockname()[1]
-        try:
-            with socket.socket() as second:
-                second.bind(("127.0.0.1", port + 1))
-            return port
-        except OSError:
-            continue
-    raise RuntimeError("no free port pair")
-
-
 def test_stream_and_listen(cases):
     case = cases[0]
     truth = read_json(case / "ground_truth.json")
-    port = _free_port_pair()
+    port = free_port_pair()
     address = f"tcp://127.0.0.1:{port}"
     count = 8
     env_args = dict(cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, encoding="utf-8")
