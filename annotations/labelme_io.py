@@ -399,6 +399,8 @@ def read_annotator_folder(
     frame_lookup = _FrameLookup(frame_names)
 
     result = AnnotatorFolder(folder=given)
+    if not names:  # a wrong path more often than a reader who marked nothing: say so
+        result.problems.append(Problem(f"{given.name}/", "the annotator folder holds no LabelMe (.json) file"))
     first_file_of_frame: dict[int, str] = {}
     for name in natsort.natsorted(names):
         relative = f"{given.name}/{name}"

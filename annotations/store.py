@@ -236,6 +236,9 @@ class Workspace:
         """``import_case`` once the files are read: the store's half of an import (one transaction)."""
         if not name or not str(name).strip():
             raise BadInputError("a case needs a name", "case")
+        if annotator_a.strip().casefold() == annotator_b.strip().casefold():
+            raise BadInputError(f"annotator A and annotator B are both {annotator_a!r}; double confirmation needs two "
+                                "readers (name them with --annotator-a / --annotator-b)", b_dir)
         with self._transaction() as connection:
             result = import_into(
                 connection, name, facts, readings_a, readings_b, a_dir=a_dir, b_dir=b_dir, problems=problems,

@@ -514,9 +514,11 @@ def test_missing_folder_stops_the_job_with_a_typed_error(tmp_path):
         read_annotator_folder(tmp_path / "file.json", frames=3, height=HEIGHT, width=WIDTH)
 
 
-def test_empty_folder_has_no_readings_and_no_problems(case):
+def test_empty_folder_has_no_readings_and_says_so(case):
     result = read(case)
-    assert result.readings == {} and result.problems == []
+    assert result.readings == {}
+    assert [(p.file, p.message) for p in result.problems] == [
+        ("annotator_a/", "the annotator folder holds no LabelMe (.json) file")]
     assert result.folder == case / "annotator_a"
 
 

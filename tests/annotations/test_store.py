@@ -135,6 +135,15 @@ def test_reimport_with_another_frame_count_is_refused(workspace):
         workspace.import_readings("case1", facts, {}, {}, a_dir="a", b_dir="b")
 
 
+def test_one_person_behind_both_folders_is_refused_and_nothing_is_stored(tmp_path):
+    with Workspace.open(tmp_path / "ws", create=True) as ws:
+        a, b = annotations_for_case()
+        with pytest.raises(BadInputError, match="both 'Dr Lee'; double confirmation needs two readers"):
+            ws.import_readings("case1", FACTS, a, b, a_dir="/data/lee_monday", b_dir="/data/lee_tuesday",
+                               annotator_a="Dr Lee", annotator_b="dr lee ")
+        assert ws.cases() == []
+
+
 def test_problems_are_kept_with_the_case(tmp_path):
     with Workspace.open(tmp_path / "ws", create=True) as ws:
         problem = Problem("annotator_b/frame_0003.json", "not JSON")
