@@ -409,6 +409,9 @@ def review_outcome(
     if action != DRAW and box is not None:
         raise BadInputError(f"action {action} takes no box (use draw)", where)
 
+    own = {ACCEPT_A: annotator_a, ACCEPT_B: annotator_b}.get(action)
+    if own is not None and _same_person(reviewer, own):  # accepting the other reader's box is agreeing
+        raise BadInputError(f"{reviewer} drew this box and cannot adjudicate for it: another reviewer must", where)
     if action == ACCEPT_A:
         if comparison.a is None:
             raise BadInputError("annotator A drew no box on this frame", where)

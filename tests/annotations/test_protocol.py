@@ -192,6 +192,18 @@ def test_second_reader_must_be_a_different_person():
         review_outcome(confirmed, "confirm", "dr_jones")
 
 
+def test_a_reader_cannot_adjudicate_for_their_own_box_but_may_take_the_other_one():
+    apart = compare_frame(0, reading(BOX), reading(BOX.translated(25, 0), who="b"), Thresholds(), **SIZE)
+    people = {"annotator_a": "dr_smith", "annotator_b": "dr_brown"}
+    with pytest.raises(BadInputError, match="dr_smith drew this box and cannot adjudicate"):
+        review_outcome(apart, "accept_a", "dr_smith", **people)
+    with pytest.raises(BadInputError, match="cannot adjudicate"):
+        review_outcome(apart, "accept_b", " Dr_Brown", **people)
+    conceded = review_outcome(apart, "accept_b", "dr_smith", **people)  # A agrees with B: two people
+    assert (conceded.status, conceded.box, conceded.source) == ("adjudicated", BOX.translated(25, 0), "annotator_b")
+    assert review_outcome(apart, "accept_a", "dr_jones", **people).box == BOX
+
+
 def test_severity_orders_by_flag_weight():
     assert severity(["disagreement"]) > severity(["needs_rereview"]) > severity(["single_reader"])
     assert severity(["single_reader"]) > severity(["tracker_deviation"]) > severity(["low_confidence"])
