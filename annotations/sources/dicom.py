@@ -210,6 +210,13 @@ class DicomFolderSequence(Sequence):
         folder = Path(folder)
         headers = [DicomHeader(path) for path in files]
         headers.sort(key=lambda h: (h.instance_number is None, h.instance_number or 0))
+        for before, header in zip(headers, headers[1:]):
+            if header.instance_number is not None and header.instance_number == before.instance_number:
+                raise BadInputError(
+                    f"InstanceNumber {header.instance_number} is also that of {before.path.name}: two files claim "
+                    "one frame (two series in one folder, or a copied file?)",
+                    header.path,
+                )
         first = headers[0]
         for header in headers:
             if header.frames != 1:

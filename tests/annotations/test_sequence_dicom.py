@@ -12,6 +12,7 @@ from pydicom.dataset import Dataset
 from pydicom.pixels import get_encoder
 from pydicom.uid import JPEG2000Lossless, JPEGLSLossless, RLELossless
 
+from annotations.errors import BadInputError
 from annotations.sequence import open_sequence
 from sequence_samples import SecondaryCaptureImageStorage, ramp_frames, write_dicom, write_dicom_folder
 
@@ -216,6 +217,15 @@ def test_folder_of_single_frames_in_instance_number_order(tmp_path):
         assert sequence.info()["pixel_spacing_mm"] == 0.2
         assert sequence.frame_time_ms == 50
         assert sequence.header().InstanceNumber == 1
+
+
+def test_folder_where_two_files_claim_one_instance_number_is_refused(tmp_path):
+    frames = ramp_frames(3, 16, 24, 4095)
+    write_dicom_folder(tmp_path / "series", frames, [0, 1, 2], bits_stored=12)
+    write_dicom(tmp_path / "series" / "IM9999.dcm", frames[1:2], multi_frame=False, InstanceNumber=2, bits_stored=12)
+    with pytest.raises(BadInputError, match="InstanceNumber 2 is also that of IM\\d+.dcm: two files claim one frame") as error:
+        open_sequence(tmp_path / "series")
+    assert "IM9999.dcm" in str(error.value) and "IM0001.dcm" in str(error.value)
 
 
 def test_cache_never_holds_more_than_its_bound(tmp_path):
