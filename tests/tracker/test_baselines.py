@@ -56,11 +56,18 @@ def test_each_baseline_follows_a_slow_blob(name, slow_blob):
 @pytest.mark.parametrize("name", BASELINES)
 def test_confidence_drops_when_the_target_vanishes(name):
     frames, truth = blob_sequence(frames=40, vanish_from=25)
-    _, confidences = track(build_tracker(name), frames, truth[0])
-    visible = np.mean(confidences[:23])  # updates 1..23 see the blob
+    boxes, confidences = track(build_tracker(name), frames, truth[0])
+    confidences = np.asarray(confidences)
+    visible = confidences[:23]  # updates 1..23 see the blob
     gone = np.mean(confidences[25:])  # updates 26.. see only noise
-    # MIL's run-to-run spread (see EASY_MEAN_ERROR) reached a ratio of 0.48 in ten runs.
-    assert gone < (0.75 if name == "mil" else 0.5) * visible, (visible, gone)
+    if name == "mil":
+        # MIL may drift a few px off the blob while it is still there (see EASY_MEAN_ERROR),
+        # which lowers its confidence then too: compare with the five visible frames where its
+        # box was nearest the blob (ratio 0.02-0.13 over fourteen successive runs).
+        nearest = np.argsort(center_errors(boxes[:23], truth[1:24]))[:5]
+        assert gone < 0.4 * np.mean(visible[nearest]), (visible[nearest], gone)
+    else:
+        assert gone < 0.5 * np.mean(visible), (np.mean(visible), gone)
 
 
 def test_ncc_peak_is_refined_below_a_pixel(slow_blob):
