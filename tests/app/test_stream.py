@@ -38,15 +38,26 @@ def _write_moving_tip(folder: Path, frames: int, step: float = 1.5) -> list[Box]
     return boxes
 
 
-def _start_stream(sequence: Path, box: Box, port: int, *extra: str) -> subprocess.Popen:
+def _start_stream(sequence: Path, box: Box, port: int, *extra: str, tracker: str = "ncc",
+                  wait_s: int = 30) -> subprocess.Popen:
     command = [
         sys.executable, "-m", "app", "stream", str(sequence),
-        "--init", ",".join(f"{v:.2f}" for v in box.as_list()),
+        "--init", ",".join(f"{v:.3f}" for v in box.as_list()),
         "--publish", f"tcp://127.0.0.1:{port}",
-        "--tracker", "ncc", "--wait-subscriber", "30", *extra,
+        "--tracker", tracker, "--wait-subscriber", str(wait_s), *extra,
     ]
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     return subprocess.Popen(command, cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _receive(subscriber: TipSubscriber, count: int, timeout_ms: int) -> list[tuple[dict, float]]:
+    """``count`` messages, schema-checked, each with its time of receipt."""
+    received = []
+    while len(received) < count:
+        got = subscriber.receive_raw(timeout_ms=timeout_ms)
+        assert got is not None, "the stream stopped publishing"
+        received.append((_check_schema(got[0]), got[1]))
+    return received
 
 
 def _check_schema(raw: bytes) -> dict:
@@ -66,19 +77,14 @@ def test_stream_publishes_every_frame_in_order_and_on_target(tmp_path):
     truth = _write_moving_tip(tmp_path / "run", frames=40)
     port = free_port_pair()
     process = _start_stream(tmp_path / "run", truth[0], port)
-    received = []
     try:
         with TipSubscriber(f"tcp://127.0.0.1:{port}") as subscriber:
-            while len(received) < 40:
-                got = subscriber.receive_raw(timeout_ms=30000)
-                assert got is not None, "the stream stopped publishing"
-                raw, t_receive = got
-                message = _check_schema(raw)
-                assert t_receive >= message["t_publish"] - 0.01
-                received.append(message)
+            timed = _receive(subscriber, 40, timeout_ms=30000)
         out, err = process.communicate(timeout=60)
     finally:
         process.kill()
+    assert all(t_receive >= message["t_publish"] - 0.01 for message, t_receive in timed)
+    received = [message for message, _ in timed]
     assert process.returncode == 0, err
     assert [m["frame"] for m in received] == list(range(40))
     errors = [Box.from_list(m["box"]).center_distance(truth[m["frame"]]) for m in received]
@@ -171,19 +177,11 @@ def test_siamese_stream_follows_a_generated_coronary_run(tmp_path):
     case = generate_case(9411, frames=30, size=512)
     write_case(case, tmp_path / "case")
     port = free_port_pair()
-    command = [
-        sys.executable, "-m", "app", "stream", str(tmp_path / "case" / "run.dcm"),
-        "--init", ",".join(f"{v:.3f}" for v in case.boxes[0].as_list()),
-        "--publish", f"tcp://127.0.0.1:{port}", "--control", "none", "--wait-subscriber", "60",
-    ]
-    process = subprocess.Popen(command, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    received = []
+    process = _start_stream(tmp_path / "case" / "run.dcm", case.boxes[0], port, "--control", "none",
+                            tracker="siamese", wait_s=60)
     try:
         with TipSubscriber(f"tcp://127.0.0.1:{port}") as subscriber:
-            while len(received) < 30:
-                got = subscriber.receive_raw(timeout_ms=60000)
-                assert got is not None, "the stream stopped publishing"
-                received.append(_check_schema(got[0]))
+            received = [message for message, _ in _receive(subscriber, 30, timeout_ms=60000)]
         out, err = process.communicate(timeout=60)
     finally:
         process.kill()
