@@ -384,7 +384,7 @@ class ReviewOutcome:
     source: str  # consensus, annotator_a, annotator_b, proposal, reviewer
 
 
-def _same_person(left: str | None, right: str | None) -> bool:
+def same_person(left: str | None, right: str | None) -> bool:
     return bool(left) and bool(right) and left.strip().casefold() == right.strip().casefold()
 
 
@@ -410,7 +410,7 @@ def review_outcome(
         raise BadInputError(f"action {action} takes no box (use draw)", where)
 
     own = {ACCEPT_A: annotator_a, ACCEPT_B: annotator_b}.get(action)
-    if own is not None and _same_person(reviewer, own):  # accepting the other reader's box is agreeing
+    if own is not None and same_person(reviewer, own):  # accepting the other reader's box is agreeing
         raise BadInputError(f"{reviewer} drew this box and cannot adjudicate for it: another reviewer must", where)
     if action == ACCEPT_A:
         if comparison.a is None:
@@ -451,6 +451,6 @@ def review_outcome(
         confirmed_box = None
     else:
         raise BadInputError(f"confirm needs exactly one reading; this frame is {comparison.status}", where)
-    if _same_person(reviewer, annotator):
+    if same_person(reviewer, annotator):
         raise BadInputError(f"{reviewer} made this reading and cannot confirm it: a second reader must", where)
     return ReviewOutcome(SECOND_READER, confirmed_box, confirmed_box is not None, reader)

@@ -35,7 +35,16 @@ from typing import Iterable, Sequence
 from annotations.boxes import Box
 from annotations.case_files import CaseFiles, SequenceFacts, read_case_files
 from annotations.errors import BadInputError, ConflictError
-from annotations.protocol import ACCEPT_PROPOSAL, DRAW, FrameComparison, Thresholds, order_flags, review_outcome, summarize
+from annotations.protocol import (
+    ACCEPT_PROPOSAL,
+    DRAW,
+    FrameComparison,
+    Thresholds,
+    order_flags,
+    review_outcome,
+    same_person,
+    summarize,
+)
 from annotations.readings import Problem, Reading
 from annotations.reconciled import FrameLabel, ReconciledCase
 from annotations.schema import DATABASE_NAME, connect, migrate
@@ -236,7 +245,7 @@ class Workspace:
         """``import_case`` once the files are read: the store's half of an import (one transaction)."""
         if not name or not str(name).strip():
             raise BadInputError("a case needs a name", "case")
-        if annotator_a.strip().casefold() == annotator_b.strip().casefold():
+        if same_person(annotator_a, annotator_b):
             raise BadInputError(f"annotator A and annotator B are both {annotator_a!r}; double confirmation needs two "
                                 "readers (name them with --annotator-a / --annotator-b)", b_dir)
         with self._transaction() as connection:
