@@ -149,6 +149,39 @@ def test_resume_continues_exactly_as_an_uninterrupted_run(tmp_path):
     assert [h["train_loss"] for h in whole.history] == [h["train_loss"] for h in resumed.history]
 
 
+def test_moving_average_is_what_is_written_and_it_resumes_exactly(tmp_path):
+    torch.set_num_threads(1)
+    sequences = _toy_sequences()
+    settings = {"train.epochs": 2, "train.ema_decay": 0.9}
+    whole = Trainer(tiny_config(**settings), tmp_path / "whole", sequences, progress=False, log=lambda *a: None)
+    whole.fit()
+    written = torch.load(tmp_path / "whole" / "model.pt", weights_only=True)["state_dict"]
+    average = whole.ema.module.state_dict()
+    last = whole.network.state_dict()
+    floating = [k for k, v in last.items() if v.is_floating_point()]
+    # fp16 storage: the file matches the average to half precision, and the average is not the last step
+    assert all(torch.allclose(written[k].float(), average[k], atol=1e-3, rtol=1e-3) for k in floating)
+    assert any(not torch.allclose(average[k], last[k], atol=1e-3, rtol=1e-3) for k in floating)
+    interrupted = Trainer(tiny_config(**settings), tmp_path / "part", sequences, progress=False, log=lambda *a: None)
+    interrupted.fit(until_epoch=1)
+    resumed = Trainer(tiny_config(**settings), tmp_path / "part", sequences, progress=False, log=lambda *a: None)
+    resumed.resume(tmp_path / "part" / "checkpoint_last.pt")
+    resumed.fit()
+    for key, value in average.items():
+        assert torch.equal(value, resumed.ema.module.state_dict()[key]), key
+    assert [h["val_center_error_px"] for h in whole.history] == [h["val_center_error_px"] for h in resumed.history]
+
+
+def test_a_checkpoint_without_a_moving_average_is_refused_by_a_run_with_one(tmp_path):
+    sequences = _toy_sequences()
+    plain = Trainer(tiny_config(**{"train.epochs": 1}), tmp_path, sequences, progress=False, log=lambda *a: None)
+    plain.fit()
+    averaged = Trainer(tiny_config(**{"train.epochs": 2, "train.ema_decay": 0.9}), tmp_path / "b", sequences,
+                       progress=False, log=lambda *a: None)
+    with pytest.raises(ValueError, match="without a moving average"):
+        averaged.resume(tmp_path / "checkpoint_last.pt")
+
+
 def test_config_from_a_checkpoint_round_trips(tmp_path):
     config = tiny_config()
     assert Config.from_dict(config.to_dict()).model == config.model

@@ -74,6 +74,8 @@ class TrainConfig:
     seed: int = 0
     num_threads: int = 1  # on shared cores, one thread per process avoids OpenMP stalls
     grad_clip: float = 5.0
+    ema_decay: float = 0.0  # > 0: the weights written are an exponential moving average of the
+    # trained ones over the last ~1/(1 - decay) steps (torch's AveragedModel); 0: the last step's
 
 
 @dataclass

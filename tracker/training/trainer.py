@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 import torch
 import torch.distributed as dist
+from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
 from torch.utils.data import DataLoader, DistributedSampler
 
 from annotations.atomic import write_bytes_atomic, write_json_atomic
@@ -120,6 +121,9 @@ class Trainer:
         self.scheduler = torch.optim.lr_scheduler.LambdaLR(
             self.optimizer, lambda step: cosine_factor(step, total, train.warmup_steps))
         self.actor = TrackingActor(self.model, config)
+        # The moving average is what validation sees and what the weights file holds.
+        self.ema = (AveragedModel(self.network, multi_avg_fn=get_ema_multi_avg_fn(train.ema_decay), use_buffers=True)
+                    if train.ema_decay > 0 else None)
         self.epoch = 0
         self.history: list[dict] = []
         self.started = time.time()
@@ -129,6 +133,7 @@ class Trainer:
         return {"format": "tiptrack-checkpoint-1", "config": self.config.to_dict(), "epoch": self.epoch,
                 "model": self.network.state_dict(), "optimizer": self.optimizer.state_dict(),
                 "scheduler": self.scheduler.state_dict(), "history": self.history,
+                "ema": self.ema.state_dict() if self.ema is not None else None,
                 "train_sequences": self.train_names, "validation_sequences": self.validation_names}
 
     def save_checkpoint(self) -> None:
@@ -136,7 +141,7 @@ class Trainer:
             return
         self.out_dir.mkdir(parents=True, exist_ok=True)
         write_bytes_atomic(self.out_dir / CHECKPOINT_NAME, state_dict_bytes(self.checkpoint_state()))
-        sha = save_weights(self.out_dir / WEIGHTS_NAME, self.network, self.config,
+        sha = save_weights(self.out_dir / WEIGHTS_NAME, self.evaluated, self.config,
                            {"epoch": self.epoch, "history": self.history})
         write_json_atomic(self.out_dir / "history.json", {
             "config": self.config.to_dict(), "epochs_done": self.epoch, "history": self.history,
@@ -156,8 +161,17 @@ class Trainer:
         self.network.load_state_dict(state["model"])
         self.optimizer.load_state_dict(state["optimizer"])
         self.scheduler.load_state_dict(state["scheduler"])
+        if self.ema is not None:
+            if state.get("ema") is None:
+                raise ValueError(f"{path} was trained without a moving average, and this run has train.ema_decay > 0")
+            self.ema.load_state_dict(state["ema"])
         self.epoch = int(state["epoch"])
         self.history = list(state["history"])
+
+    @property
+    def evaluated(self) -> torch.nn.Module:
+        """The network that validation measures and the weights file holds."""
+        return self.ema.module if self.ema is not None else self.network
 
     # --- loop ---------------------------------------------------------------------------
     def train_epoch(self) -> dict[str, float]:
@@ -182,6 +196,8 @@ class Trainer:
                 torch.nn.utils.clip_grad_norm_(self.network.parameters(), self.config.train.grad_clip)
             self.optimizer.step()
             self.scheduler.step()
+            if self.ema is not None:
+                self.ema.update_parameters(self.network)
             for key, value in stats.items():
                 totals[key] = totals.get(key, 0.0) + value
             count += 1
@@ -196,13 +212,14 @@ class Trainer:
     def validate(self) -> dict[str, float]:
         if self.validation is None:
             return {}
-        self.network.eval()
+        network = self.evaluated
+        network.eval()
         loader = DataLoader(self.validation, batch_size=64, shuffle=False, num_workers=0)
         errors: list[float] = []
         ious: list[float] = []
         for batch in loader:
             batch = {key: value.to(self.device) for key, value in batch.items()}
-            outputs = self.network(normalise_crop(batch["template"]), normalise_crop(batch["search"]))
+            outputs = network(normalise_crop(batch["template"]), normalise_crop(batch["search"]))
             metrics = pair_metrics(outputs, batch, self.config.model.fuse_stride)
             errors += metrics["center_error"]
             ious += metrics["iou"]
