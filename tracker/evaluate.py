@@ -46,10 +46,15 @@ def track_case(tracker, case) -> dict[str, list[float]]:
 def evaluate(tracker, seeds: list[int], frames: int, size: int = 512) -> dict:
     from annotations.synthetic import generate_case
 
+    return evaluate_cases(tracker, {seed: generate_case(seed, frames=frames, size=size) for seed in seeds}, frames)
+
+
+def evaluate_cases(tracker, cases: dict, frames: int) -> dict:
+    """``evaluate`` on runs already generated (``{seed: case}``), to compare several trackers on them."""
+    seeds = list(cases)
     pooled: dict[str, list[float]] = {"error": [], "iou": [], "score": [], "latency_ms": [], "confidence": []}
     per_case = []
-    for seed in seeds:
-        case = generate_case(seed, frames=frames, size=size)
+    for seed, case in cases.items():
         result = track_case(tracker, case)
         for key in pooled:
             pooled[key] += result[key]

@@ -1,8 +1,11 @@
 """Turn a training run into the shipped weights: calibrate, evaluate, write the card data.
 
-    python -m tracker.release --run runs/default [--out tracker/weights/default.pt]
+    python -m tracker.release --run runs/default [--run runs/other ...] [--out tracker/weights/default.pt]
 
-Copies RUN/model.pt (fp16), fits the confidence calibration on held-out synthetic runs
+With several runs (the same recipe under different training seeds), each is tracked on
+the selection runs (``SELECTION_SEEDS``) and the one with the fewest failures ships: two
+seeds of one recipe differ by several px of mean error, because a few lost tracks decide
+the mean. Copies RUN/model.pt (fp16), fits the confidence calibration on held-out synthetic runs
 (seeds ``CALIBRATION_SEEDS``), measures the figures on other held-out runs
 (``EVALUATION_SEEDS``; training uses seeds 10000 and up) and writes ``default.json``
 next to the weights: config, training command, seed, training time, per-epoch validation,
@@ -25,12 +28,30 @@ from tracker.evaluate import evaluate, fit_platt, store_calibration
 from tracker.models.weights import DEFAULT_WEIGHTS
 
 CALIBRATION_SEEDS = list(range(9000, 9008))
+SELECTION_SEEDS = list(range(9600, 9648))  # choosing among training seeds; used for nothing else
 EVALUATION_SEEDS = list(range(9400, 9424))  # fresh: 9000-9007, 9100-9111, 9200-9211 and 9300-9323
 # tuned the policy and the training's look-alike crops
 TRAINING_COMMAND = "tiptrack train --out runs/default --synthetic 32 --epochs 20 --seed 0"
 
 
-def release(run: Path, out: Path, command: str, frames: int = 90) -> dict:
+def select_run(runs: list[Path], seeds: list[int], frames: int, size: int = 512) -> tuple[Path, list[dict]]:
+    """The run whose weights lose the tip least on the selection runs (then: lowest mean error)."""
+    from annotations.synthetic import generate_case
+    from tracker.evaluate import evaluate_cases
+    from tracker.runtime import SiameseTracker
+
+    cases = {seed: generate_case(seed, frames=frames, size=size) for seed in seeds}
+    candidates = []
+    for run in runs:
+        figures = evaluate_cases(SiameseTracker(weights=str(run / "model.pt"), num_threads=1), cases, frames)
+        candidates.append({"run": str(run), "failure_rate": round(figures["failure_rate"], 4),
+                           "mean_center_error_px": round(figures["mean_center_error_px"], 3),
+                           "lost_runs": sum(c["failure_rate"] > 0.05 for c in figures["per_case"])})
+    best = min(range(len(runs)), key=lambda i: (candidates[i]["failure_rate"], candidates[i]["mean_center_error_px"]))
+    return runs[best], candidates
+
+
+def release(run: Path, out: Path, command: str, frames: int = 90, selection: list[dict] | None = None) -> dict:
     from tracker.runtime import SiameseTracker
 
     history = json.loads((run / "history.json").read_text())
@@ -59,6 +80,8 @@ def release(run: Path, out: Path, command: str, frames: int = 90) -> dict:
         "epochs_done": history["epochs_done"],
         "training_seconds": round(sum(h["epoch_seconds"] for h in history["history"]), 1),
         "history": history["history"],
+        "selection": ({"seeds": SELECTION_SEEDS, "frames_per_case": frames, "candidates": selection}
+                      if selection else None),
         "calibration": calibration,
         "held_out": {k: v for k, v in figures.items() if not k.startswith("_")},
         "released": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
@@ -71,12 +94,19 @@ def release(run: Path, out: Path, command: str, frames: int = 90) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description="calibrate and evaluate a training run and ship its weights")
-    parser.add_argument("--run", required=True, type=Path, help="training output folder (with model.pt, history.json)")
+    parser.add_argument("--run", required=True, type=Path, action="append",
+                        help="training output folder (with model.pt, history.json); repeat to ship the best of several")
     parser.add_argument("--out", type=Path, default=DEFAULT_WEIGHTS, help="where the weights go")
     parser.add_argument("--command", default=TRAINING_COMMAND, help="the training command, for the card")
     parser.add_argument("--frames", type=int, default=90, help="frames per held-out synthetic run")
     args = parser.parse_args(argv)
-    card = release(args.run, args.out, args.command, args.frames)
+    run, selection = args.run[0], None
+    if len(args.run) > 1:
+        run, selection = select_run(args.run, SELECTION_SEEDS, args.frames)
+        for candidate in selection:
+            print(json.dumps(candidate))
+        print(f"shipping {run}")
+    card = release(run, args.out, args.command, args.frames, selection)
     print(json.dumps({"sha256": card["sha256"], "held_out": card["held_out"], "calibration": card["calibration"]},
                      indent=2))
     return 0

@@ -114,3 +114,18 @@ def test_version_builder_and_bad_use(tracker, tmp_path):
     (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
     with pytest.raises(BadInputError):
         SiameseTracker(weights=str(tmp_path / "junk.pt"))
+
+
+def test_release_ships_the_run_that_loses_the_tip_least(tmp_path):
+    from tracker.release import select_run
+
+    untrained, shipped = tmp_path / "untrained", tmp_path / "shipped"
+    untrained.mkdir(), shipped.mkdir()
+    torch.manual_seed(0)
+    save_weights(untrained / "model.pt", build_model(), Config())
+    (shipped / "model.pt").write_bytes(DEFAULT_WEIGHTS.read_bytes())
+    chosen, candidates = select_run([untrained, shipped], [SEED, SEED + 1], frames=20)
+    assert chosen == shipped
+    assert [c["run"] for c in candidates] == [str(untrained), str(shipped)]
+    assert candidates[1]["failure_rate"] < candidates[0]["failure_rate"]
+    assert candidates[0]["lost_runs"] >= 1

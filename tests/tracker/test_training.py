@@ -13,6 +13,7 @@ from annotations.boxes import Box
 from annotations.errors import BadInputError
 from tests.tracker.tiny import tiny_config, toy_sequence
 from tracker.models.config import Config
+from tracker.training.augment import sample_geometry
 from tracker.training.data import read_got10k, split_by_sequence
 from tracker.training.losses import giou_loss
 from tracker.training.processing import apply_transform, assign_labels, crop_transform, warp_crop
@@ -107,6 +108,20 @@ def test_pairs_are_a_function_of_seed_epoch_and_index():
     assert sample["cls"].shape == (16, 16) and sample["offset"].shape == (2, 16, 16)
     labels = torch.stack([dataset[i]["has_target"] for i in range(16)])
     assert labels.min() >= 0 and labels.max() <= 1
+
+
+@pytest.mark.parametrize("relative", [0.0, 8.0, 60.0])
+def test_search_turns_against_the_template_up_to_the_relative_rotation(relative):
+    config = Config().train
+    config.relative_rotation_deg = relative
+    rng = np.random.default_rng(3)
+    turns = np.array([search.angle_deg - template.angle_deg
+                      for template, search in (sample_geometry(rng, config) for _ in range(2000))])
+    assert np.abs(turns).max() <= relative
+    if relative:  # the turns fill the range, both ways
+        assert np.abs(turns).max() > 0.9 * relative and (turns < 0).any() and (turns > 0).any()
+    else:
+        assert not turns.any()
 
 
 def test_cosine_schedule_warms_up_then_decays():

@@ -61,7 +61,9 @@ class TrainConfig:
     hard_negatives: int = 8  # per pair, the highest-scoring negative cells ...
     hard_negative_weight: float = 0.0  # ... weigh this much more in BCE (distractors: the other
     # end of the radiopaque segment, catheter bends); 0 is plain balanced BCE
-    rotation_deg: float = 30.0
+    rotation_deg: float = 30.0  # template and search turned together (the projection)
+    relative_rotation_deg: float = 8.0  # the search turned further, up to this: the tip turning
+    # between the template's frame and the search frame (a wire advancing round a bend, a torque)
     scale_range: float = 0.1
     intensity_range: float = 0.1
     noise_sigma: float = 6.0  # grey levels, upper bound of the per-sample Gaussian noise

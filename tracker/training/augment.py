@@ -31,7 +31,8 @@ def sample_geometry(rng: np.random.Generator, config: TrainConfig) -> tuple[Geom
         return Geometry(), Geometry()
     angle = rng.uniform(-config.rotation_deg, config.rotation_deg)
     scale = rng.uniform(1.0 - config.scale_range, 1.0 + config.scale_range)
-    extra_angle = rng.uniform(-8.0, 8.0) if config.rotation_deg > 0 else 0.0
+    extra_angle = (rng.uniform(-config.relative_rotation_deg, config.relative_rotation_deg)
+                   if config.rotation_deg > 0 and config.relative_rotation_deg > 0 else 0.0)
     extra_scale = rng.uniform(0.97, 1.03) if config.scale_range > 0 else 1.0
     return Geometry(angle, scale), Geometry(angle + extra_angle, scale * extra_scale)
 
