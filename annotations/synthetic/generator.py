@@ -40,6 +40,8 @@ class SyntheticCase:
     hidden_reasons: list[str | None]  # why the tip is not visible, per frame (None where it is)
     acquisition: dict[str, float] = field(default_factory=dict)
     distractors: np.ndarray | None = None  # (N, 2) catheter tip: where a wrong box may land
+    look_alikes: np.ndarray | None = None  # (N, 2, 2) per frame: the catheter tip and the coil's
+    # proximal end, what a tracker most often takes for the tip
 
     @property
     def size(self) -> int:
@@ -103,6 +105,7 @@ def generate_case(seed: int, frames: int = 90, size: int = 512, look: str | None
         visible=visible, pixel_spacing_mm=scene.pixel_spacing_mm, frame_time_ms=scene.frame_time_ms,
         patient=scene.patient, tip_points=tips, hidden_reasons=reasons, acquisition=scene.acquisition,
         distractors=catheter_tips,
+        look_alikes=np.stack([catheter_tips, np.stack([scene.coil_end(f) for f in range(frames)])], axis=1),
     )
 
 

@@ -57,6 +57,12 @@ class Scene:
     def tip_trajectory(self) -> np.ndarray:
         return np.stack([self.tip(f) for f in range(self.frames)])
 
+    def coil_end(self, frame: int) -> np.ndarray:
+        """The radiopaque coil's proximal end: the tip's closest look-alike on the wire itself."""
+        inserted = float(self.schedule.lengths[frame])
+        point = self.wire.reference_points(max(inserted - self.wire.tip_segment, 1.0))[-1]
+        return self.motion.move_points(frame, point[None])[0]
+
     def tip_direction(self, frame: int) -> np.ndarray:
         """Unit vector from the tip back along the wire (the box leans proximally)."""
         inserted = float(self.schedule.lengths[frame])

@@ -253,3 +253,42 @@ def test_distractor_pairs_centre_the_search_crop_on_a_look_alike(apart, tip_in_c
         assert cols.mean() * stride < 32 - 10 and abs(rows.mean() * stride - 32) <= 8
     else:
         assert rows.size == 0
+
+
+def test_named_look_alikes_take_the_search_crop_when_the_data_has_them():
+    from tracker.training.data import TrackingSequence
+    from tracker.training.sampler import PairSampler
+
+    frame, box, twin = _two_tips_frame(70)
+    named = np.array([[[box.center[0] + 3, box.center[1]], [60.0, 20.0]]] * 4)  # one too near the tip
+    sequence = TrackingSequence("named", np.stack([frame] * 4), (box,) * 4, named)
+    config = tiny_config().merge({"train.distractor_fraction": 1.0, "train.negative_fraction": 0.0,
+                                  "train.known_look_alike_share": 1.0})
+    sampler = PairSampler([sequence], config.train)
+    centres = {sampler.sample(np.random.default_rng(seed)).search_center for seed in range(20)}
+    assert centres == {(60.0, 20.0)}
+    # share 0: the correlation peak (the twin), as without named look-alikes
+    config.train.known_look_alike_share = 0.0
+    pair = PairSampler([sequence], config.train).sample(np.random.default_rng(0))
+    assert math.dist(pair.search_center, twin) <= 2.0
+
+
+def test_synthetic_runs_name_the_coil_end_on_the_wire_and_the_catheter_tip():
+    from annotations.synthetic import generate_case
+    from annotations.synthetic.scene import build_scene
+    from tracker.training.data import synthetic_sequences
+
+    seed, frames = 10003, 6
+    case = generate_case(seed, frames=frames, size=512)
+    scene = build_scene(seed, frames, 512)
+    assert case.look_alikes.shape == (frames, 2, 2)
+    assert np.array_equal(case.look_alikes[:, 0], case.distractors)
+    for frame in range(frames):
+        reference = scene.reference_wire(frame)  # ostium .. tip, before the heart moves it
+        wire = scene.motion.move_points(frame, reference)
+        nearest = int(np.argmin(np.hypot(*(wire - case.look_alikes[frame, 1]).T)))
+        assert np.hypot(*(wire[nearest] - case.look_alikes[frame, 1])) <= 1.5
+        along = np.hypot(*np.diff(reference[nearest:], axis=0).T).sum()  # coil end to tip, on the wire
+        assert abs(along - scene.wire.tip_segment) <= 2.0
+    sequence = synthetic_sequences(1, frames, 512, seed)[0]
+    assert np.array_equal(sequence.look_alikes, case.look_alikes)

@@ -58,6 +58,8 @@ class TrainConfig:
     # ending). Random crops rarely hold them, yet they are what captures a track at run time
     distractor_peaks: int = 4  # look-alikes considered per frame (the strongest, one per region)
     distractor_min_px: float = 12.0  # a look-alike is at least this far from the tip
+    known_look_alike_share: float = 0.0  # of those pairs, the share centred on a look-alike the data
+    # names (synthetic runs: the coil's proximal end, the catheter tip) instead of a correlation peak
     hard_negatives: int = 8  # per pair, the highest-scoring negative cells ...
     hard_negative_weight: float = 0.0  # ... weigh this much more in BCE (distractors: the other
     # end of the radiopaque segment, catheter bends); 0 is plain balanced BCE

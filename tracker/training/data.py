@@ -22,6 +22,8 @@ class TrackingSequence:
     name: str
     frames: np.ndarray  # (N, H, W) uint8
     boxes: tuple[Box | None, ...]  # None where the target is absent or unlabelled
+    look_alikes: np.ndarray | None = None  # (N, K, 2) known look-alikes per frame (synthetic runs:
+    # the catheter tip and the coil's proximal end), used as search-crop centres in training
 
     def __len__(self) -> int:
         return len(self.frames)
@@ -38,7 +40,8 @@ def synthetic_sequences(count: int, frames: int, size: int, seed: int) -> list[T
     for index in range(count):
         case = generate_case(seed + index, frames=frames, size=size)
         boxes = tuple(box if visible else None for box, visible in zip(case.boxes, case.visible))
-        sequences.append(TrackingSequence(f"synthetic_{seed + index}", np.asarray(case.frames, np.uint8), boxes))
+        sequences.append(TrackingSequence(f"synthetic_{seed + index}", np.asarray(case.frames, np.uint8), boxes,
+                                          case.look_alikes))
     return sequences
 
 

@@ -6,6 +6,7 @@ and a resumed run, draws exactly the same pairs.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,6 +49,9 @@ class PairSampler:
             return self._negative(rng, sequence, template)
         search = (sequence.frames[search_index], sequence.boxes[search_index])
         if rng.random() < self.config.distractor_fraction:
+            known = known_look_alikes(sequence, search_index, self.config.distractor_min_px)
+            if known and self.config.known_look_alike_share > 0 and rng.random() < self.config.known_look_alike_share:
+                return Pair(*template, *search, search_center=known[rng.integers(len(known))])
             peaks = look_alikes(template[0], template[1], search[0], search[1].center,
                                 self.config.distractor_peaks, self.config.distractor_min_px)
             if peaks:
@@ -60,6 +64,15 @@ class PairSampler:
         source = others[rng.integers(len(others))] if others else sequence
         frame_index = rng.integers(len(source))
         return Pair(template[0], template[1], source.frames[frame_index], None)
+
+
+def known_look_alikes(sequence: TrackingSequence, index: int, min_px: float) -> list[tuple[float, float]]:
+    """The sequence's named look-alikes in frame ``index``, at least ``min_px`` from the tip."""
+    box = sequence.boxes[index]
+    if sequence.look_alikes is None or box is None:
+        return []
+    cx, cy = box.center
+    return [(float(x), float(y)) for x, y in sequence.look_alikes[index] if math.hypot(x - cx, y - cy) >= min_px]
 
 
 def look_alikes(template_frame: np.ndarray, template_box: Box, frame: np.ndarray, target: tuple[float, float],
