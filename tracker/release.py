@@ -3,9 +3,8 @@
     python -m tracker.release --run runs/default [--run runs/other ...] [--out tracker/weights/default.pt]
 
 With several runs (the same recipe under different training seeds), each is tracked on
-the selection runs (``SELECTION_SEEDS``) and the one with the fewest failures ships: two
-seeds of one recipe differ by several px of mean error, because a few lost tracks decide
-the mean. Copies RUN/model.pt (fp16), fits the confidence calibration on held-out synthetic runs
+the selection runs (``SELECTION_SEEDS``) and the one with the fewest failures ships: a few
+lost tracks decide the mean error, and seeds of one recipe differ in how many they lose. Copies RUN/model.pt (fp16), fits the confidence calibration on held-out synthetic runs
 (seeds ``CALIBRATION_SEEDS``), measures the figures on other held-out runs
 (``EVALUATION_SEEDS``; training uses seeds 10000 and up) and writes ``default.json``
 next to the weights: config, training command, seed, training time, per-epoch validation,
@@ -28,9 +27,10 @@ from tracker.evaluate import evaluate, fit_platt, store_calibration
 from tracker.models.weights import DEFAULT_WEIGHTS
 
 CALIBRATION_SEEDS = list(range(9000, 9008))
-SELECTION_SEEDS = list(range(9600, 9648))  # choosing among training seeds; used for nothing else
-EVALUATION_SEEDS = list(range(9400, 9424))  # fresh: 9000-9007, 9100-9111, 9200-9211 and 9300-9323
-# tuned the policy and the training's look-alike crops
+# 48 runs: on 24-run sets one lost run moves the mean by 1-2 px. 9100-9111, 9200-9211, 9300-9323
+# and 9400-9423 tuned the policy and the training, so they are not held out any more.
+EVALUATION_SEEDS = list(range(9600, 9648))
+SELECTION_SEEDS = list(range(9700, 9748))  # choosing among training seeds; used for nothing else
 TRAINING_COMMAND = "tiptrack train --out runs/default --synthetic 32 --epochs 20 --seed 0"
 
 
