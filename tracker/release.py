@@ -4,7 +4,9 @@
 
 With several runs (the same recipe under different training seeds), each is tracked on
 the selection runs (``SELECTION_SEEDS``) and the one with the fewest failures ships: a few
-lost tracks decide the mean error, and seeds of one recipe differ in how many they lose. Copies RUN/model.pt (fp16), fits the confidence calibration on held-out synthetic runs
+lost tracks decide the mean error, and seeds of one recipe differ in how many they lose.
+
+Copies RUN/model.pt (fp16), fits the confidence calibration on held-out synthetic runs
 (seeds ``CALIBRATION_SEEDS``), measures the figures on other held-out runs
 (``EVALUATION_SEEDS``; training uses seeds 10000 and up) and writes ``default.json``
 next to the weights: config, training command, seed, training time, per-epoch validation,
@@ -47,8 +49,8 @@ def select_run(runs: list[Path], seeds: list[int], frames: int, size: int = 512)
         candidates.append({"run": str(run), "failure_rate": round(figures["failure_rate"], 4),
                            "mean_center_error_px": round(figures["mean_center_error_px"], 3),
                            "lost_runs": sum(c["failure_rate"] > 0.05 for c in figures["per_case"])})
-    best = min(range(len(runs)), key=lambda i: (candidates[i]["failure_rate"], candidates[i]["mean_center_error_px"]))
-    return runs[best], candidates
+    best, _ = min(zip(runs, candidates), key=lambda pair: (pair[1]["failure_rate"], pair[1]["mean_center_error_px"]))
+    return best, candidates
 
 
 def release(run: Path, out: Path, command: str, frames: int = 90, selection: list[dict] | None = None) -> dict:

@@ -40,12 +40,19 @@ class SyntheticCase:
     hidden_reasons: list[str | None]  # why the tip is not visible, per frame (None where it is)
     acquisition: dict[str, float] = field(default_factory=dict)
     distractors: np.ndarray | None = None  # (N, 2) catheter tip: where a wrong box may land
-    look_alikes: np.ndarray | None = None  # (N, 2, 2) per frame: the catheter tip and the coil's
-    # proximal end, what a tracker most often takes for the tip
+    coil_ends: np.ndarray | None = None  # (N, 2) the radiopaque coil's proximal end
 
     @property
     def size(self) -> int:
         return int(self.frames.shape[1])
+
+    @property
+    def look_alikes(self) -> np.ndarray | None:
+        """(N, 2, 2) per frame: the catheter tip and the coil's proximal end, what a tracker most
+        often takes for the tip."""
+        if self.distractors is None or self.coil_ends is None:
+            return None
+        return np.stack([self.distractors, self.coil_ends], axis=1)
 
 
 def generate_case(seed: int, frames: int = 90, size: int = 512, look: str | None = None,
@@ -105,7 +112,7 @@ def generate_case(seed: int, frames: int = 90, size: int = 512, look: str | None
         visible=visible, pixel_spacing_mm=scene.pixel_spacing_mm, frame_time_ms=scene.frame_time_ms,
         patient=scene.patient, tip_points=tips, hidden_reasons=reasons, acquisition=scene.acquisition,
         distractors=catheter_tips,
-        look_alikes=np.stack([catheter_tips, np.stack([scene.coil_end(f) for f in range(frames)])], axis=1),
+        coil_ends=np.stack([scene.coil_end(f) for f in range(frames)]),
     )
 
 

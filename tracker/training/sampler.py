@@ -49,8 +49,9 @@ class PairSampler:
             return self._negative(rng, sequence, template)
         search = (sequence.frames[search_index], sequence.boxes[search_index])
         if rng.random() < self.config.distractor_fraction:
-            known = known_look_alikes(sequence, search_index, self.config.distractor_min_px)
-            if known and self.config.known_look_alike_share > 0 and rng.random() < self.config.known_look_alike_share:
+            known = (known_look_alikes(sequence, search_index, self.config.distractor_min_px)
+                     if self.config.known_look_alike_share > 0 else [])
+            if known and rng.random() < self.config.known_look_alike_share:
                 return Pair(*template, *search, search_center=known[rng.integers(len(known))])
             peaks = look_alikes(template[0], template[1], search[0], search[1].center,
                                 self.config.distractor_peaks, self.config.distractor_min_px)
