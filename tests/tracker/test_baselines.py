@@ -53,21 +53,35 @@ def test_each_baseline_follows_a_slow_blob(name, slow_blob):
     assert all(abs(b.width - truth[0].width) < 1e-6 and abs(b.height - truth[0].height) < 1e-6 for b in boxes)
 
 
-@pytest.mark.parametrize("name", BASELINES)
+@pytest.mark.parametrize("name", [name for name in BASELINES if name != "mil"])
 def test_confidence_drops_when_the_target_vanishes(name):
     frames, truth = blob_sequence(frames=40, vanish_from=25)
     boxes, confidences = track(build_tracker(name), frames, truth[0])
     confidences = np.asarray(confidences)
     visible = confidences[:23]  # updates 1..23 see the blob
     gone = np.mean(confidences[25:])  # updates 26.. see only noise
-    if name == "mil":
-        # MIL may drift a few px off the blob while it is still there (see EASY_MEAN_ERROR),
-        # which lowers its confidence then too: compare with the five visible frames where its
-        # box was nearest the blob (ratio 0.02-0.13 over fourteen successive runs).
-        nearest = np.argsort(center_errors(boxes[:23], truth[1:24]))[:5]
-        assert gone < 0.4 * np.mean(visible[nearest]), (visible[nearest], gone)
+    assert gone < 0.5 * np.mean(visible), (np.mean(visible), gone)
+
+
+def test_mil_confidence_is_high_on_the_blob_and_drops_when_it_vanishes():
+    """MIL's box wanders by a few px from run to run (see EASY_MEAN_ERROR) and its confidence is
+    the template's match where that box is, so it is judged on the visible frames where the box
+    is on the blob. In about one run in four MIL stays 2.5-6 px off the whole time (30 successive
+    runs: on-blob confidence 0.66-0.89, after the vanish 0.005-0.077); such a run says nothing
+    about the confidence, so MIL gets up to five runs to come onto the blob at least once."""
+    frames, truth = blob_sequence(frames=40, vanish_from=25)
+    for _ in range(5):
+        boxes, confidences = track(build_tracker("mil"), frames, truth[0])
+        confidences = np.asarray(confidences)
+        on_blob = center_errors(boxes[:23], truth[1:24]) < 2.5  # updates 1..23 see the blob
+        if on_blob.any():
+            break
     else:
-        assert gone < 0.5 * np.mean(visible), (np.mean(visible), gone)
+        pytest.fail("MIL's box never came within 2.5 px of the blob in five runs")
+    on_blob_confidence = np.mean(confidences[:23][on_blob])
+    gone = np.mean(confidences[25:])  # updates 26.. see only noise
+    assert on_blob_confidence > 0.5, on_blob_confidence
+    assert gone < 0.3 * on_blob_confidence, (on_blob_confidence, gone)
 
 
 def test_ncc_peak_is_refined_below_a_pixel(slow_blob):
