@@ -292,3 +292,45 @@ def test_synthetic_runs_name_the_coil_end_on_the_wire_and_the_catheter_tip():
         assert abs(along - scene.wire.tip_segment) <= 2.0
     sequence = synthetic_sequences(1, frames, 512, seed)[0]
     assert np.array_equal(sequence.look_alikes, case.look_alikes)
+
+
+def test_hidden_pairs_crop_where_the_tip_is_covered_and_label_no_target():
+    from tracker.training.data import TrackingSequence
+    from tracker.training.sampler import PairSampler, make_sample
+
+    frame, box, twin = _two_tips_frame(20)
+    covered = (40.0, 30.0)
+    hidden = (None, None, covered, None)  # frame 2: the tip is there but cannot be seen
+    boxes = (box, box, None, box)
+    frames = np.stack([frame] * 4)
+    frames[:, 0, 0] = np.arange(4)  # to tell the frames apart
+    sequence = TrackingSequence("covered", frames, boxes, None, hidden)
+    assert sequence.hidden_frames() == [2]
+    config = tiny_config().merge({"train.hidden_fraction": 1.0, "train.negative_fraction": 0.0})
+    sampler = PairSampler([sequence], config.train)
+    pairs = [sampler.sample(np.random.default_rng(seed)) for seed in range(30)]
+    assert all(pair.search_box is None and pair.search_frame[0, 0] == 2 for pair in pairs)
+    shifts = np.array([np.subtract(pair.search_center, covered) for pair in pairs])
+    # shifted as the tracker's crop is from the tip, within the search shift's bound
+    assert np.abs(shifts).max() <= config.train.search_shift_max + 1e-6 and np.abs(shifts).max() > 1.0
+    sample = make_sample(pairs[0], np.random.default_rng(1), config.train, config.model, augment=False)
+    assert float(sample["has_target"]) == 0.0 and sample["cls"].sum() == 0  # the twin in the crop is no target
+    # share 0 (the default) draws no hidden pair, and the sequence's other pairs are unchanged
+    config.train.hidden_fraction = 0.0
+    plain = PairSampler([sequence], config.train).sample(np.random.default_rng(0))
+    assert plain.search_box is not None
+
+
+def test_synthetic_sequences_know_where_the_hidden_tip_is():
+    from annotations.synthetic import generate_case
+    from tracker.training.data import synthetic_sequences
+
+    seed, frames = 10013, 40
+    case = generate_case(seed, frames=frames, size=512)
+    sequence = synthetic_sequences(1, frames, 512, seed)[0]
+    hidden = [i for i, seen in enumerate(case.visible) if not seen]
+    assert hidden, "this run was chosen because its tip is hidden in some frames"
+    assert sequence.hidden_frames() == hidden
+    for index in hidden:
+        assert sequence.boxes[index] is None
+        assert sequence.hidden[index] == pytest.approx(case.boxes[index].center)

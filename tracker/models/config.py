@@ -44,6 +44,9 @@ class TrainConfig:
     warmup_steps: int = 50
     max_gap: int = 30  # frames between template and search frame
     negative_fraction: float = 0.1
+    hidden_fraction: float = 0.0  # share of pairs whose search crop lies where the tip is hidden
+    # (synthetic runs know where: under a contrast-filled vessel, outside the field), labelled
+    # "no target": a covered tip must not hand its score to the look-alikes around it
     search_size: int = 96  # px, search crops in training (0: the model's); the network is
     # convolutional, and smaller crops train faster per sample than the runtime's 128 px
     search_shift_sigma: float = 12.0  # px: how far from the crop centre the target is put (motion)

@@ -24,12 +24,17 @@ class TrackingSequence:
     boxes: tuple[Box | None, ...]  # None where the target is absent or unlabelled
     look_alikes: np.ndarray | None = None  # (N, K, 2) known look-alikes per frame (synthetic runs:
     # the catheter tip and the coil's proximal end), used as search-crop centres in training
+    hidden: tuple[tuple[float, float] | None, ...] | None = None  # per frame, where the target is
+    # while it cannot be seen (synthetic runs know it); None where it is visible or not known
 
     def __len__(self) -> int:
         return len(self.frames)
 
     def labelled(self) -> list[int]:
         return [i for i, box in enumerate(self.boxes) if box is not None]
+
+    def hidden_frames(self) -> list[int]:
+        return [] if self.hidden is None else [i for i, where in enumerate(self.hidden) if where is not None]
 
 
 def synthetic_sequences(count: int, frames: int, size: int, seed: int) -> list[TrackingSequence]:
@@ -40,8 +45,9 @@ def synthetic_sequences(count: int, frames: int, size: int, seed: int) -> list[T
     for index in range(count):
         case = generate_case(seed + index, frames=frames, size=size)
         boxes = tuple(box if visible else None for box, visible in zip(case.boxes, case.visible))
+        hidden = tuple(None if visible else box.center for box, visible in zip(case.boxes, case.visible))
         sequences.append(TrackingSequence(f"synthetic_{seed + index}", np.asarray(case.frames, np.uint8), boxes,
-                                          case.look_alikes))
+                                          case.look_alikes, hidden))
     return sequences
 
 

@@ -47,6 +47,10 @@ class PairSampler:
         template = (sequence.frames[template_index], sequence.boxes[template_index])
         if rng.random() < self.config.negative_fraction:
             return self._negative(rng, sequence, template)
+        if self.config.hidden_fraction > 0 and rng.random() < self.config.hidden_fraction:
+            hidden = [i for i in sequence.hidden_frames() if abs(i - template_index) <= self.config.max_gap]
+            if hidden:
+                return self._hidden(rng, sequence, template, hidden[rng.integers(len(hidden))])
         search = (sequence.frames[search_index], sequence.boxes[search_index])
         if rng.random() < self.config.distractor_fraction:
             known = (known_look_alikes(sequence, search_index, self.config.distractor_min_px)
@@ -58,6 +62,15 @@ class PairSampler:
             if peaks:
                 return Pair(*template, *search, search_center=peaks[rng.integers(len(peaks))])
         return Pair(*template, *search)
+
+    def _hidden(self, rng: np.random.Generator, sequence: TrackingSequence, template, index: int) -> Pair:
+        """A crop around where the tip is hidden in frame ``index``, shifted as the tracker's crop
+        is from the tip: nothing in it is the target."""
+        shift = np.clip(rng.normal(0.0, self.config.search_shift_sigma, 2), -self.config.search_shift_max,
+                        self.config.search_shift_max)
+        x, y = sequence.hidden[index]
+        return Pair(template[0], template[1], sequence.frames[index], None,
+                    search_center=(float(x + shift[0]), float(y + shift[1])))
 
     def _negative(self, rng: np.random.Generator, sequence: TrackingSequence, template) -> Pair:
         """Search in another sequence (or, with one sequence only, a frame far from the tip)."""
