@@ -15,10 +15,12 @@ network serves several policies:
   synthetic runs, P(centre error <= 2 px), stored with the weights;
 - target loss: a peak score under ``lost_score``, or a jump beyond what the heart moves a
   tip in one frame (``max_jump_px``) without a very strong score, counts as lost: the last
-  confident position is held; from the second such frame on, a re-detection runs over a wider
-  region (``redetect_size``, 256 px) around the last confident position, by default as a
-  3 x 3 scan of search-size crops (the crop size the network was trained on; one larger
-  crop is the alternative); while lost, every frame is searched that way and the last
+  confident position is held (optionally carried frame by frame with its surroundings, the
+  ``context_size`` px around it found again by normalised cross-correlation: the heart
+  moves the wire, the vessels and the hidden tip together); from the second such frame on,
+  a re-detection runs over a wider region (``redetect_size``, 256 px) around the last
+  confident position, by default as a 3 x 3 scan of search-size crops (the crop size the
+  network was trained on; one larger crop is the alternative); while lost, every frame is searched that way and the last
   confident position is reported with a low confidence;
 - ``forward_backward`` tracks between two confirmed frames in both directions and
   reports per frame both estimates, their disagreement and a blended box.
@@ -34,6 +36,7 @@ import torch
 
 from annotations.boxes import Box
 from tracker.base import Tracker
+from tracker.baselines.ncc import TemplateMatcher
 from tracker.models.fuse import fuse_batchnorm
 from tracker.models.siamese import decode, normalise_crop
 from tracker.models.weights import load_weights
@@ -58,6 +61,13 @@ class SearchPolicy:
     redetect_size: int = 256  # px, the wide crop, or the span the tiles cover
     redetect_accept: float = 0.5  # a re-detection is taken when its peak score reaches this
     neighbourhood: int = 1  # cells around the peak averaged for the sub-pixel centre
+    context_size: int | None = None  # px around the held position that carry it along while the
+    # target is lost; None: hold it still. 64 px of surroundings predict the tip's next position
+    # within 1.7 px on average on 24 synthetic runs (half the last step, the velocity prior: 6.4
+    # px), but carrying the held position did not lower the failures on 48 fresh runs (3.8 % ->
+    # 4.8 % on seeds 9700-9747), so it is off
+    context_reach: int = 32  # px the surroundings may move in one frame
+    context_min_score: float = 0.5  # a weaker match of the surroundings leaves the position held
 
 
 @dataclass
@@ -123,6 +133,7 @@ class SiameseTracker(Tracker):
         self.lost = False
         self.frames_lost = 0
         self.last_score = 1.0
+        self._previous_frame = frame
 
     @torch.inference_mode()
     def update(self, frame: np.ndarray) -> tuple[Box, float]:
@@ -130,6 +141,10 @@ class SiameseTracker(Tracker):
             raise RuntimeError("init() must be called before update()")
         frame = _check_frame(frame)
         policy = self.policy
+        previous_frame, self._previous_frame = self._previous_frame, frame
+        carried = bool(self.frames_lost and policy.context_size)
+        if carried:  # lost before this frame: search where the surroundings carried the tip
+            self._follow_context(previous_frame, frame)
         velocity = (self.center[0] - self.previous_center[0], self.center[1] - self.previous_center[1])
         gain = policy.velocity_gain if not self.frames_lost else 0.0
         predicted = (self.center[0] + gain * velocity[0], self.center[1] + gain * velocity[1])
@@ -138,15 +153,29 @@ class SiameseTracker(Tracker):
         if self._plausible(peak, predicted, reach):
             return self._accept(peak, frame.shape)
         self.frames_lost += 1
+        if policy.context_size and not carried:  # lost from this frame on
+            self._follow_context(previous_frame, frame)
         if self.frames_lost >= policy.redetect_after:
             found = self._redetect(frame, policy.max_jump_px + policy.jump_growth_px * self.frames_lost)
             if found is not None and found.score >= policy.redetect_accept:
                 return self._accept(found, frame.shape)
-        # Hold the last confident position: a hidden tip reappears near where it went.
+        # Hold the last confident position (carried along with its surroundings if asked): a
+        # hidden tip reappears near where it went.
         self.lost = True
         self.last_score = min(peak.score, policy.lost_score)
         box = Box.from_center(*self.confident_center, *self.box_size)
         return _clip_box(box, frame.shape), self.calibrate(self.last_score)
+
+    def _follow_context(self, previous_frame: np.ndarray, frame: np.ndarray) -> None:
+        """Move the held position as its surroundings moved since the previous frame."""
+        cx, cy = self.confident_center
+        side = float(self.policy.context_size)
+        surroundings = TemplateMatcher(previous_frame, Box.from_center(cx, cy, side, side), context=0)
+        if float(surroundings.template.std()) >= 2.0:  # a flat patch matches anything
+            match = surroundings.match(frame, self.confident_center, radius=self.policy.context_reach)
+            if match.score >= self.policy.context_min_score:
+                self.confident_center = match.center
+        self.center = self.previous_center = self.confident_center
 
     def _plausible(self, peak: "_Peak", predicted: tuple[float, float], reach: float) -> bool:
         """A peak strong enough, and near enough to the prediction unless it is very strong.

@@ -16,7 +16,7 @@ from tracker.builder import build_tracker
 from tracker.models.config import Config
 from tracker.models.siamese import build_model
 from tracker.models.weights import DEFAULT_WEIGHTS
-from tracker.runtime import SiameseTracker
+from tracker.runtime import SearchPolicy, SiameseTracker
 from tracker.training.trainer import save_weights
 
 pytestmark = pytest.mark.skipif(not DEFAULT_WEIGHTS.is_file(), reason="no shipped weights")
@@ -83,6 +83,40 @@ def test_loss_is_detected_and_the_tip_found_again_after_a_jump(case, tracker):
     assert not any(lost_flags[:7]) and min(confidences[:7]) > max(confidences[during_blank])
     after = [e for e in errors[13:] if e is not None]  # two frames to find it again
     assert after and np.mean(after) < 3.0
+
+
+def _drifting_texture(frames: int, step: tuple[int, int], size: int = 256) -> np.ndarray:
+    """Frames of a smooth random texture whose content moves ``step`` px per frame, as the
+    heart moves the vessels and the wire round a tip."""
+    import cv2
+
+    rng = np.random.default_rng(4)
+    margin = frames * max(abs(step[0]), abs(step[1])) + 1
+    big = cv2.GaussianBlur(rng.normal(0.0, 1.0, (size + 2 * margin,) * 2).astype(np.float32), (0, 0), 3.0)
+    big = np.clip(128 + big * (40 / big.std()), 0, 255).astype(np.uint8)
+    return np.stack([big[margin - k * step[1]: margin - k * step[1] + size, margin - k * step[0]: margin - k * step[0] + size]
+                     for k in range(frames)])
+
+
+def test_a_lost_target_is_carried_along_with_its_surroundings():
+    frames = _drifting_texture(8, step=(6, -4))
+    never_found = dict(lost_score=1.01, redetect_accept=1.01)  # no peak can be taken: lost throughout
+    carried = SiameseTracker(num_threads=1, policy=SearchPolicy(**never_found, context_size=64))
+    still = SiameseTracker(num_threads=1, policy=SearchPolicy(**never_found))  # the default: held still
+    start = Box.from_center(128.0, 128.0, 12.0, 12.0)
+    for tracker in (carried, still):
+        tracker.init(frames[0], start)
+    for k in range(1, len(frames)):
+        box, confidence = carried.update(frames[k])
+        assert carried.lost and confidence < 0.3
+        assert box.center == pytest.approx((128.0 + 6 * k, 128.0 - 4 * k), abs=1.0)
+        held, _ = still.update(frames[k])
+        assert held.center == pytest.approx(start.center)  # without surroundings: held where it was lost
+    # a featureless frame carries nothing: the position stays where it was
+    flat = np.full_like(frames[0], 128)
+    before = carried.update(frames[-1])[0].center
+    assert carried.update(flat)[0].center == pytest.approx(before)
+    assert carried.update(flat)[0].center == pytest.approx(before)
 
 
 def test_forward_backward_between_two_confirmed_frames(case, tracker):
