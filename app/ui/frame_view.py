@@ -201,14 +201,10 @@ class FrameView:
             return
         if self._drag_origin is None:
             return
-        x, y = self._event_point(event.end_screen_pos)
-        box = _box_between(self._drag_origin, (x, y))
-        if box is not None:
-            box = self._clip(box)
-        if event.phase == "update":
-            if box is not None:
-                self._show_draft(box)
-            return
+        box = _box_between(self._drag_origin, self._event_point(event.end_screen_pos))
+        self._follow_drag(event, box, self._finish_drawing)
+
+    def _finish_drawing(self, box: Box | None) -> None:
         self._drag_origin = None
         if box is not None and box.width >= MIN_BOX_SIDE and box.height >= MIN_BOX_SIDE:
             self.on_box_drawn(box)
@@ -224,19 +220,26 @@ class FrameView:
             if self._edit_start is None:
                 return
             original, grab = self._edit_start
-            point = self._event_point(event.end_screen_pos)
-            box = _edited_box(original, index, grab, point)
-            if box is not None:
-                box = self._clip(box)
-            if event.phase == "update":
-                if box is not None:
-                    self._show_draft(box)
-                return
-            self._edit_start = None
-            if box is not None and box != original:
-                self.on_box_edited(box)
+            box = _edited_box(original, index, grab, self._event_point(event.end_screen_pos))
+            self._follow_drag(event, box, lambda edited: self._finish_editing(original, edited))
 
         return dragged
+
+    def _finish_editing(self, original: Box, box: Box | None) -> None:
+        self._edit_start = None
+        if box is not None and box != original:
+            self.on_box_edited(box)
+
+    def _follow_drag(self, event, box: Box | None, finish) -> None:
+        """What both gestures do after their start: the box kept inside the image, shown as a
+        draft while the pointer moves, handed to ``finish`` when it is released."""
+        if box is not None:
+            box = self._clip(box)
+        if event.phase == "update":
+            if box is not None:
+                self._show_draft(box)
+            return
+        finish(box)
 
     def remove(self) -> None:
         with self._lock:
