@@ -376,6 +376,9 @@ class ClientSession:
 
     def close(self) -> None:
         self.playing = False
+        stats = getattr(self, "stats", None)  # absent when the session closes before its panels exist
+        if stats is not None:
+            stats.cancel()
 
 
 def _blank() -> np.ndarray:

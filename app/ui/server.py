@@ -90,9 +90,16 @@ class ReviewApp:
             session.close()
 
     def stop(self) -> None:
+        if not self.running:  # stopped already
+            return
         self.running = False
         self._notifier.shutdown(wait=True, cancel_futures=True)
         self.server.stop()
+        with self._lock:
+            sessions = list(self.sessions.values())
+            self.sessions.clear()
+        for session in sessions:  # their pending refreshes must not reach the closed workspace
+            session.close()
         with self._lock:
             for source in self._sources.values():
                 source.close()

@@ -96,6 +96,13 @@ class StatsPanel:
             self._timer.daemon = True
             self._timer.start()
 
+    def cancel(self) -> None:
+        """Drop a refresh still waiting (the session or the server is closing)."""
+        with self._timer_lock:
+            if self._timer is not None:
+                self._timer.cancel()
+                self._timer = None
+
     def _refresh_now(self) -> None:
         with self._timer_lock:
             self._timer = None

@@ -195,3 +195,24 @@ def test_two_reviewers_on_one_frame(review_app, new_page):
     bob.click("Accept B")
     bob.expect_text(f"Saved: accept B, frame {frame}")
     assert workspace.frame_state(case, frame).decided_by == "bob"
+
+
+def test_stopping_the_server_drops_a_pending_statistics_refresh(review_app, new_page, capsys):
+    """A decision schedules a statistics refresh; the server stopped before it runs must not let it
+    reach the closed workspace."""
+    import time
+
+    from app.ui.stats_panel import REFRESH_DELAY_S
+
+    app = review_app
+    ui = ReviewPage(new_page(), app.url).open()
+    ui.sign_in("carol")
+    session = session_of(app, "carol")
+    ui.click("Next flagged")
+    ui.expect_text("Flagged frame")
+    ui.click("Tip not visible")
+    ui.expect_text("Saved: ")
+    app.stop()
+    assert session.stats._timer is None
+    time.sleep(2 * REFRESH_DELAY_S)
+    assert "statistics not refreshed" not in capsys.readouterr().out
