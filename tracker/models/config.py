@@ -46,9 +46,9 @@ class TrainConfig:
     negative_fraction: float = 0.1
     hidden_fraction: float = 0.0  # share of pairs whose search crop lies where the tip is hidden
     # (synthetic runs know where: under a contrast-filled vessel, outside the field), labelled
-    # "no target": a covered tip must not hand its score to the look-alikes around it. At 0.15 it
-    # lowered the mean error of two training seeds on seeds 9700-9747 (3.24 -> 2.98 px, 4.85 ->
-    # 3.41 px) but not their failure rates (3.8 -> 4.3 %, 7.2 -> 6.8 %), so it is off
+    # "no target": a covered tip must not hand its score to the look-alikes around it. At 0.15,
+    # over three training seeds on seeds 9700-9747, it moved the failure rates from 3.8 / 7.2 / 10.3 %
+    # to 4.3 / 6.8 / 13.4 % (README, model card), so it is off
     search_size: int = 96  # px, search crops in training (0: the model's); the network is
     # convolutional, and smaller crops train faster per sample than the runtime's 128 px
     search_shift_sigma: float = 12.0  # px: how far from the crop centre the target is put (motion)
