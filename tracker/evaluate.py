@@ -46,15 +46,18 @@ def track_case(tracker, case) -> dict[str, list[float]]:
 def evaluate(tracker, seeds: list[int], frames: int, size: int = 512) -> dict:
     from annotations.synthetic import generate_case
 
-    return evaluate_cases(tracker, {seed: generate_case(seed, frames=frames, size=size) for seed in seeds}, frames)
+    # One run generated at a time: 48 runs of 90 frames held together would take 1.1 GB.
+    return evaluate_cases(tracker, ((seed, generate_case(seed, frames=frames, size=size)) for seed in seeds), frames)
 
 
-def evaluate_cases(tracker, cases: dict, frames: int) -> dict:
-    """``evaluate`` on runs already generated (``{seed: case}``), to compare several trackers on them."""
-    seeds = list(cases)
+def evaluate_cases(tracker, cases, frames: int) -> dict:
+    """``evaluate`` on runs given as ``(seed, case)`` pairs, or a ``{seed: case}`` dict of runs
+    generated once to compare several trackers on them."""
+    seeds = []
     pooled: dict[str, list[float]] = {"error": [], "iou": [], "score": [], "latency_ms": [], "confidence": []}
     per_case = []
-    for seed, case in cases.items():
+    for seed, case in (cases.items() if isinstance(cases, dict) else cases):
+        seeds.append(seed)
         result = track_case(tracker, case)
         for key in pooled:
             pooled[key] += result[key]

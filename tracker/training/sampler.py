@@ -66,8 +66,7 @@ class PairSampler:
     def _hidden(self, rng: np.random.Generator, sequence: TrackingSequence, template, index: int) -> Pair:
         """A crop around where the tip is hidden in frame ``index``, shifted as the tracker's crop
         is from the tip: nothing in it is the target."""
-        shift = np.clip(rng.normal(0.0, self.config.search_shift_sigma, 2), -self.config.search_shift_max,
-                        self.config.search_shift_max)
+        shift = search_shift(rng, self.config)
         x, y = sequence.hidden[index]
         return Pair(template[0], template[1], sequence.frames[index], None,
                     search_center=(float(x + shift[0]), float(y + shift[1])))
@@ -78,6 +77,11 @@ class PairSampler:
         source = others[rng.integers(len(others))] if others else sequence
         frame_index = rng.integers(len(source))
         return Pair(template[0], template[1], source.frames[frame_index], None)
+
+
+def search_shift(rng: np.random.Generator, config: TrainConfig) -> np.ndarray:
+    """How far (x, y) from the tip a search crop is centred, as the tracker's crop is from it."""
+    return np.clip(rng.normal(0.0, config.search_shift_sigma, 2), -config.search_shift_max, config.search_shift_max)
 
 
 def known_look_alikes(sequence: TrackingSequence, index: int, min_px: float) -> list[tuple[float, float]]:
@@ -157,7 +161,7 @@ def make_sample(pair: Pair, rng: np.random.Generator, train: TrainConfig, model:
         shift = np.clip(rng.normal(0.0, 4.0, 2), -8.0, 8.0)
         center = (float(round(pair.search_center[0] + shift[0])), float(round(pair.search_center[1] + shift[1])))
     elif pair.search_box is not None:
-        shift = np.clip(rng.normal(0.0, train.search_shift_sigma, 2), -train.search_shift_max, train.search_shift_max)
+        shift = search_shift(rng, train)
         cx, cy = pair.search_box.center
         center = (cx + shift[0], cy + shift[1])
         if search_geometry == Geometry():
