@@ -5,7 +5,9 @@
 
 Each run is tracked from its first frame with a visible tip to its end without
 re-initialisation; centre error, IoU and failures (centre error > 5 px) count the frames
-where the tip is visible. The calibration maps the raw peak score to P(centre error <= 2 px)
+where the tip is visible. A few lost runs decide the mean error and the failure rate, so both
+come with a 95 % interval from resampling whole runs (the bootstrap over runs, not frames:
+frames of one run are not independent). The calibration maps the raw peak score to P(centre error <= 2 px)
 by logistic regression on its logit (Platt scaling), fitted on these runs: use seeds that
 neither training nor the benchmark uses.
 """
@@ -22,6 +24,9 @@ import numpy as np
 import torch
 
 from annotations.atomic import write_bytes_atomic
+
+
+LOST_RUN_FAILURES = 0.05  # a run counts as lost when more than this share of its frames fail
 
 
 def track_case(tracker, case) -> dict[str, list[float]]:
@@ -55,13 +60,14 @@ def evaluate_cases(tracker, cases, frames: int) -> dict:
     generated once to compare several trackers on them."""
     seeds = []
     pooled: dict[str, list[float]] = {"error": [], "iou": [], "score": [], "latency_ms": [], "confidence": []}
-    per_case = []
+    per_case, case_errors = [], []
     for seed, case in (cases.items() if isinstance(cases, dict) else cases):
         seeds.append(seed)
         result = track_case(tracker, case)
         for key in pooled:
             pooled[key] += result[key]
         if result["error"]:
+            case_errors.append(np.asarray(result["error"]))
             per_case.append({"seed": seed, "mean_center_error_px": round(float(np.mean(result["error"])), 3),
                              "failure_rate": round(float(np.mean(np.asarray(result["error"]) > 5)), 3)})
     error = np.asarray(pooled["error"])
@@ -70,10 +76,26 @@ def evaluate_cases(tracker, cases, frames: int) -> dict:
         "seeds": seeds, "frames_per_case": frames, "frames_scored": int(error.size),
         "mean_center_error_px": float(error.mean()), "median_center_error_px": float(np.median(error)),
         "std_center_error_px": float(error.std()), "mean_iou": float(np.mean(pooled["iou"])),
-        "failure_rate": float((error > 5).mean()), "latency_p50_ms": float(np.percentile(latency, 50)),
-        "latency_p95_ms": float(np.percentile(latency, 95)), "fps": float(1000.0 / latency.mean()),
+        "failure_rate": float((error > 5).mean()), **run_bootstrap(case_errors),
+        "lost_runs": sum(c["failure_rate"] > LOST_RUN_FAILURES for c in per_case),
+        "latency_p50_ms": float(np.percentile(latency, 50)), "latency_p95_ms": float(np.percentile(latency, 95)), "fps": float(1000.0 / latency.mean()),
         "per_case": per_case, "_scores": pooled["score"], "_errors": pooled["error"],
     }
+
+
+def run_bootstrap(case_errors: list[np.ndarray], resamples: int = 2000, seed: int = 0) -> dict:
+    """95 % percentile intervals of the pooled mean centre error and failure rate, resampling
+    whole runs with replacement (fixed seed: the same runs give the same interval)."""
+    if not case_errors:
+        return {"mean_center_error_px_ci95": None, "failure_rate_ci95": None}
+    sums = np.array([e.sum() for e in case_errors])
+    failures = np.array([(e > 5).sum() for e in case_errors], np.float64)
+    counts = np.array([e.size for e in case_errors], np.float64)
+    picks = np.random.default_rng(seed).integers(0, len(case_errors), (resamples, len(case_errors)))
+    frames = counts[picks].sum(axis=1)
+    interval = lambda values: [round(float(v), 4) for v in np.percentile(values, [2.5, 97.5])]
+    return {"mean_center_error_px_ci95": interval(sums[picks].sum(axis=1) / frames),
+            "failure_rate_ci95": interval(failures[picks].sum(axis=1) / frames)}
 
 
 def fit_platt(scores: list[float], correct: list[bool], iterations: int = 100) -> dict:

@@ -48,7 +48,7 @@ def select_run(runs: list[Path], seeds: list[int], frames: int, size: int = 512)
         figures = evaluate_cases(SiameseTracker(weights=str(run / "model.pt"), num_threads=1), cases, frames)
         candidates.append({"run": str(run), "failure_rate": round(figures["failure_rate"], 4),
                            "mean_center_error_px": round(figures["mean_center_error_px"], 3),
-                           "lost_runs": sum(c["failure_rate"] > 0.05 for c in figures["per_case"])})
+                           "lost_runs": figures["lost_runs"]})
     best, _ = min(zip(runs, candidates), key=lambda pair: (pair[1]["failure_rate"], pair[1]["mean_center_error_px"]))
     return best, candidates
 
