@@ -2,6 +2,7 @@
 
     python -m tracker.evaluate [--weights W] [--seeds 9000:9012] [--frames 90]
                                [--fit-calibration]   # store Platt parameters in W
+                               [--baseline W0]       # and W's gain over W0, paired by run
 
 Each run is tracked from its first frame with a visible tip to its end without
 re-initialisation; centre error, IoU and failures (centre error > 5 px) count the frames
@@ -98,6 +99,25 @@ def run_bootstrap(case_errors: list[np.ndarray], resamples: int = 2000, seed: in
             "failure_rate_ci95": interval(failures[picks].sum(axis=1) / frames)}
 
 
+def paired_difference(baseline: list[dict], candidate: list[dict], resamples: int = 4000, seed: int = 0) -> dict:
+    """The candidate's mean centre error and failure rate minus the baseline's, run by run on
+    the same runs, with a 95 % bootstrap interval over runs. Pairing cancels what makes a run
+    hard for both, so it resolves differences that the two separate intervals cannot."""
+    before = {c["seed"]: c for c in baseline}
+    after = {c["seed"]: c for c in candidate}
+    seeds = [s for s in after if s in before]
+    if not seeds:
+        raise ValueError("the two evaluations share no run")
+    picks = np.random.default_rng(seed).integers(0, len(seeds), (resamples, len(seeds)))
+    figures = {"runs": len(seeds)}
+    for key in ("mean_center_error_px", "failure_rate"):
+        change = np.array([after[s][key] - before[s][key] for s in seeds])
+        figures[key] = {"change": round(float(change.mean()), 4),
+                        "ci95": [round(float(v), 4) for v in np.percentile(change[picks].mean(axis=1), [2.5, 97.5])],
+                        "runs_better": int((change < 0).sum()), "runs_worse": int((change > 0).sum())}
+    return figures
+
+
 def fit_platt(scores: list[float], correct: list[bool], iterations: int = 100) -> dict:
     """Logistic regression of ``correct`` on logit(score), by Newton's method (2 parameters)."""
     s = np.clip(np.asarray(scores, np.float64), 1e-6, 1 - 1e-6)
@@ -143,11 +163,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--frames", type=int, default=90, help="frames per synthetic run")
     parser.add_argument("--fit-calibration", action="store_true", help="fit Platt scaling and store it in the weights file")
     parser.add_argument("--json", default=None, help="write the figures to this JSON file")
+    parser.add_argument("--baseline", default=None,
+                        help="weights to compare with on the same runs (paired by run; 'shipped' for the default)")
     args = parser.parse_args(argv)
     from tracker.runtime import SiameseTracker
 
     tracker = SiameseTracker(weights=args.weights)
-    figures = evaluate(tracker, _seeds(args.seeds), args.frames)
+    seeds = _seeds(args.seeds)
+    figures = evaluate(tracker, seeds, args.frames)
+    if args.baseline:
+        baseline = SiameseTracker(weights=None if args.baseline == "shipped" else args.baseline)
+        figures["against_baseline"] = {"baseline": baseline.model_version, **paired_difference(
+            evaluate(baseline, seeds, args.frames)["per_case"], figures["per_case"])}
     if args.fit_calibration:
         calibration = fit_platt(figures["_scores"], [e <= 2.0 for e in figures["_errors"]])
         calibration["seeds"] = figures["seeds"]

@@ -31,3 +31,49 @@ def test_runs_of_different_lengths_weigh_by_their_frames():
     low, high = run_bootstrap(runs, resamples=4000)["mean_center_error_px_ci95"]
     assert low == 0.0 and high == 10.0  # all-short and all-long resamples both occur
     assert run_bootstrap([]) == {"mean_center_error_px_ci95": None, "failure_rate_ci95": None}
+
+
+def test_paired_difference_resolves_a_gain_that_the_spread_of_runs_hides():
+    from tracker.evaluate import paired_difference
+
+    rng = np.random.default_rng(2)
+    hardness = rng.uniform(0.5, 20.0, 48)  # runs differ far more than the two trackers do
+    before = [{"seed": s, "mean_center_error_px": h, "failure_rate": h / 100} for s, h in enumerate(hardness)]
+    after = [{"seed": s, "mean_center_error_px": h - 0.3 + rng.normal(0, 0.1), "failure_rate": h / 100 - 0.01}
+             for s, h in enumerate(hardness)]
+    figures = paired_difference(before, after)
+    assert figures["runs"] == 48
+    low, high = figures["mean_center_error_px"]["ci95"]
+    assert low < -0.3 < high and high < 0  # the gain is resolved
+    assert figures["mean_center_error_px"]["runs_better"] >= 46
+    assert figures["failure_rate"]["change"] == pytest.approx(-0.01)
+    separate = run_bootstrap([np.full(10, h) for h in hardness])["mean_center_error_px_ci95"]
+    assert separate[1] - separate[0] > 10 * (high - low)
+
+
+def test_paired_difference_uses_only_shared_runs_and_refuses_none():
+    from tracker.evaluate import paired_difference
+
+    one = [{"seed": 1, "mean_center_error_px": 1.0, "failure_rate": 0.0},
+           {"seed": 2, "mean_center_error_px": 9.0, "failure_rate": 0.5}]
+    other = [{"seed": 2, "mean_center_error_px": 3.0, "failure_rate": 0.1}]
+    figures = paired_difference(one, other)
+    assert figures["runs"] == 1 and figures["mean_center_error_px"]["change"] == pytest.approx(-6.0)
+    with pytest.raises(ValueError, match="share no run"):
+        paired_difference(one, [{"seed": 7, "mean_center_error_px": 1.0, "failure_rate": 0.0}])
+
+
+def test_the_command_compares_with_a_baseline_on_the_same_runs(tmp_path):
+    import json
+
+    from tracker.evaluate import main
+
+    out = tmp_path / "figures.json"
+    assert main(["--seeds", "9000,9001", "--frames", "12", "--baseline", "shipped", "--json", str(out)]) == 0
+    figures = json.loads(out.read_text())
+    assert figures["seeds"] == [9000, 9001] and len(figures["per_case"]) == 2
+    low, high = figures["mean_center_error_px_ci95"]
+    assert low <= figures["mean_center_error_px"] <= high
+    against = figures["against_baseline"]  # the shipped weights against themselves: no change
+    assert against["baseline"].startswith("siamese-light-") and against["runs"] == 2
+    assert against["mean_center_error_px"] == {"change": 0.0, "ci95": [0.0, 0.0], "runs_better": 0, "runs_worse": 0}
