@@ -214,6 +214,20 @@ def test_hard_negative_term_picks_the_strongest_wrong_cells():
     assert float(loss) == pytest.approx(float(torch.nn.functional.softplus(torch.tensor(4.0))), rel=1e-5)
 
 
+def test_hard_negative_margin_leaves_out_the_flanks_of_the_target_peak():
+    from tracker.training.losses import hard_negative_bce
+
+    logits = torch.full((1, 8, 8), -5.0)
+    target = torch.zeros(1, 8, 8)
+    target[0, 2, 2] = 1.0
+    logits[0, 2, 4] = 6.0  # the peak's flank, two cells from the positive
+    logits[0, 6, 7] = 3.0  # a look-alike farther away
+    flank = float(torch.nn.functional.softplus(torch.tensor(6.0)))
+    look_alike = float(torch.nn.functional.softplus(torch.tensor(3.0)))
+    assert float(hard_negative_bce(logits, target, 1)) == pytest.approx(flank, rel=1e-5)
+    assert float(hard_negative_bce(logits, target, 1, margin=2)) == pytest.approx(look_alike, rel=1e-5)
+
+
 def _two_tips_frame(apart: int = 40) -> tuple[np.ndarray, Box, tuple[float, float]]:
     """A dark blob with a wire (the tip) and its twin ``apart`` px to the right."""
     rng = np.random.default_rng(3)

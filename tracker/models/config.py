@@ -67,7 +67,10 @@ class TrainConfig:
     # names (synthetic runs: the coil's proximal end, the catheter tip) instead of a correlation peak
     hard_negatives: int = 8  # per pair, the highest-scoring negative cells ...
     hard_negative_weight: float = 0.0  # ... weigh this much more in BCE (distractors: the other
-    # end of the radiopaque segment, catheter bends); 0 is plain balanced BCE
+    # end of the radiopaque segment, catheter bends); 0 is plain balanced BCE. At 1 with a margin
+    # of 2 it raised the failures on both training seeds (README, model card), so it is off
+    hard_negative_margin: int = 0  # cells around the positives left out of the hard negatives:
+    # without it the strongest "negatives" are the flanks of the target's own peak
     rotation_deg: float = 30.0  # template and search turned together (the projection)
     relative_rotation_deg: float = 8.0  # the search turned further, up to this: the tip turning
     # between the template's frame and the search frame (a wire advancing round a bend, a torque)

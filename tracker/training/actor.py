@@ -20,7 +20,7 @@ class TrackingActor:
         outputs = self.network(normalise_crop(batch["template"]), normalise_crop(batch["search"]))
         train = self.config.train
         return tracking_loss(outputs, batch, self.stride, (train.lambda_giou, train.lambda_bce, train.lambda_l1),
-                             train.hard_negatives, train.hard_negative_weight)
+                             train.hard_negatives, train.hard_negative_weight, train.hard_negative_margin)
 
 
 def peak_estimate(outputs: dict[str, torch.Tensor], stride: int) -> dict[str, torch.Tensor]:
