@@ -73,6 +73,23 @@ def _stats(values: Sequence[float]) -> dict:
     return {"mean": float(array.mean()), "std": float(array.std()), "min": float(array.min()), "max": float(array.max())}
 
 
+def run_bootstrap(case_errors: Sequence[np.ndarray], failure_px: float = FAILURE_PX, resamples: int = 2000,
+                  seed: int = 0) -> dict:
+    """95 % percentile intervals of the pooled mean centre error and failure rate, resampling
+    whole runs with replacement (frames of one run are not independent: a lost run fails for
+    tens of frames). A fixed seed: the same runs give the same interval."""
+    if not case_errors:
+        return {"mean_center_error_px_ci95": None, "failure_rate_ci95": None}
+    sums = np.array([e.sum() for e in case_errors])
+    failures = np.array([(e > failure_px).sum() for e in case_errors], np.float64)
+    counts = np.array([e.size for e in case_errors], np.float64)
+    picks = np.random.default_rng(seed).integers(0, len(case_errors), (resamples, len(case_errors)))
+    frames = counts[picks].sum(axis=1)
+    interval = lambda values: [round(float(v), 4) for v in np.percentile(values, [2.5, 97.5])]
+    return {"mean_center_error_px_ci95": interval(sums[picks].sum(axis=1) / frames),
+            "failure_rate_ci95": interval(failures[picks].sum(axis=1) / frames)}
+
+
 def summarize(results: Sequence[SequenceResult], failure_px: float = FAILURE_PX) -> dict:
     """Pooled metrics of one tracker's results (one per sequence)."""
     errors = [e for r in results for e in r.center_errors_px]
@@ -88,6 +105,10 @@ def summarize(results: Sequence[SequenceResult], failure_px: float = FAILURE_PX)
         "center_error_mm": _stats(errors_mm) if has_mm else _stats([]),
         "iou": float(np.mean([i for r in results for i in r.ious])) if errors else None,
         "failure_rate": float(np.mean(np.asarray(errors) > failure_px)) if errors else None,
+        # over sequences: a spread needs two of them at least
+        **(run_bootstrap([np.asarray(r.center_errors_px) for r in results if r.center_errors_px], failure_px)
+           if sum(bool(r.center_errors_px) for r in results) > 1
+           else {"mean_center_error_px_ci95": None, "failure_rate_ci95": None}),
         "fps": updates / seconds if seconds > 0 else None,
         "latency_ms": {
             "p50": float(np.percentile(latencies, 50)) if latencies else None,
@@ -135,22 +156,26 @@ def _fmt(value, digits: int = 2) -> str:
 
 
 def markdown_table(report: dict) -> str:
-    header = ("| tracker | mean px | std px | min px | max px | mean mm | std mm | min mm | max mm "
-              "| IoU | failure | fps | p50 ms | p95 ms |")
+    header = ("| tracker | mean px | 95 % CI px | std px | min px | max px | mean mm | std mm | min mm | max mm "
+              "| IoU | failure | 95 % CI | fps | p50 ms | p95 ms |")
     rule = "|" + "---|" * (header.count("|") - 1)
     rows = [header, rule]
     for name, entry in report["trackers"].items():
         px, mm = entry["center_error_px"], entry["center_error_mm"]
         failure = entry["failure_rate"]
+        mean_ci, failure_ci = entry.get("mean_center_error_px_ci95"), entry.get("failure_rate_ci95")
         rows.append("| " + " | ".join([
-            name, _fmt(px["mean"]), _fmt(px["std"]), _fmt(px["min"]), _fmt(px["max"]),
+            name, _fmt(px["mean"]), "n/a" if mean_ci is None else f"{mean_ci[0]:.2f}-{mean_ci[1]:.2f}",
+            _fmt(px["std"]), _fmt(px["min"]), _fmt(px["max"]),
             _fmt(mm["mean"], 3), _fmt(mm["std"], 3), _fmt(mm["min"], 3), _fmt(mm["max"], 3),
             _fmt(entry["iou"], 3), "n/a" if failure is None else f"{100 * failure:.1f}%",
+            "n/a" if failure_ci is None else f"{100 * failure_ci[0]:.1f}-{100 * failure_ci[1]:.1f}%",
             _fmt(entry["fps"], 1), _fmt(entry["latency_ms"]["p50"]), _fmt(entry["latency_ms"]["p95"]),
         ]) + " |")
     scored = sum(s["scored"] for s in report["sequences"])
     notes = (f"\n{len(report['sequences'])} sequence(s), {scored} scored frame(s) (tip visible, after the init frame); "
-             f"failure = centre error > {report['failure_px']:g} px; init on the first frame's true box, no re-init.\n")
+             f"failure = centre error > {report['failure_px']:g} px; init on the first frame's true box, no re-init; "
+             "95 % CI: bootstrap over sequences.\n")
     versions = ", ".join(f"{name} = {entry['model_version']}" for name, entry in report["trackers"].items()
                          if entry.get("model_version") and entry["model_version"] != name)
     if versions:

@@ -25,6 +25,7 @@ import numpy as np
 import torch
 
 from annotations.atomic import write_bytes_atomic
+from tracker.bench import run_bootstrap
 
 
 LOST_RUN_FAILURES = 0.05  # a run counts as lost when more than this share of its frames fail
@@ -82,21 +83,6 @@ def evaluate_cases(tracker, cases, frames: int) -> dict:
         "latency_p50_ms": float(np.percentile(latency, 50)), "latency_p95_ms": float(np.percentile(latency, 95)), "fps": float(1000.0 / latency.mean()),
         "per_case": per_case, "_scores": pooled["score"], "_errors": pooled["error"],
     }
-
-
-def run_bootstrap(case_errors: list[np.ndarray], resamples: int = 2000, seed: int = 0) -> dict:
-    """95 % percentile intervals of the pooled mean centre error and failure rate, resampling
-    whole runs with replacement (fixed seed: the same runs give the same interval)."""
-    if not case_errors:
-        return {"mean_center_error_px_ci95": None, "failure_rate_ci95": None}
-    sums = np.array([e.sum() for e in case_errors])
-    failures = np.array([(e > 5).sum() for e in case_errors], np.float64)
-    counts = np.array([e.size for e in case_errors], np.float64)
-    picks = np.random.default_rng(seed).integers(0, len(case_errors), (resamples, len(case_errors)))
-    frames = counts[picks].sum(axis=1)
-    interval = lambda values: [round(float(v), 4) for v in np.percentile(values, [2.5, 97.5])]
-    return {"mean_center_error_px_ci95": interval(sums[picks].sum(axis=1) / frames),
-            "failure_rate_ci95": interval(failures[picks].sum(axis=1) / frames)}
 
 
 def paired_difference(baseline: list[dict], candidate: list[dict], resamples: int = 4000, seed: int = 0) -> dict:

@@ -87,7 +87,22 @@ def test_markdown_shows_na_without_calibration():
     frames, boxes = blob_sequence(frames=5)
     report = run_bench([BenchSequence("raw", frames, tuple(boxes), None)], {"ncc": NCCTracker})
     row = next(line for line in markdown_table(report).splitlines() if line.startswith("| ncc"))
-    assert row.count("n/a") == 4  # the four mm columns
+    assert row.count("n/a") == 6  # the four mm columns, and both intervals: one sequence has no spread
+
+
+def test_intervals_come_from_resampling_sequences():
+    sequence = blob_bench_sequence()
+    still = evaluate(OffsetTracker(list(sequence.boxes), [0.0] * 10), sequence, "offset")
+    off = evaluate(OffsetTracker(list(sequence.boxes), [8.0] * 10), sequence, "offset")
+    summary = summarize([still, off])
+    assert summary["center_error_px"]["mean"] == pytest.approx(4.0)
+    # Two runs of equal length resample to means of 0, 4 or 8 px, failures of 0, 50 or 100 %.
+    assert summary["mean_center_error_px_ci95"] == pytest.approx([0.0, 8.0])
+    assert summary["failure_rate_ci95"] == pytest.approx([0.0, 1.0])
+    report = {"failure_px": 5.0, "sequences": [{"scored": 9}, {"scored": 9}],
+              "trackers": {"offset": {**summary, "model_version": "offset"}}}
+    row = next(line for line in markdown_table(report).splitlines() if line.startswith("| offset"))
+    assert "| 0.00-8.00 |" in row and "| 0.0-100.0% |" in row
 
 
 def write_got10k(folder, frames, boxes, absent=(), spacing="0.3"):

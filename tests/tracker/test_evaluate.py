@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from tracker.evaluate import run_bootstrap
+from tracker.bench import run_bootstrap
 
 
 def test_identical_runs_give_an_interval_of_one_point():
