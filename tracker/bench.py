@@ -85,14 +85,18 @@ def run_bootstrap(case_errors: Sequence[np.ndarray], failure_px: float = FAILURE
     counts = np.array([e.size for e in case_errors], np.float64)
     picks = np.random.default_rng(seed).integers(0, len(case_errors), (resamples, len(case_errors)))
     frames = counts[picks].sum(axis=1)
-    interval = lambda values: [round(float(v), 4) for v in np.percentile(values, [2.5, 97.5])]
-    return {"mean_center_error_px_ci95": interval(sums[picks].sum(axis=1) / frames),
-            "failure_rate_ci95": interval(failures[picks].sum(axis=1) / frames)}
+    return {"mean_center_error_px_ci95": _interval95(sums[picks].sum(axis=1) / frames),
+            "failure_rate_ci95": _interval95(failures[picks].sum(axis=1) / frames)}
+
+
+def _interval95(values: np.ndarray) -> list[float]:
+    return [round(float(v), 4) for v in np.percentile(values, [2.5, 97.5])]
 
 
 def summarize(results: Sequence[SequenceResult], failure_px: float = FAILURE_PX) -> dict:
     """Pooled metrics of one tracker's results (one per sequence)."""
     errors = [e for r in results for e in r.center_errors_px]
+    scored = [np.asarray(r.center_errors_px) for r in results if r.center_errors_px]
     errors_mm = [e * r.pixel_spacing_mm for r in results if r.pixel_spacing_mm for e in r.center_errors_px]
     has_mm = all(r.pixel_spacing_mm for r in results) and bool(errors_mm)
     latencies = [v for r in results for v in r.latencies_ms]
@@ -105,10 +109,7 @@ def summarize(results: Sequence[SequenceResult], failure_px: float = FAILURE_PX)
         "center_error_mm": _stats(errors_mm) if has_mm else _stats([]),
         "iou": float(np.mean([i for r in results for i in r.ious])) if errors else None,
         "failure_rate": float(np.mean(np.asarray(errors) > failure_px)) if errors else None,
-        # over sequences: a spread needs two of them at least
-        **(run_bootstrap([np.asarray(r.center_errors_px) for r in results if r.center_errors_px], failure_px)
-           if sum(bool(r.center_errors_px) for r in results) > 1
-           else {"mean_center_error_px_ci95": None, "failure_rate_ci95": None}),
+        **run_bootstrap(scored if len(scored) > 1 else [], failure_px),  # a spread needs two sequences
         "fps": updates / seconds if seconds > 0 else None,
         "latency_ms": {
             "p50": float(np.percentile(latencies, 50)) if latencies else None,
