@@ -287,6 +287,41 @@ def test_named_look_alikes_take_the_search_crop_when_the_data_has_them():
     assert math.dist(pair.search_center, twin) <= 2.0
 
 
+def test_look_alike_target_pairs_track_a_named_look_alike_and_leave_the_tip_unlabelled():
+    from tracker.training.data import TrackingSequence
+    from tracker.training.sampler import PairSampler, make_sample
+
+    frame, box, twin = _two_tips_frame(30)
+    frames = np.stack([frame] * 4)
+    frames[:, 0, 0] = np.arange(4)  # to tell the frames apart
+    # per frame: the twin (as if it moved 1 px a frame), one too near the tip, one outside the field
+    named = np.array([[[twin[0] + i, twin[1]], [box.center[0] + 3, box.center[1]], [200.0, 60.0]] for i in range(4)])
+    sequence = TrackingSequence("named", frames, (box,) * 4, named)
+    config = tiny_config().merge({"train.look_alike_target_fraction": 1.0, "train.negative_fraction": 0.0})
+    sampler = PairSampler([sequence], config.train)
+    for seed in range(10):
+        pair = sampler.sample(np.random.default_rng(seed))
+        template_index, search_index = int(pair.template_frame[0, 0]), int(pair.search_frame[0, 0])
+        assert template_index != search_index and pair.search_center is None
+        assert pair.template_box.center == pytest.approx(tuple(named[template_index, 0]))
+        assert pair.search_box.center == pytest.approx(tuple(named[search_index, 0]))
+        assert (pair.search_box.width, pair.search_box.height) == (box.width, box.height)
+    sample = make_sample(pair, np.random.default_rng(1), config.train, config.model, augment=False)
+    x1, y1, x2, y2 = sample["box"].tolist()
+    stride = config.model.fuse_stride
+    rows, cols = np.nonzero(sample["cls"].numpy())
+    # one positive patch, on the twin; the tip 30 px to its left is not labelled
+    assert float(sample["has_target"]) == 1.0 and rows.size
+    assert np.abs(cols * stride - (x1 + x2) / 2).max() <= 3 * stride and np.abs(rows * stride - (y1 + y2) / 2).max() <= 3 * stride
+    # fraction 0 (the default): the pairs track the tip
+    config.train.look_alike_target_fraction = 0.0
+    assert PairSampler([sequence], config.train).sample(np.random.default_rng(0)).search_box == box
+    # without named look-alikes a drawn pair tracks the tip
+    config.train.look_alike_target_fraction = 1.0
+    bare = TrackingSequence("bare", frames, (box,) * 4)
+    assert PairSampler([bare], config.train).sample(np.random.default_rng(0)).template_box == box
+
+
 def test_synthetic_runs_name_the_coil_end_on_the_wire_and_the_catheter_tip():
     from annotations.synthetic import generate_case
     from annotations.synthetic.scene import build_scene

@@ -65,6 +65,12 @@ class TrainConfig:
     distractor_min_px: float = 12.0  # a look-alike is at least this far from the tip
     known_look_alike_share: float = 0.0  # of those pairs, the share centred on a look-alike the data
     # names (synthetic runs: the coil's proximal end, the catheter tip) instead of a correlation peak
+    look_alike_target_fraction: float = 0.0  # share of pairs whose template and target are a named
+    # look-alike (synthetic runs: the coil's proximal end, the catheter tip) instead of the tip, which
+    # is then a negative: the network must match the template, not answer "a tip" wherever one lies
+    # (trained without them, the twin's template scores the tip higher than the twin). At 0.25, on
+    # training seeds 0-2 over six sets (189 runs), failures fell by 1.6 and 3.7 points for seeds 1
+    # and 2 and rose by 0.2 for seed 0, the shipped weights' seed, so it stays off (README)
     hard_negatives: int = 8  # per pair, the highest-scoring negative cells ...
     hard_negative_weight: float = 0.0  # ... weigh this much more in BCE (distractors: the other
     # end of the radiopaque segment, catheter bends); 0 is plain balanced BCE. At 1 with a margin

@@ -52,6 +52,10 @@ class PairSampler:
             if hidden:
                 return self._hidden(rng, sequence, template, hidden[rng.integers(len(hidden))])
         search = (sequence.frames[search_index], sequence.boxes[search_index])
+        if self.config.look_alike_target_fraction > 0 and rng.random() < self.config.look_alike_target_fraction:
+            swapped = look_alike_target(sequence, template_index, search_index, self.config.distractor_min_px, rng)
+            if swapped is not None:
+                return swapped
         if rng.random() < self.config.distractor_fraction:
             known = (known_look_alikes(sequence, search_index, self.config.distractor_min_px)
                      if self.config.known_look_alike_share > 0 else [])
@@ -91,6 +95,33 @@ def known_look_alikes(sequence: TrackingSequence, index: int, min_px: float) -> 
         return []
     cx, cy = box.center
     return [(float(x), float(y)) for x, y in sequence.look_alikes[index] if math.hypot(x - cx, y - cy) >= min_px]
+
+
+def look_alike_target(sequence: TrackingSequence, template_index: int, search_index: int, min_px: float,
+                      rng: np.random.Generator) -> Pair | None:
+    """A pair that tracks one of the sequence's named look-alikes (the same one in both frames,
+    with the tip's box size) instead of the tip; None when the sequence names none clear of the tip."""
+    if sequence.look_alikes is None:
+        return None
+    template_box, search_box = sequence.boxes[template_index], sequence.boxes[search_index]
+    height, width = sequence.frames.shape[1:3]
+
+    def usable(index: int, box: Box, k: int) -> bool:  # in the field and clear of the tip
+        x, y = sequence.look_alikes[index][k]
+        return 0 <= x < width and 0 <= y < height and math.hypot(x - box.center[0], y - box.center[1]) >= min_px
+
+    clear = [k for k in range(sequence.look_alikes.shape[1])
+             if usable(template_index, template_box, k) and usable(search_index, search_box, k)]
+    if not clear:
+        return None
+    k = clear[rng.integers(len(clear))]
+
+    def box_at(index: int, size: Box) -> Box:
+        x, y = sequence.look_alikes[index][k]
+        return Box.from_center(float(x), float(y), size.width, size.height)
+
+    return Pair(sequence.frames[template_index], box_at(template_index, template_box),
+                sequence.frames[search_index], box_at(search_index, search_box))
 
 
 def look_alikes(template_frame: np.ndarray, template_box: Box, frame: np.ndarray, target: tuple[float, float],
