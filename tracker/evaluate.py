@@ -51,38 +51,54 @@ def track_case(tracker, case) -> dict[str, list[float]]:
 
 
 def evaluate(tracker, seeds: list[int], frames: int, size: int = 512) -> dict:
+    return evaluate_trackers([tracker], seeds, frames, size)[0]
+
+
+def evaluate_trackers(trackers: list, seeds: list[int], frames: int, size: int = 512) -> list[dict]:
+    """``evaluate`` of several trackers, each run generated once and tracked by all of them.
+    One run is held at a time: 48 runs of 90 frames held together would take 1.1 GB."""
     from annotations.synthetic import generate_case
 
-    # One run generated at a time: 48 runs of 90 frames held together would take 1.1 GB.
-    return evaluate_cases(tracker, ((seed, generate_case(seed, frames=frames, size=size)) for seed in seeds), frames)
+    tallies = [_Tally() for _ in trackers]
+    for seed in seeds:
+        case = generate_case(seed, frames=frames, size=size)
+        for tracker, tally in zip(trackers, tallies):
+            tally.add(seed, track_case(tracker, case))
+    return [tally.figures(frames) for tally in tallies]
 
 
-def evaluate_cases(tracker, cases, frames: int) -> dict:
-    """``evaluate`` on runs given as ``(seed, case)`` pairs, or a ``{seed: case}`` dict of runs
-    generated once to compare several trackers on them."""
-    seeds = []
-    pooled: dict[str, list[float]] = {"error": [], "iou": [], "score": [], "latency_ms": [], "confidence": []}
-    per_case, case_errors = [], []
-    for seed, case in (cases.items() if isinstance(cases, dict) else cases):
-        seeds.append(seed)
-        result = track_case(tracker, case)
-        for key in pooled:
-            pooled[key] += result[key]
+class _Tally:
+    """One tracker's results, run by run, and the figures they pool to."""
+
+    def __init__(self) -> None:
+        self.seeds: list[int] = []
+        self.pooled: dict[str, list[float]] = {"error": [], "iou": [], "score": [], "latency_ms": [], "confidence": []}
+        self.per_case: list[dict] = []
+        self.case_errors: list[np.ndarray] = []
+
+    def add(self, seed: int, result: dict[str, list[float]]) -> None:
+        self.seeds.append(seed)
+        for key in self.pooled:
+            self.pooled[key] += result[key]
         if result["error"]:
-            case_errors.append(np.asarray(result["error"]))
-            per_case.append({"seed": seed, "mean_center_error_px": round(float(np.mean(result["error"])), 3),
-                             "failure_rate": round(float(np.mean(np.asarray(result["error"]) > 5)), 3)})
-    error = np.asarray(pooled["error"])
-    latency = np.asarray(pooled["latency_ms"])
-    return {
-        "seeds": seeds, "frames_per_case": frames, "frames_scored": int(error.size),
-        "mean_center_error_px": float(error.mean()), "median_center_error_px": float(np.median(error)),
-        "std_center_error_px": float(error.std()), "mean_iou": float(np.mean(pooled["iou"])),
-        "failure_rate": float((error > 5).mean()), **run_bootstrap(case_errors),
-        "lost_runs": sum(c["failure_rate"] > LOST_RUN_FAILURES for c in per_case),
-        "latency_p50_ms": float(np.percentile(latency, 50)), "latency_p95_ms": float(np.percentile(latency, 95)), "fps": float(1000.0 / latency.mean()),
-        "per_case": per_case, "_scores": pooled["score"], "_errors": pooled["error"],
-    }
+            errors = np.asarray(result["error"])
+            self.case_errors.append(errors)
+            self.per_case.append({"seed": seed, "mean_center_error_px": round(float(errors.mean()), 3),
+                                  "failure_rate": round(float(np.mean(errors > 5)), 3)})
+
+    def figures(self, frames: int) -> dict:
+        error = np.asarray(self.pooled["error"])
+        latency = np.asarray(self.pooled["latency_ms"])
+        return {
+            "seeds": self.seeds, "frames_per_case": frames, "frames_scored": int(error.size),
+            "mean_center_error_px": float(error.mean()), "median_center_error_px": float(np.median(error)),
+            "std_center_error_px": float(error.std()), "mean_iou": float(np.mean(self.pooled["iou"])),
+            "failure_rate": float((error > 5).mean()), **run_bootstrap(self.case_errors),
+            "lost_runs": sum(c["failure_rate"] > LOST_RUN_FAILURES for c in self.per_case),
+            "latency_p50_ms": float(np.percentile(latency, 50)), "latency_p95_ms": float(np.percentile(latency, 95)),
+            "fps": float(1000.0 / latency.mean()),
+            "per_case": self.per_case, "_scores": self.pooled["score"], "_errors": self.pooled["error"],
+        }
 
 
 def paired_difference(baseline: list[dict], candidate: list[dict], resamples: int = 4000, seed: int = 0) -> dict:
@@ -155,12 +171,13 @@ def main(argv: list[str] | None = None) -> int:
     from tracker.runtime import SiameseTracker
 
     tracker = SiameseTracker(weights=args.weights)
-    seeds = _seeds(args.seeds)
-    figures = evaluate(tracker, seeds, args.frames)
     if args.baseline:
         baseline = SiameseTracker(weights=None if args.baseline == "shipped" else args.baseline)
-        figures["against_baseline"] = {"baseline": baseline.model_version, **paired_difference(
-            evaluate(baseline, seeds, args.frames)["per_case"], figures["per_case"])}
+        figures, before = evaluate_trackers([tracker, baseline], _seeds(args.seeds), args.frames)
+        figures["against_baseline"] = {"baseline": baseline.model_version,
+                                       **paired_difference(before["per_case"], figures["per_case"])}
+    else:
+        figures = evaluate(tracker, _seeds(args.seeds), args.frames)
     if args.fit_calibration:
         calibration = fit_platt(figures["_scores"], [e <= 2.0 for e in figures["_errors"]])
         calibration["seeds"] = figures["seeds"]

@@ -38,17 +38,14 @@ TRAINING_COMMAND = "tiptrack train --out runs/default --synthetic 32 --epochs 20
 
 def select_run(runs: list[Path], seeds: list[int], frames: int, size: int = 512) -> tuple[Path, list[dict]]:
     """The run whose weights lose the tip least on the selection runs (then: lowest mean error)."""
-    from annotations.synthetic import generate_case
-    from tracker.evaluate import evaluate_cases
+    from tracker.evaluate import evaluate_trackers
     from tracker.runtime import SiameseTracker
 
-    cases = {seed: generate_case(seed, frames=frames, size=size) for seed in seeds}
-    candidates = []
-    for run in runs:
-        figures = evaluate_cases(SiameseTracker(weights=str(run / "model.pt"), num_threads=1), cases, frames)
-        candidates.append({"run": str(run), "failure_rate": round(figures["failure_rate"], 4),
-                           "mean_center_error_px": round(figures["mean_center_error_px"], 3),
-                           "lost_runs": figures["lost_runs"]})
+    trackers = [SiameseTracker(weights=str(run / "model.pt"), num_threads=1) for run in runs]
+    candidates = [{"run": str(run), "failure_rate": round(figures["failure_rate"], 4),
+                   "mean_center_error_px": round(figures["mean_center_error_px"], 3),
+                   "lost_runs": figures["lost_runs"]}
+                  for run, figures in zip(runs, evaluate_trackers(trackers, seeds, frames, size))]
     best, _ = min(zip(runs, candidates), key=lambda pair: (pair[1]["failure_rate"], pair[1]["mean_center_error_px"]))
     return best, candidates
 
