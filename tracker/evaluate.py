@@ -25,7 +25,7 @@ import numpy as np
 import torch
 
 from annotations.atomic import write_bytes_atomic
-from tracker.bench import run_bootstrap
+from tracker.bench import FAILURE_PX, run_bootstrap
 
 
 LOST_RUN_FAILURES = 0.05  # a run counts as lost when more than this share of its frames fail
@@ -84,7 +84,7 @@ class _Tally:
             errors = np.asarray(result["error"])
             self.case_errors.append(errors)
             self.per_case.append({"seed": seed, "mean_center_error_px": round(float(errors.mean()), 3),
-                                  "failure_rate": round(float(np.mean(errors > 5)), 3)})
+                                  "failure_rate": round(float(np.mean(errors > FAILURE_PX)), 3)})
 
     def figures(self, frames: int) -> dict:
         error = np.asarray(self.pooled["error"])
@@ -93,7 +93,7 @@ class _Tally:
             "seeds": self.seeds, "frames_per_case": frames, "frames_scored": int(error.size),
             "mean_center_error_px": float(error.mean()), "median_center_error_px": float(np.median(error)),
             "std_center_error_px": float(error.std()), "mean_iou": float(np.mean(self.pooled["iou"])),
-            "failure_rate": float((error > 5).mean()), **run_bootstrap(self.case_errors),
+            "failure_rate": float((error > FAILURE_PX).mean()), **run_bootstrap(self.case_errors),
             "lost_runs": sum(c["failure_rate"] > LOST_RUN_FAILURES for c in self.per_case),
             "latency_p50_ms": float(np.percentile(latency, 50)), "latency_p95_ms": float(np.percentile(latency, 95)),
             "fps": float(1000.0 / latency.mean()),
