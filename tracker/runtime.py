@@ -22,6 +22,10 @@ network serves several policies:
   confident position, by default as a 3 x 3 scan of search-size crops (the crop size the
   network was trained on; one larger crop is the alternative); while lost, every frame is searched that way and the last
   confident position is reported with a low confidence;
+- the coil's distal end: the network often takes the radiopaque coil's other end, or a
+  point along the coil, for the tip; after each accepted peak a walk along the coil in the
+  direction the tip pointed (tracker/coil.py) proposes the coil's distal end, and the
+  network's peak there takes the track when it scores at least half as well;
 - ``forward_backward`` tracks between two confirmed frames in both directions and
   reports per frame both estimates, their disagreement and a blended box.
 """
@@ -29,7 +33,7 @@ network serves several policies:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
@@ -37,6 +41,7 @@ import torch
 from annotations.boxes import Box
 from tracker.base import Tracker
 from tracker.baselines.ncc import TemplateMatcher
+from tracker.coil import CoilImage, CoilShape, CoilWalkPolicy, distal_end, follow, measure
 from tracker.models.fuse import fuse_batchnorm
 from tracker.models.siamese import decode, normalise_crop
 from tracker.models.weights import load_weights
@@ -68,6 +73,13 @@ class SearchPolicy:
     # 4.8 % on seeds 9700-9747), so it is off
     context_reach: int = 32  # px the surroundings may move in one frame
     context_min_score: float = 0.5  # a weaker match of the surroundings leaves the position held
+    coil_walk: CoilWalkPolicy | None = field(default_factory=CoilWalkPolicy)  # None: off. After
+    # each accepted peak, walk along the coil to its distal end (tracker/coil.py): the peak
+    # often lies on the coil's proximal end or along the coil
+    coil_accept_share: float = 0.5  # the network's peak at the coil's end must score this share
+    # of the accepted peak's score (and coil_accept_score) to move the track there
+    coil_accept_score: float = 0.25
+    coil_near_px: float = 6.0  # and lie this close to where the walk ended
 
 
 @dataclass
@@ -134,6 +146,9 @@ class SiameseTracker(Tracker):
         self.frames_lost = 0
         self.last_score = 1.0
         self._previous_frame = frame
+        walk = self.policy.coil_walk
+        self.coil: CoilShape | None = measure(CoilImage(frame), box.center, walk) if walk else None
+        self.coil_moves = 0  # peaks moved to the coil's distal end in this run
 
     @torch.inference_mode()
     def update(self, frame: np.ndarray) -> tuple[Box, float]:
@@ -151,14 +166,14 @@ class SiameseTracker(Tracker):
         peak = self._search(frame, predicted, self.search_size, policy.window_influence)
         reach = policy.max_jump_px + policy.jump_growth_px * self.frames_lost
         if self._plausible(peak, predicted, reach):
-            return self._accept(peak, frame.shape)
+            return self._accept(peak, frame)
         self.frames_lost += 1
         if policy.context_size and not carried:  # lost from this frame on
             self._follow_context(previous_frame, frame)
         if self.frames_lost >= policy.redetect_after:
             found = self._redetect(frame, policy.max_jump_px + policy.jump_growth_px * self.frames_lost)
             if found is not None and found.score >= policy.redetect_accept:
-                return self._accept(found, frame.shape)
+                return self._accept(found, frame)
         # Hold the last confident position (carried along with its surroundings if asked): a
         # hidden tip reappears near where it went.
         self.lost = True
@@ -186,14 +201,33 @@ class SiameseTracker(Tracker):
         jump = math.hypot(peak.center[0] - predicted[0], peak.center[1] - predicted[1])
         return jump <= reach or peak.score >= self.policy.confident_jump_score
 
-    def _accept(self, peak: "_Peak", shape: tuple[int, int]) -> tuple[Box, float]:
+    def _accept(self, peak: "_Peak", frame: np.ndarray) -> tuple[Box, float]:
+        peak = self._to_coil_end(peak, frame)
         self.lost = False
         self.frames_lost = 0
         self.previous_center, self.center = self.center, peak.center
         self.confident_center = peak.center
         self.last_score = peak.score
         box = Box.from_center(peak.center[0], peak.center[1], *self.box_size)
-        return _clip_box(box, shape), self.calibrate(peak.score)
+        return _clip_box(box, frame.shape), self.calibrate(peak.score)
+
+    def _to_coil_end(self, peak: "_Peak", frame: np.ndarray) -> "_Peak":
+        """The network's peak at the coil's distal end instead of ``peak`` when ``peak`` lies
+        on the coil's proximal end or along the coil (and the network agrees there is a tip
+        there); the coil's direction then follows the accepted tip."""
+        walk = self.policy.coil_walk
+        if walk is None or self.coil is None or not self.coil.usable:
+            return peak
+        image = CoilImage(frame)
+        end = distal_end(image, peak.center, self.coil, walk)
+        if end is not None:
+            there = self._search(frame, end, self.search_size, self.policy.window_influence)
+            near = math.hypot(there.center[0] - end[0], there.center[1] - end[1]) <= self.policy.coil_near_px
+            if near and there.score >= max(self.policy.coil_accept_score, self.policy.coil_accept_share * peak.score):
+                peak = there
+                self.coil_moves += 1
+        self.coil = follow(image, peak.center, self.coil, walk)
+        return peak
 
     # --- pieces -------------------------------------------------------------------------
     def calibrate(self, score: float) -> float:

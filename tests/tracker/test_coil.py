@@ -1,0 +1,109 @@
+"""The walk along the guidewire's coil: on drawn frames where the answer is known, and on a
+generated run where the network alone loses the tip to the coil's other end."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from annotations.synthetic import generate_case
+from tracker.coil import CoilImage, CoilWalkPolicy, distal_end, follow, measure
+from tracker.models.weights import DEFAULT_WEIGHTS
+from tracker.runtime import SearchPolicy, SiameseTracker
+
+POLICY = CoilWalkPolicy()
+TIP = np.array([150.0, 200.0])
+COIL_END = np.array([210.0, 170.0])  # 67 px from the tip
+SHAFT_END = np.array([400.0, 60.0])
+
+
+def _frame(beyond_darkness: float = 0.0, seed: int = 0) -> np.ndarray:
+    """A noisy grey background; a dark 2 px coil from TIP to COIL_END, a faint 1 px shaft on
+    to SHAFT_END, and optionally a ridge of ``beyond_darkness`` continuing past the tip."""
+    image = np.full((320, 480), 140.0, np.float32)
+    lines = np.zeros_like(image)
+    def draw(a, b, width, darkness):
+        layer = np.zeros_like(image)
+        cv2.line(layer, tuple(int(v) for v in a), tuple(int(v) for v in b), 1.0, width, cv2.LINE_AA)
+        np.maximum(lines, layer * darkness, out=lines)
+    draw(TIP, COIL_END, 2, 60.0)
+    draw(COIL_END, SHAFT_END, 1, 20.0)
+    if beyond_darkness:
+        draw(TIP, TIP + (TIP - COIL_END) * 1.5, 2, beyond_darkness)
+    image -= cv2.GaussianBlur(lines, (0, 0), 0.8)
+    image += np.random.default_rng(seed).normal(0.0, 4.0, image.shape)
+    return np.clip(image, 0, 255).astype(np.uint8)
+
+
+def _unit(vector) -> np.ndarray:
+    vector = np.asarray(vector, float)
+    return vector / np.linalg.norm(vector)
+
+
+def test_measure_finds_the_coil_direction_and_length_at_the_tip():
+    coil = measure(CoilImage(_frame()), tuple(TIP), POLICY)
+    assert coil.usable
+    assert float(np.dot(coil.direction, _unit(COIL_END - TIP))) > 0.95
+    assert abs(coil.length_px - np.linalg.norm(COIL_END - TIP)) < 10.0
+
+
+@pytest.mark.parametrize("share", [1.0, 0.5], ids=["from-the-proximal-end", "from-mid-coil"])
+def test_a_point_on_the_coil_walks_to_the_tip(share):
+    frame = _frame()
+    coil = measure(CoilImage(frame), tuple(TIP), POLICY)
+    start = TIP + share * (COIL_END - TIP)
+    end = distal_end(CoilImage(frame), tuple(start), coil, POLICY)
+    assert end is not None and np.linalg.norm(np.asarray(end) - TIP) < 4.0
+
+
+def test_the_tip_itself_and_a_point_off_the_wire_stay_where_they_are():
+    frame = _frame()
+    coil = measure(CoilImage(frame), tuple(TIP), POLICY)
+    assert distal_end(CoilImage(frame), tuple(TIP), coil, POLICY) is None
+    assert distal_end(CoilImage(frame), (100.0, 80.0), coil, POLICY) is None
+
+
+def test_a_fainter_ridge_beyond_the_tip_is_not_walked():
+    frame = _frame(beyond_darkness=25.0)
+    coil = measure(CoilImage(frame), tuple(TIP), POLICY)
+    assert coil.usable
+    assert distal_end(CoilImage(frame), tuple(TIP), coil, POLICY) is None
+
+
+def test_a_ridge_beyond_the_tip_as_dark_as_the_coil_turns_the_walk_off():
+    coil = measure(CoilImage(_frame(beyond_darkness=60.0)), tuple(TIP), POLICY)
+    assert not coil.usable
+
+
+def test_the_direction_follows_a_turning_coil_and_holds_where_the_ridge_is_faint():
+    frame = _frame()
+    coil = measure(CoilImage(frame), tuple(TIP), POLICY)
+    turned = coil.__class__((0.0, -1.0), coil.strength, coil.length_px, coil.usable)  # 60 degrees off
+    followed = follow(CoilImage(frame), tuple(TIP), turned, POLICY)
+    assert float(np.dot(followed.direction, _unit(COIL_END - TIP))) > 0.95
+    blank = np.full_like(frame, 140)
+    assert follow(CoilImage(blank), tuple(TIP), coil, POLICY) == coil
+
+
+@pytest.mark.skipif(not DEFAULT_WEIGHTS.is_file(), reason="no shipped weights")
+def test_the_walk_keeps_a_run_the_network_alone_loses_to_the_coils_other_end():
+    case = generate_case(9617, frames=90)  # held out: no training run and no policy choice used it
+    visible = [i for i, seen in enumerate(case.visible) if seen]
+
+    def track(policy):
+        tracker = SiameseTracker(num_threads=1, policy=policy)
+        tracker.init(case.frames[visible[0]], case.boxes[visible[0]])
+        errors, on_coil_end = [], 0
+        for index in range(visible[0] + 1, len(case.frames)):
+            box, _ = tracker.update(case.frames[index])
+            if case.visible[index]:
+                errors.append(box.center_distance(case.boxes[index]))
+                on_coil_end += np.hypot(*(np.asarray(box.center) - case.coil_ends[index])) < 8
+        return np.asarray(errors), on_coil_end, tracker
+
+    plain_errors, plain_on_coil_end, _ = track(SearchPolicy(coil_walk=None))
+    errors, on_coil_end, tracker = track(SearchPolicy())
+    assert (plain_errors > 5).mean() > 0.2 and plain_on_coil_end >= 10
+    assert (errors > 5).mean() < 0.1 and on_coil_end < plain_on_coil_end / 2
+    assert tracker.coil.usable and tracker.coil_moves >= 1
