@@ -167,14 +167,20 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", default=None, help="write the figures to this JSON file")
     parser.add_argument("--baseline", default=None,
                         help="weights to compare with on the same runs (paired by run; 'shipped' for the default)")
+    parser.add_argument("--baseline-without-coil-walk", action="store_true",
+                        help="track the baseline without the walk along the coil (SearchPolicy(coil_walk=None)); "
+                             "without --baseline, the baseline is --weights itself")
     args = parser.parse_args(argv)
-    from tracker.runtime import SiameseTracker
+    from tracker.runtime import SearchPolicy, SiameseTracker
 
     tracker = SiameseTracker(weights=args.weights)
-    if args.baseline:
-        baseline = SiameseTracker(weights=None if args.baseline == "shipped" else args.baseline)
+    if args.baseline or args.baseline_without_coil_walk:
+        weights = args.weights if not args.baseline else None if args.baseline == "shipped" else args.baseline
+        policy = SearchPolicy(coil_walk=None) if args.baseline_without_coil_walk else None
+        baseline = SiameseTracker(weights=weights, policy=policy)
         figures, before = evaluate_trackers([tracker, baseline], _seeds(args.seeds), args.frames)
-        figures["against_baseline"] = {"baseline": baseline.model_version,
+        name = baseline.model_version + (" without the coil walk" if args.baseline_without_coil_walk else "")
+        figures["against_baseline"] = {"baseline": name,
                                        **paired_difference(before["per_case"], figures["per_case"])}
     else:
         figures = evaluate(tracker, _seeds(args.seeds), args.frames)

@@ -77,3 +77,16 @@ def test_the_command_compares_with_a_baseline_on_the_same_runs(tmp_path):
     against = figures["against_baseline"]  # the shipped weights against themselves: no change
     assert against["baseline"].startswith("siamese-light-") and against["runs"] == 2
     assert against["mean_center_error_px"] == {"change": 0.0, "ci95": [0.0, 0.0], "runs_better": 0, "runs_worse": 0}
+
+
+def test_the_command_measures_the_coil_walk_against_the_same_weights_without_it(tmp_path):
+    import json
+
+    from tracker.evaluate import main
+
+    out = tmp_path / "figures.json"
+    # 9617: a held-out run that the network alone loses to the coil's proximal end (test_coil.py)
+    assert main(["--seeds", "9617", "--baseline-without-coil-walk", "--json", str(out)]) == 0
+    against = json.loads(out.read_text())["against_baseline"]
+    assert against["baseline"].endswith(" without the coil walk") and against["runs"] == 1
+    assert against["failure_rate"]["change"] < -0.1 and against["failure_rate"]["runs_better"] == 1
