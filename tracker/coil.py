@@ -58,13 +58,40 @@ class Walk:
 
 
 class CoilImage:
-    """One frame, smoothed, with ridge measurements along headings."""
+    """One frame, smoothed, with ridge measurements along headings.
 
-    def __init__(self, frame: np.ndarray, side_px: float = 3.5, blur_px: float = 1.2,
-                 step_px: float = 2.0) -> None:
-        self.image = cv2.GaussianBlur(frame.astype(np.float32), (0, 0), blur_px)
+    Given ``around``, only a window around that point is smoothed at first (most frames walk
+    a step or two); a measurement that reaches beyond it smooths the whole frame, so the
+    values are the whole frame's either way (up to the blur's last-digit rounding)."""
+
+    _WINDOW_PX = 48  # half-width of the first window
+    _MARGIN_PX = 8  # the blur's kernel reach plus the bilinear neighbour
+
+    def __init__(self, frame: np.ndarray, around: tuple[float, float] | None = None, side_px: float = 3.5,
+                 blur_px: float = 1.2, step_px: float = 2.0) -> None:
+        self.frame = frame
+        self.blur_px = blur_px
         self.side_px = side_px  # the coil is ~2 px wide: its sides at 3.5 px are background
         self.step_px = step_px
+        height, width = frame.shape
+        if around is None:
+            self._smooth(0, 0, width, height)
+        else:
+            x, y = int(round(around[0])), int(round(around[1]))
+            half = self._WINDOW_PX
+            self._smooth(min(max(x - half, 0), width), min(max(y - half, 0), height),
+                         min(max(x + half, 0), width), min(max(y + half, 0), height))
+
+    def _smooth(self, x0: int, y0: int, x1: int, y1: int) -> None:
+        height, width = self.frame.shape
+        if x1 - x0 < 2 * self._MARGIN_PX or y1 - y0 < 2 * self._MARGIN_PX:
+            x0, y0, x1, y1 = 0, 0, width, height
+        self.origin = np.array([x0, y0], np.float32)
+        self.image = cv2.GaussianBlur(self.frame[y0:y1, x0:x1].astype(np.float32), (0, 0), self.blur_px)
+        margin = self._MARGIN_PX
+        # Where the window meets the frame's edge, points beyond it are clamped as the whole frame's are.
+        self._safe = (-np.inf if x0 == 0 else x0 + margin, -np.inf if y0 == 0 else y0 + margin,
+                      np.inf if x1 == width else x1 - margin, np.inf if y1 == height else y1 - margin)
 
     def ridge(self, point, headings, span=_STEP_SPAN) -> np.ndarray:
         """Per heading (K, 2): how much darker the segment ``span`` px ahead of ``point`` is
@@ -111,8 +138,14 @@ class CoilImage:
         return Walk((float(position[0]), float(position[1])), self.step_px * len(strengths), tuple(strengths))
 
     def _sample(self, points: np.ndarray) -> np.ndarray:
-        points = np.ascontiguousarray(points, np.float32).reshape(1, -1, 2)
-        return cv2.remap(self.image, points[..., 0], points[..., 1], cv2.INTER_LINEAR,
+        points = np.asarray(points, np.float32).reshape(-1, 2)
+        left, top, right, bottom = self._safe
+        if (points[:, 0].min() < left or points[:, 1].min() < top
+                or points[:, 0].max() > right or points[:, 1].max() > bottom):
+            height, width = self.frame.shape
+            self._smooth(0, 0, width, height)
+        local = np.ascontiguousarray(points - self.origin, np.float32).reshape(1, -1, 2)
+        return cv2.remap(self.image, local[..., 0], local[..., 1], cv2.INTER_LINEAR,
                          borderMode=cv2.BORDER_REPLICATE)[0]
 
 

@@ -218,7 +218,7 @@ class SiameseTracker(Tracker):
         walk = self.policy.coil_walk
         if walk is None or self.coil is None or not self.coil.usable:
             return peak
-        image = CoilImage(frame)
+        image = CoilImage(frame, around=peak.center)
         end = distal_end(image, peak.center, self.coil, walk)
         if end is not None:
             there = self._search(frame, end, self.search_size, self.policy.window_influence)

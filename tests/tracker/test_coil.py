@@ -107,3 +107,18 @@ def test_the_walk_keeps_a_run_the_network_alone_loses_to_the_coils_other_end():
     assert (plain_errors > 5).mean() > 0.2 and plain_on_coil_end >= 10
     assert (errors > 5).mean() < 0.1 and on_coil_end < plain_on_coil_end / 2
     assert tracker.coil.usable and tracker.coil_moves >= 1
+
+
+@pytest.mark.parametrize("around", [(150.0, 200.0), (2.0, 3.0), (477.0, 160.0), (-30.0, 400.0)],
+                         ids=["inside", "corner", "right-edge", "off-frame"])
+def test_a_window_around_the_peak_measures_what_the_whole_frame_does(around):
+    frame = _frame()
+    rng = np.random.default_rng(1)
+    whole = CoilImage(frame)
+    for spread in (20.0, 300.0):  # inside the first window, then far beyond it
+        points = (np.asarray(around) + rng.uniform(-spread, spread, (400, 2))).astype(np.float32)
+        windowed = CoilImage(frame, around=around)
+        # equal up to the blur's rounding, which depends on the array's width (OpenCV's SIMD tails)
+        np.testing.assert_allclose(windowed.ridge(points[0], [[1.0, 0.0], [0.0, 1.0]]),
+                                   whole.ridge(points[0], [[1.0, 0.0], [0.0, 1.0]]), atol=1e-3)
+        np.testing.assert_allclose(windowed._sample(points), whole._sample(points), atol=1e-3)
