@@ -3,6 +3,8 @@ generated run where the network alone loses the tip to the coil's other end."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import cv2
 import numpy as np
 import pytest
@@ -79,7 +81,7 @@ def test_a_ridge_beyond_the_tip_as_dark_as_the_coil_turns_the_walk_off():
 def test_the_direction_follows_a_turning_coil_and_holds_where_the_ridge_is_faint():
     frame = _frame()
     coil = measure(CoilImage(frame), tuple(TIP), POLICY)
-    turned = coil.__class__((0.0, -1.0), coil.strength, coil.length_px, coil.usable)  # 60 degrees off
+    turned = replace(coil, direction=(0.0, -1.0))  # about 60 degrees off the coil
     followed = follow(CoilImage(frame), tuple(TIP), turned, POLICY)
     assert float(np.dot(followed.direction, _unit(COIL_END - TIP))) > 0.95
     blank = np.full_like(frame, 140)
