@@ -11,7 +11,7 @@ proposes the walk's end as the tip. Three checks keep the walk off look-alike ri
 - the coil is measured once at ``init`` from the confirmed box: its direction, its
   darkness against its sides (``strength``) and its length; a run whose coil cannot be
   told from what lies beyond the tip (a vessel around the tip as dark as the coil, a
-  ridge running off beyond the search span) turns the walk off;
+  ridge longer than ``max_length_px``) turns the walk off;
 - the ridge walked must be nearly as dark as the coil;
 - distal walk plus the proximal walk from the same point must add up to the coil's
   length: from the coil's proximal end or from a point along the coil they do, from the
@@ -163,6 +163,11 @@ class CoilWalkPolicy:
     # from the tip is not the coil alone
 
 
+def _steps(image: CoilImage, policy: CoilWalkPolicy) -> int:
+    """The most steps a walk may take: the longest ridge that can still be the coil alone."""
+    return int(policy.max_length_px / image.step_px)
+
+
 def measure(image: CoilImage, tip: tuple[float, float], policy: CoilWalkPolicy) -> CoilShape:
     """The coil at a confirmed tip: its direction, darkness and length, and whether a walk
     along it can be trusted in this run."""
@@ -171,8 +176,7 @@ def measure(image: CoilImage, tip: tuple[float, float], policy: CoilWalkPolicy) 
     # The darkness along the first 24 px of the coil: steadier than one heading's.
     first = image.walk(tip, direction, 0.3 * strength, max_steps=12)
     coil_strength = float(np.median(first.strengths)) if first.strengths else strength
-    steps = int(policy.max_length_px / image.step_px)
-    whole = image.walk(tip, direction, policy.threshold_share * coil_strength, max_steps=steps)
+    whole = image.walk(tip, direction, policy.threshold_share * coil_strength, max_steps=_steps(image, policy))
     usable = (strength > 0 and beyond < policy.ambiguous_share * strength
               and 5 * image.step_px <= whole.length_px < policy.max_length_px)
     return CoilShape((float(direction[0]), float(direction[1])), coil_strength, whole.length_px, usable)
@@ -184,7 +188,7 @@ def distal_end(image: CoilImage, point: tuple[float, float], coil: CoilShape,
     end or along the coil; ``None`` when it does not, or when the walk cannot be trusted."""
     threshold = policy.threshold_share * coil.strength
     direction = np.asarray(coil.direction, np.float32)
-    steps = int(policy.max_length_px / image.step_px)
+    steps = _steps(image, policy)
     distal = image.walk(point, -direction, threshold, max_steps=steps)
     if distal.length_px < policy.min_walk_px or distal.mean_strength < policy.path_share * coil.strength:
         return None

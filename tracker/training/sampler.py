@@ -93,8 +93,11 @@ def known_look_alikes(sequence: TrackingSequence, index: int, min_px: float) -> 
     box = sequence.boxes[index]
     if sequence.look_alikes is None or box is None:
         return []
-    cx, cy = box.center
-    return [(float(x), float(y)) for x, y in sequence.look_alikes[index] if math.hypot(x - cx, y - cy) >= min_px]
+    return [(float(x), float(y)) for x, y in sequence.look_alikes[index] if _clear_of_tip((x, y), box, min_px)]
+
+
+def _clear_of_tip(point, box: Box, min_px: float) -> bool:
+    return math.hypot(point[0] - box.center[0], point[1] - box.center[1]) >= min_px
 
 
 def look_alike_target(sequence: TrackingSequence, template_index: int, search_index: int, min_px: float,
@@ -108,7 +111,7 @@ def look_alike_target(sequence: TrackingSequence, template_index: int, search_in
 
     def usable(index: int, box: Box, k: int) -> bool:  # in the field and clear of the tip
         x, y = sequence.look_alikes[index][k]
-        return 0 <= x < width and 0 <= y < height and math.hypot(x - box.center[0], y - box.center[1]) >= min_px
+        return 0 <= x < width and 0 <= y < height and _clear_of_tip((x, y), box, min_px)
 
     clear = [k for k in range(sequence.look_alikes.shape[1])
              if usable(template_index, template_box, k) and usable(search_index, search_box, k)]
