@@ -170,16 +170,25 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--baseline-without-coil-walk", action="store_true",
                         help="track the baseline without the walk along the coil (SearchPolicy(coil_walk=None)); "
                              "without --baseline, the baseline is --weights itself")
+    parser.add_argument("--baseline-without-distractors", action="store_true",
+                        help="track the baseline without following the look-alikes seen at init "
+                             "(SearchPolicy(distractors=None)); may be given with --baseline-without-coil-walk")
     args = parser.parse_args(argv)
     from tracker.runtime import SearchPolicy, SiameseTracker
 
     tracker = SiameseTracker(weights=args.weights)
-    if args.baseline or args.baseline_without_coil_walk:
+    without = {"coil walk": args.baseline_without_coil_walk, "distractors": args.baseline_without_distractors}
+    if args.baseline or any(without.values()):
         weights = args.weights if not args.baseline else None if args.baseline == "shipped" else args.baseline
-        policy = SearchPolicy(coil_walk=None) if args.baseline_without_coil_walk else None
+        policy = SearchPolicy()
+        if without["coil walk"]:
+            policy.coil_walk = None
+        if without["distractors"]:
+            policy.distractors = None
         baseline = SiameseTracker(weights=weights, policy=policy)
         figures, before = evaluate_trackers([tracker, baseline], _seeds(args.seeds), args.frames)
-        name = baseline.model_version + (" without the coil walk" if args.baseline_without_coil_walk else "")
+        left_out = [part for part, off in without.items() if off]
+        name = baseline.model_version + (" without the " + " and the ".join(left_out) if left_out else "")
         figures["against_baseline"] = {"baseline": name,
                                        **paired_difference(before["per_case"], figures["per_case"])}
     else:

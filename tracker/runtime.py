@@ -26,6 +26,10 @@ network serves several policies:
   point along the coil, for the tip; after each accepted peak a walk along the coil in the
   direction the tip pointed (tracker/coil.py) proposes the coil's distal end, and the
   network's peak there takes the track when it scores at least half as well;
+- known distractors: the network's other strong peaks over the re-detection region at
+  ``init`` (the catheter's tip, a branching) are followed through the run by their
+  surroundings, and every search ignores them, so that a lost tip is not re-detected on
+  the catheter's tip (tracker/distractors.py);
 - ``forward_backward`` tracks between two confirmed frames in both directions and
   reports per frame both estimates, their disagreement and a blended box.
 """
@@ -35,6 +39,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
 import torch
 
@@ -42,6 +47,7 @@ from annotations.boxes import Box
 from tracker.base import Tracker
 from tracker.baselines.ncc import TemplateMatcher
 from tracker.coil import CoilImage, CoilShape, CoilWalkPolicy, distal_end, follow, measure
+from tracker.distractors import DistractorPolicy, Distractors
 from tracker.models.fuse import fuse_batchnorm
 from tracker.models.siamese import decode, normalise_crop
 from tracker.models.weights import load_weights
@@ -80,6 +86,9 @@ class SearchPolicy:
     # of the accepted peak's score (and coil_accept_score) to move the track there
     coil_accept_score: float = 0.25
     coil_near_px: float = 6.0  # and lie this close to where the walk ended
+    distractors: DistractorPolicy | None = field(default_factory=DistractorPolicy)  # None: off.
+    # The network's other strong peaks at init (the catheter's tip, ...) are followed through
+    # the run and ignored by every search (tracker/distractors.py)
 
 
 @dataclass
@@ -149,6 +158,9 @@ class SiameseTracker(Tracker):
         walk = self.policy.coil_walk
         self.coil: CoilShape | None = measure(CoilImage(frame), box.center, walk) if walk else None
         self.coil_moves = 0  # peaks moved to the coil's distal end in this run
+        self.distractors: Distractors | None = None
+        if self.policy.distractors is not None:
+            self.distractors = Distractors(frame, self._look_alikes(frame, box.center), self.policy.distractors)
 
     @torch.inference_mode()
     def update(self, frame: np.ndarray) -> tuple[Box, float]:
@@ -163,6 +175,8 @@ class SiameseTracker(Tracker):
         velocity = (self.center[0] - self.previous_center[0], self.center[1] - self.previous_center[1])
         gain = policy.velocity_gain if not self.frames_lost else 0.0
         predicted = (self.center[0] + gain * velocity[0], self.center[1] + gain * velocity[1])
+        if self.distractors is not None:
+            self.distractors.carry(frame, self.confident_center)
         peak = self._search(frame, predicted, self.search_size, policy.window_influence)
         reach = policy.max_jump_px + policy.jump_growth_px * self.frames_lost
         if self._plausible(peak, predicted, reach):
@@ -247,7 +261,9 @@ class SiameseTracker(Tracker):
             self._windows[grid] = np.outer(hann, hann).astype(np.float32)
         return self._windows[grid]
 
-    def _search(self, frame: np.ndarray, center: tuple[float, float], size: int, window_influence: float) -> _Peak:
+    def _cells(self, frame: np.ndarray, center: tuple[float, float], size: int) -> dict[str, np.ndarray]:
+        """The network's maps over a ``size`` crop around ``center``; "cx" and "cy" in frame
+        coordinates."""
         height, width = frame.shape
         center = (min(max(center[0], 0.0), float(width)), min(max(center[1], 0.0), float(height)))
         crop_center = (float(round(center[0])), float(round(center[1])))
@@ -255,7 +271,15 @@ class SiameseTracker(Tracker):
         crop = warp_crop(frame, matrix, size)
         outputs = self.network.track(self._template_features, self._tensor(crop))
         cells = {key: value[0].float().cpu().numpy() for key, value in decode(outputs, self.stride).items()}
+        cells["cx"] = cells["cx"] - matrix[0, 2]
+        cells["cy"] = cells["cy"] - matrix[1, 2]
+        return cells
+
+    def _search(self, frame: np.ndarray, center: tuple[float, float], size: int, window_influence: float) -> _Peak:
+        cells = self._cells(frame, center, size)
         score = cells["score"]
+        if self.frames_lost and self.distractors is not None and len(self.distractors):  # searching for a lost tip
+            score = np.where(self.distractors.mask(cells["cx"], cells["cy"]), 0.0, score).astype(np.float32)
         grid = score.shape[0]
         penalised = score * (1.0 - window_influence) + self._window(grid) * window_influence
         row, col = np.unravel_index(int(np.argmax(penalised)), penalised.shape)
@@ -264,10 +288,34 @@ class SiameseTracker(Tracker):
         cols = slice(max(col - k, 0), min(col + k + 1, grid))
         weights = score[rows, cols]
         weights = weights / max(float(weights.sum()), 1e-12)
-        cx = float((cells["cx"][rows, cols] * weights).sum()) - matrix[0, 2]
-        cy = float((cells["cy"][rows, cols] * weights).sum()) - matrix[1, 2]
+        cx = float((cells["cx"][rows, cols] * weights).sum())
+        cy = float((cells["cy"][rows, cols] * weights).sum())
         size_estimate = (float((cells["w"][rows, cols] * weights).sum()), float((cells["h"][rows, cols] * weights).sum()))
         return _Peak((cx, cy), float(score[row, col]), size_estimate)
+
+    def _tile_centers(self, center: tuple[float, float]) -> list[tuple[float, float]]:
+        """A 3 x 3 scan of search-size crops spanning ``redetect_size`` around ``center``."""
+        spacing = max(1.0, (self.policy.redetect_size - self.search_size) / 2)
+        return [(center[0] + dx, center[1] + dy) for dy in (-spacing, 0.0, spacing) for dx in (-spacing, 0.0, spacing)]
+
+    def _look_alikes(self, frame: np.ndarray, tip: tuple[float, float]) -> list[tuple[float, float]]:
+        """The network's local maxima over the re-detection region that score like a tip but
+        lie away from the confirmed ``tip``, strongest first, one per look-alike."""
+        policy = self.policy.distractors
+        found = []
+        for center in self._tile_centers(tip):
+            cells = self._cells(frame, center, self.search_size)
+            score = cells["score"]
+            peaks = (score >= cv2.dilate(score, np.ones((3, 3), np.uint8))) & (score >= policy.min_score)
+            for row, col in zip(*np.nonzero(peaks)):
+                found.append((float(score[row, col]), float(cells["cx"][row, col]), float(cells["cy"][row, col])))
+        kept: list[tuple[float, float]] = []
+        for _, x, y in sorted(found, reverse=True):
+            if math.hypot(x - tip[0], y - tip[1]) <= policy.min_separation_px:
+                continue
+            if all(math.hypot(x - kx, y - ky) > policy.mask_px for kx, ky in kept):  # the same one, seen twice
+                kept.append((x, y))
+        return kept
 
     def _redetect(self, frame: np.ndarray, reach: float) -> _Peak | None:
         """The best plausible peak (within ``reach`` of the last confident position, or very
@@ -276,11 +324,8 @@ class SiameseTracker(Tracker):
             candidates = [self._search(frame, self.confident_center, self.policy.redetect_size,
                                        self.policy.window_influence * 0.5)]
         else:
-            size = self.search_size
-            spacing = max(1.0, (self.policy.redetect_size - size) / 2)
-            cx, cy = self.confident_center
-            candidates = [self._search(frame, (cx + dx, cy + dy), size, 0.0)
-                          for dy in (-spacing, 0.0, spacing) for dx in (-spacing, 0.0, spacing)]
+            candidates = [self._search(frame, center, self.search_size, 0.0)
+                          for center in self._tile_centers(self.confident_center)]
         plausible = [p for p in candidates if self._plausible(p, self.confident_center, reach)]
         return max(plausible, key=lambda p: p.score) if plausible else None
 

@@ -90,3 +90,16 @@ def test_the_command_measures_the_coil_walk_against_the_same_weights_without_it(
     against = json.loads(out.read_text())["against_baseline"]
     assert against["baseline"].endswith(" without the coil walk") and against["runs"] == 1
     assert against["failure_rate"]["change"] < -0.1 and against["failure_rate"]["runs_better"] == 1
+
+
+def test_the_command_measures_the_distractors_against_the_same_weights_without_them(tmp_path):
+    import json
+
+    from tracker.evaluate import main
+
+    out = tmp_path / "figures.json"
+    # 9920: a held-out run that the tracker without them loses to the catheter's tip (test_distractors.py)
+    assert main(["--seeds", "9920", "--baseline-without-distractors", "--json", str(out)]) == 0
+    against = json.loads(out.read_text())["against_baseline"]
+    assert against["baseline"].endswith(" without the distractors") and against["runs"] == 1
+    assert against["failure_rate"]["change"] < -0.5 and against["failure_rate"]["runs_better"] == 1

@@ -1,0 +1,119 @@
+"""Known distractors: followed on drawn frames where the answer is known, and on generated runs
+where the network alone loses the tip to the catheter's tip, or where a look-alike lies on
+the tip's own path."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from annotations.synthetic import generate_case
+from tracker.distractors import DistractorPolicy, Distractors
+from tracker.models.weights import DEFAULT_WEIGHTS
+from tracker.runtime import SearchPolicy, SiameseTracker
+
+POLICY = DistractorPolicy()
+END = np.array([200.0, 150.0])  # where the drawn catheter ends
+STEP = np.array([6.0, -4.0])  # px the heart moves everything per frame
+FAR = (390.0, 310.0)  # a tip far from the look-alike
+
+
+def _scene() -> np.ndarray:
+    """Smooth grey texture with a 5 px dark tube ending at END."""
+    rng = np.random.default_rng(3)
+    image = cv2.GaussianBlur(rng.normal(140.0, 30.0, (320, 400)).astype(np.float32), (0, 0), 4.0)
+    cv2.line(image, (60, 290), tuple(int(v) for v in END), 60.0, 5, cv2.LINE_AA)
+    return image
+
+
+def _frame(shift, seed: int) -> np.ndarray:
+    moved = cv2.warpAffine(_scene(), np.float32([[1, 0, shift[0]], [0, 1, shift[1]]]), (400, 320),
+                           borderMode=cv2.BORDER_REFLECT)
+    moved += np.random.default_rng(seed).normal(0.0, 3.0, moved.shape)
+    return np.clip(moved, 0, 255).astype(np.uint8)
+
+
+def _noise(seed: int) -> np.ndarray:
+    return np.random.default_rng(seed).integers(0, 256, (320, 400), dtype=np.uint8)
+
+
+def test_a_look_alike_is_followed_as_everything_moves():
+    followed = Distractors(_frame((0, 0), 0), [tuple(END)], POLICY)
+    for k in range(1, 9):
+        followed.carry(_frame(k * STEP, k), FAR)
+        assert len(followed) == 1
+        assert np.linalg.norm(np.asarray(followed.centers[0]) - (END + k * STEP)) < 1.0
+
+
+def test_a_weak_match_holds_the_position_and_too_many_forget_the_look_alike():
+    followed = Distractors(_frame((0, 0), 0), [tuple(END)], POLICY)
+    followed.carry(_noise(1), FAR)  # an injection's frame: nothing matches
+    assert followed.centers == [tuple(END)]
+    followed.carry(_frame(STEP, 2), FAR)  # the patch of the last good frame finds it again
+    assert np.linalg.norm(np.asarray(followed.centers[0]) - (END + STEP)) < 1.0
+    for seed in range(POLICY.max_misses - 1):
+        followed.carry(_noise(10 + seed), FAR)
+        assert len(followed) == 1
+    followed.carry(_noise(99), FAR)
+    assert len(followed) == 0
+
+
+def test_the_mask_covers_the_look_alikes_only():
+    followed = Distractors(_frame((0, 0), 0), [tuple(END), (60.0, 60.0)], POLICY)
+    x, y = np.meshgrid(np.arange(0.0, 400.0, 4.0), np.arange(0.0, 320.0, 4.0))
+    near = np.minimum(np.hypot(x - END[0], y - END[1]), np.hypot(x - 60.0, y - 60.0))
+    hidden = followed.mask(x, y)
+    assert np.array_equal(hidden, near < POLICY.mask_px) and hidden.any()
+
+
+def test_at_most_max_count_look_alikes_are_followed():
+    centers = [(100.0 + 30 * i, 100.0) for i in range(POLICY.max_count + 2)]
+    assert len(Distractors(_frame((0, 0), 0), centers, POLICY)) == POLICY.max_count
+
+
+def _track(case, policy):
+    visible = [i for i, seen in enumerate(case.visible) if seen]
+    tracker = SiameseTracker(num_threads=1, policy=policy)
+    tracker.init(case.frames[visible[0]], case.boxes[visible[0]])
+    errors, on_catheter = [], 0
+    for index in range(visible[0] + 1, len(case.frames)):
+        box, _ = tracker.update(case.frames[index])
+        if case.visible[index]:
+            errors.append(box.center_distance(case.boxes[index]))
+            on_catheter += np.hypot(*(np.asarray(box.center) - case.distractors[index])) < 8
+    return np.asarray(errors), on_catheter, tracker, visible[0]
+
+
+@pytest.mark.skipif(not DEFAULT_WEIGHTS.is_file(), reason="no shipped weights")
+def test_a_run_the_network_alone_loses_to_the_catheters_tip_is_kept():
+    # 9920 (held out from training): a contrast injection hides the tip in frames 1-4 and the
+    # re-detection takes the catheter's tip, 64 px away, which scores 0.81 at init
+    case = generate_case(9920, frames=90)
+    plain_errors, plain_on_catheter, _, _ = _track(case, SearchPolicy(distractors=None))
+    errors, on_catheter, tracker, start = _track(case, SearchPolicy())
+    assert (plain_errors > 5).mean() > 0.5 and plain_on_catheter >= 30
+    assert (errors > 5).mean() < 0.05 and on_catheter == 0
+    # the catheter's tip was one of the look-alikes found at init
+    first = SiameseTracker(num_threads=1)
+    first.init(case.frames[start], case.boxes[start])
+    assert min(np.hypot(*(np.asarray(c) - case.distractors[start])) for c in first.distractors.centers) < 4.0
+
+
+@pytest.mark.skipif(not DEFAULT_WEIGHTS.is_file(), reason="no shipped weights")
+def test_a_look_alike_on_the_tips_own_path_does_not_hide_the_tracked_tip():
+    # 9614 (held out): the tip moves onto a point that scored like a tip at init, 40 px away;
+    # the mask applies only while the tip is lost, so the tracked tip is not hidden there
+    case = generate_case(9614, frames=90)
+    visible = [i for i, seen in enumerate(case.visible) if seen]
+    tracker = SiameseTracker(num_threads=1)
+    tracker.init(case.frames[visible[0]], case.boxes[visible[0]])
+    errors, closest = [], np.inf
+    for index in range(visible[0] + 1, len(case.frames)):
+        box, _ = tracker.update(case.frames[index])
+        tip = np.asarray(case.boxes[index].center)
+        closest = min([closest] + [float(np.hypot(*(np.asarray(c) - tip))) for c in tracker.distractors.centers])
+        if case.visible[index]:
+            errors.append(box.center_distance(case.boxes[index]))
+    assert closest < POLICY.mask_px
+    assert (np.asarray(errors) > 5).mean() < 0.02
