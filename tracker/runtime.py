@@ -28,8 +28,8 @@ network serves several policies:
   network's peak there takes the track when it scores at least half as well;
 - known distractors: the network's other strong peaks over the re-detection region at
   ``init`` (the catheter's tip, a branching) are followed through the run by their
-  surroundings, and every search ignores them, so that a lost tip is not re-detected on
-  the catheter's tip (tracker/distractors.py);
+  surroundings, and the searches made while the tip is lost ignore them, so that a lost tip
+  is not re-detected on the catheter's tip (tracker/distractors.py);
 - ``forward_backward`` tracks between two confirmed frames in both directions and
   reports per frame both estimates, their disagreement and a blended box.
 """
@@ -88,7 +88,7 @@ class SearchPolicy:
     coil_near_px: float = 6.0  # and lie this close to where the walk ended
     distractors: DistractorPolicy | None = field(default_factory=DistractorPolicy)  # None: off.
     # The network's other strong peaks at init (the catheter's tip, ...) are followed through
-    # the run and ignored by every search (tracker/distractors.py)
+    # the run and ignored by the searches made while the tip is lost (tracker/distractors.py)
 
 
 @dataclass
