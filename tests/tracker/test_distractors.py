@@ -117,3 +117,23 @@ def test_a_look_alike_on_the_tips_own_path_does_not_hide_the_tracked_tip():
             errors.append(box.center_distance(case.boxes[index]))
     assert closest < POLICY.mask_px
     assert (np.asarray(errors) > 5).mean() < 0.02
+
+
+@pytest.mark.skipif(not DEFAULT_WEIGHTS.is_file(), reason="no shipped weights")
+def test_a_patch_is_not_taken_again_while_it_holds_the_tip():
+    # 9745 (held out): a look-alike 83 px away at init comes within 30 px of the tip. A patch
+    # taken there holds the tip and slides onto it, and the mask then hides the tip after a
+    # dark frame (8 % failed frames when every good match takes the patch again)
+    case = generate_case(9745, frames=90)
+    visible = [i for i, seen in enumerate(case.visible) if seen]
+    tracker = SiameseTracker(num_threads=1)
+    tracker.init(case.frames[visible[0]], case.boxes[visible[0]])
+    errors, closest = [], np.inf
+    for index in range(visible[0] + 1, len(case.frames)):
+        box, _ = tracker.update(case.frames[index])
+        tip = np.asarray(case.boxes[index].center)
+        closest = min([closest] + [float(np.hypot(*(np.asarray(c) - tip))) for c in tracker.distractors.centers])
+        if case.visible[index]:
+            errors.append(box.center_distance(case.boxes[index]))
+    assert closest < POLICY.min_separation_px
+    assert (np.asarray(errors) > 5).mean() < 0.02
