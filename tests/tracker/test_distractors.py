@@ -4,6 +4,8 @@ the tip's own path."""
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import cv2
 import numpy as np
 import pytest
@@ -72,17 +74,29 @@ def test_at_most_max_count_look_alikes_are_followed():
     assert len(Distractors(_frame((0, 0), 0), centers, POLICY)) == POLICY.max_count
 
 
-def _track(case, policy):
+class _Track(NamedTuple):
+    errors: np.ndarray  # centre error in the frames where the tip is visible
+    on_catheter: int  # visible frames whose box lies within 8 px of the catheter's tip
+    closest_px: float  # how near any followed distractor came to the tip
+    at_init: list  # the distractors found at init
+    tracker: SiameseTracker
+
+
+def _track(case, policy=None) -> _Track:
     visible = [i for i, seen in enumerate(case.visible) if seen]
     tracker = SiameseTracker(num_threads=1, policy=policy)
     tracker.init(case.frames[visible[0]], case.boxes[visible[0]])
-    errors, on_catheter = [], 0
+    at_init = list(tracker.distractors.centers) if tracker.distractors is not None else []
+    errors, on_catheter, closest = [], 0, np.inf
     for index in range(visible[0] + 1, len(case.frames)):
         box, _ = tracker.update(case.frames[index])
+        if tracker.distractors is not None:
+            tip = np.asarray(case.boxes[index].center)
+            closest = min([closest] + [float(np.hypot(*(np.asarray(c) - tip))) for c in tracker.distractors.centers])
         if case.visible[index]:
             errors.append(box.center_distance(case.boxes[index]))
             on_catheter += np.hypot(*(np.asarray(box.center) - case.distractors[index])) < 8
-    return np.asarray(errors), on_catheter, tracker, visible[0]
+    return _Track(np.asarray(errors), on_catheter, closest, at_init, tracker)
 
 
 @pytest.mark.skipif(not DEFAULT_WEIGHTS.is_file(), reason="no shipped weights")
@@ -90,33 +104,22 @@ def test_a_run_the_network_alone_loses_to_the_catheters_tip_is_kept():
     # 9920 (held out from training): a contrast injection hides the tip in frames 1-4 and the
     # re-detection takes the catheter's tip, 64 px away, which scores 0.81 at init
     case = generate_case(9920, frames=90)
-    plain_errors, plain_on_catheter, _, _ = _track(case, SearchPolicy(distractors=None))
-    errors, on_catheter, tracker, start = _track(case, SearchPolicy())
-    assert (plain_errors > 5).mean() > 0.5 and plain_on_catheter >= 30
-    assert (errors > 5).mean() < 0.05 and on_catheter == 0
+    plain = _track(case, SearchPolicy(distractors=None))
+    track = _track(case)
+    assert (plain.errors > 5).mean() > 0.5 and plain.on_catheter >= 30
+    assert (track.errors > 5).mean() < 0.05 and track.on_catheter == 0
     # the catheter's tip was one of the look-alikes found at init
-    first = SiameseTracker(num_threads=1)
-    first.init(case.frames[start], case.boxes[start])
-    assert min(np.hypot(*(np.asarray(c) - case.distractors[start])) for c in first.distractors.centers) < 4.0
+    start = case.visible.index(True)
+    assert min(np.hypot(*(np.asarray(c) - case.distractors[start])) for c in track.at_init) < 4.0
 
 
 @pytest.mark.skipif(not DEFAULT_WEIGHTS.is_file(), reason="no shipped weights")
 def test_a_look_alike_on_the_tips_own_path_does_not_hide_the_tracked_tip():
     # 9614 (held out): the tip moves onto a point that scored like a tip at init, 40 px away;
     # the mask applies only while the tip is lost, so the tracked tip is not hidden there
-    case = generate_case(9614, frames=90)
-    visible = [i for i, seen in enumerate(case.visible) if seen]
-    tracker = SiameseTracker(num_threads=1)
-    tracker.init(case.frames[visible[0]], case.boxes[visible[0]])
-    errors, closest = [], np.inf
-    for index in range(visible[0] + 1, len(case.frames)):
-        box, _ = tracker.update(case.frames[index])
-        tip = np.asarray(case.boxes[index].center)
-        closest = min([closest] + [float(np.hypot(*(np.asarray(c) - tip))) for c in tracker.distractors.centers])
-        if case.visible[index]:
-            errors.append(box.center_distance(case.boxes[index]))
-    assert closest < POLICY.mask_px
-    assert (np.asarray(errors) > 5).mean() < 0.02
+    track = _track(generate_case(9614, frames=90))
+    assert track.closest_px < POLICY.mask_px
+    assert (track.errors > 5).mean() < 0.02
 
 
 @pytest.mark.skipif(not DEFAULT_WEIGHTS.is_file(), reason="no shipped weights")
@@ -124,16 +127,6 @@ def test_a_patch_is_not_taken_again_while_it_holds_the_tip():
     # 9745 (held out): a look-alike 83 px away at init comes within 30 px of the tip. A patch
     # taken there holds the tip and slides onto it, and the mask then hides the tip after a
     # dark frame (8 % failed frames when every good match takes the patch again)
-    case = generate_case(9745, frames=90)
-    visible = [i for i, seen in enumerate(case.visible) if seen]
-    tracker = SiameseTracker(num_threads=1)
-    tracker.init(case.frames[visible[0]], case.boxes[visible[0]])
-    errors, closest = [], np.inf
-    for index in range(visible[0] + 1, len(case.frames)):
-        box, _ = tracker.update(case.frames[index])
-        tip = np.asarray(case.boxes[index].center)
-        closest = min([closest] + [float(np.hypot(*(np.asarray(c) - tip))) for c in tracker.distractors.centers])
-        if case.visible[index]:
-            errors.append(box.center_distance(case.boxes[index]))
-    assert closest < POLICY.min_separation_px
-    assert (np.asarray(errors) > 5).mean() < 0.02
+    track = _track(generate_case(9745, frames=90))
+    assert track.closest_px < POLICY.min_separation_px
+    assert (track.errors > 5).mean() < 0.02
