@@ -86,6 +86,10 @@ class Box:
         return (cx / image_width, cy / image_height, self.width / image_width, self.height / image_height)
 
     # --- geometry -----------------------------------------------------------------
+    def scaled(self, factor: float) -> "Box":
+        """The box in an image resized by ``factor`` (a pixel corner maps to itself times it)."""
+        return Box(self.x1 * factor, self.y1 * factor, self.x2 * factor, self.y2 * factor)
+
     def intersection(self, other: "Box") -> float:
         w = min(self.x2, other.x2) - max(self.x1, other.x1)
         h = min(self.y2, other.y2) - max(self.y1, other.y1)

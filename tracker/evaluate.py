@@ -163,6 +163,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--weights", default=None, help="weights file (default: the shipped weights)")
     parser.add_argument("--seeds", default="9000:9012", help="synthetic seeds, FIRST:LAST (exclusive) or a,b,c")
     parser.add_argument("--frames", type=int, default=90, help="frames per synthetic run")
+    parser.add_argument("--size", type=int, default=512, help="frame side of the synthetic runs, px (512 or 1024)")
     parser.add_argument("--fit-calibration", action="store_true", help="fit Platt scaling and store it in the weights file")
     parser.add_argument("--json", default=None, help="write the figures to this JSON file")
     parser.add_argument("--baseline", default=None,
@@ -173,11 +174,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--baseline-without-distractors", action="store_true",
                         help="track the baseline without following the look-alikes seen at init "
                              "(SearchPolicy(distractors=None)); may be given with --baseline-without-coil-walk")
+    parser.add_argument("--baseline-without-working-scale", action="store_true",
+                        help="track the baseline at the frames' native resolution instead of shrinking frames "
+                             "larger than 512 px (SearchPolicy(working_size=None)); may be given with the others")
     args = parser.parse_args(argv)
     from tracker.runtime import SearchPolicy, SiameseTracker
 
     tracker = SiameseTracker(weights=args.weights)
-    without = {"coil walk": args.baseline_without_coil_walk, "distractors": args.baseline_without_distractors}
+    without = {"coil walk": args.baseline_without_coil_walk, "distractors": args.baseline_without_distractors,
+               "working scale": args.baseline_without_working_scale}
     if args.baseline or any(without.values()):
         weights = args.weights if not args.baseline else None if args.baseline == "shipped" else args.baseline
         policy = SearchPolicy()
@@ -185,14 +190,17 @@ def main(argv: list[str] | None = None) -> int:
             policy.coil_walk = None
         if without["distractors"]:
             policy.distractors = None
+        if without["working scale"]:
+            policy.working_size = None
         baseline = SiameseTracker(weights=weights, policy=policy)
-        figures, before = evaluate_trackers([tracker, baseline], _seeds(args.seeds), args.frames)
+        figures, before = evaluate_trackers([tracker, baseline], _seeds(args.seeds), args.frames, args.size)
         left_out = [part for part, off in without.items() if off]
         name = baseline.model_version + (" without the " + " and the ".join(left_out) if left_out else "")
         figures["against_baseline"] = {"baseline": name,
                                        **paired_difference(before["per_case"], figures["per_case"])}
     else:
-        figures = evaluate(tracker, _seeds(args.seeds), args.frames)
+        figures = evaluate(tracker, _seeds(args.seeds), args.frames, args.size)
+    figures["frame_size_px"] = args.size
     if args.fit_calibration:
         calibration = fit_platt(figures["_scores"], [e <= 2.0 for e in figures["_errors"]])
         calibration["seeds"] = figures["seeds"]

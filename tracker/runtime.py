@@ -3,8 +3,11 @@
 Crop and post-processing are kept apart from the network (pysot's base_tracker), so one
 network serves several policies:
 
+- working scale: a frame larger than ``working_size`` (512 px) is shrunk to it first (a
+  1024 px run by half, cv2.INTER_AREA), because the network was trained on 512 px runs and
+  every length below is in 512 px units; boxes are answered in the frame's own pixels;
 - search region: a ``search_size`` crop (96 px, the training crop: the tip may be up to
-  ~40 px from the crop centre, and moves up to ~22 px a frame) at native resolution
+  ~40 px from the crop centre, and moves up to ~22 px a frame) of the working frame
   around the predicted position, cut as a plain pixel-aligned slice;
 - motion prior: a cosine (Hann) window over the response map, mixed in with
   ``window_influence``; an optional constant-velocity prediction of the crop centre;
@@ -89,6 +92,10 @@ class SearchPolicy:
     distractors: DistractorPolicy | None = field(default_factory=DistractorPolicy)  # None: off.
     # The network's other strong peaks at init (the catheter's tip, ...) are followed through
     # the run and ignored by the searches made while the tip is lost (tracker/distractors.py)
+    working_size: int | None = 512  # px; frames whose longer side exceeds it are shrunk to it
+    # before tracking (a 1024 px run by half), since the network, the lengths above, the walk's
+    # and the distractors' are all set for 512 px frames, where a tip is about 12 px. None:
+    # track at native resolution
 
 
 @dataclass
@@ -131,6 +138,7 @@ class SiameseTracker(Tracker):
         self.lost = False
         self.frames_lost = 0
         self.last_score = 0.0
+        self.scale = 1.0  # frame px per working px (set at init)
 
     @property
     def search_size(self) -> int:
@@ -144,6 +152,30 @@ class SiameseTracker(Tracker):
     @torch.inference_mode()
     def init(self, frame: np.ndarray, box: Box) -> None:
         frame = _check_frame(frame)
+        longer = max(frame.shape)
+        working = self.policy.working_size
+        self.scale = longer / working if working and longer > working else 1.0
+        self._init(self._working(frame), box.scaled(1.0 / self.scale))
+
+    @torch.inference_mode()
+    def update(self, frame: np.ndarray) -> tuple[Box, float]:
+        if self._template_features is None:
+            raise RuntimeError("init() must be called before update()")
+        frame = _check_frame(frame)
+        box, confidence = self._update(self._working(frame))
+        return _clip_box(box.scaled(self.scale), frame.shape), confidence
+
+    def _working(self, frame: np.ndarray) -> np.ndarray:
+        """The frame at the working scale (``SearchPolicy.working_size``). The tracker's state
+        (centres, distractors, the coil) is in working-frame coordinates: a frame coordinate
+        divided by ``scale``."""
+        if self.scale == 1.0:
+            return frame
+        height, width = frame.shape
+        size = (max(1, round(width / self.scale)), max(1, round(height / self.scale)))
+        return cv2.resize(frame, size, interpolation=cv2.INTER_AREA)
+
+    def _init(self, frame: np.ndarray, box: Box) -> None:
         size = self.config.model.template_size
         crop = warp_crop(frame, crop_transform(box.center, size), size)
         self._template_features = self.network.template(self._tensor(crop))
@@ -162,11 +194,7 @@ class SiameseTracker(Tracker):
         if self.policy.distractors is not None:
             self.distractors = Distractors(frame, self._look_alikes(frame, box.center), self.policy.distractors)
 
-    @torch.inference_mode()
-    def update(self, frame: np.ndarray) -> tuple[Box, float]:
-        if self._template_features is None:
-            raise RuntimeError("init() must be called before update()")
-        frame = _check_frame(frame)
+    def _update(self, frame: np.ndarray) -> tuple[Box, float]:
         policy = self.policy
         previous_frame, self._previous_frame = self._previous_frame, frame
         carried = bool(self.frames_lost and policy.context_size)

@@ -103,3 +103,18 @@ def test_the_command_measures_the_distractors_against_the_same_weights_without_t
     against = json.loads(out.read_text())["against_baseline"]
     assert against["baseline"].endswith(" without the distractors") and against["runs"] == 1
     assert against["failure_rate"]["change"] < -0.5 and against["failure_rate"]["runs_better"] == 1
+
+
+def test_the_command_measures_the_working_scale_on_1024_px_runs(tmp_path):
+    import json
+
+    from tracker.evaluate import main
+
+    out = tmp_path / "figures.json"
+    # 9700 at 1024 px: lost at native resolution, tracked at 512 (test_runtime.py)
+    assert main(["--seeds", "9700", "--size", "1024", "--baseline-without-working-scale", "--json", str(out)]) == 0
+    figures = json.loads(out.read_text())
+    assert figures["frame_size_px"] == 1024
+    against = figures["against_baseline"]
+    assert against["baseline"].endswith(" without the working scale") and against["runs"] == 1
+    assert against["failure_rate"]["change"] < -0.3 and against["failure_rate"]["runs_better"] == 1

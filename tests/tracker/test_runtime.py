@@ -48,6 +48,7 @@ def _errors(tracker, frames, boxes, visible):
 
 def test_shipped_weights_follow_a_synthetic_run_and_untrained_ones_do_not(case, tracker, tmp_path):
     errors, confidences = _errors(tracker, case.frames, case.boxes, list(case.visible))
+    assert tracker.scale == 1.0  # a 512 px run is tracked as it is
     assert errors.size >= 10
     assert errors.mean() < 3.0 and (errors > 5).mean() < 0.1
     assert ((confidences >= 0) & (confidences <= 1)).all()
@@ -163,3 +164,19 @@ def test_release_ships_the_run_that_loses_the_tip_least(tmp_path):
     assert [c["run"] for c in candidates] == [str(untrained), str(shipped)]
     assert candidates[1]["failure_rate"] < candidates[0]["failure_rate"]
     assert candidates[0]["lost_runs"] >= 1
+
+
+def test_a_1024_px_run_is_tracked_at_the_working_scale_and_answered_in_its_own_pixels():
+    """The network and the search's lengths are set for 512 px frames (a tip moves up to ~22 px
+    a frame there). A 1024 px run, where everything is twice as large and twice as fast, is
+    shrunk to 512 px before tracking; at native resolution the same run is lost."""
+    case = generate_case(9700, frames=90, size=1024)
+    visible = list(case.visible)
+    shrunk = SiameseTracker(num_threads=1)
+    errors, _ = _errors(shrunk, case.frames, case.boxes, visible)
+    assert shrunk.scale == 2.0
+    assert errors.size >= 60 and errors.mean() < 4.0 and (errors > 5).mean() < 0.05
+    native = SiameseTracker(num_threads=1, policy=SearchPolicy(working_size=None))
+    native_errors, _ = _errors(native, case.frames, case.boxes, visible)
+    assert native.scale == 1.0
+    assert (native_errors > 5).mean() > 0.3
