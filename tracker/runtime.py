@@ -14,6 +14,10 @@ network serves several policies:
 - sub-pixel position: the score-weighted mean of the regressed centres of the peak cell
   and its eight neighbours; the box size stays the init box's (a 12 px tip's size is
   better known from the annotation than from a regression on one frame);
+- the reader's convention (off by default, ``box_offset_max_px``): readers centre a box on
+  the tip or a few px proximal of it, and the network follows about half of such a shift in
+  the template; the rest, the offset of the confirmed box from the network's own peak on the
+  init frame, can be added to every answer;
 - confidence: the peak's score mapped through a Platt calibration fitted on held-out
   synthetic runs, P(centre error <= 2 px), stored with the weights;
 - target loss: a peak score under ``lost_score``, or a jump beyond what the heart moves a
@@ -92,6 +96,12 @@ class SearchPolicy:
     distractors: DistractorPolicy | None = field(default_factory=DistractorPolicy)  # None: off.
     # The network's other strong peaks at init (the catheter's tip, ...) are followed through
     # the run and ignored by the searches made while the tip is lost (tracker/distractors.py)
+    box_offset_max_px: float | None = None  # px; None: answer the network's peak. A number: the
+    # reader's convention, where the confirmed box sits relative to the network's own peak on the
+    # init frame (readers centre a box on the tip, or a few px proximal of it), is added to every
+    # answer when it is within this many working px. Off: on 512 px synthetic runs, whose readers'
+    # convention the network learnt, it made 30 of 48 runs slightly worse and 15 better
+    box_offset_min_px: float = 1.0  # frame px; a smaller offset is the network's own scatter
     working_size: int | None = 512  # px; frames whose longer side exceeds it are shrunk to it
     # before tracking (a 1024 px run by half), since the network, the lengths above, the walk's
     # and the distractors' are all set for 512 px frames, where a tip is about 12 px. None:
@@ -139,6 +149,7 @@ class SiameseTracker(Tracker):
         self.frames_lost = 0
         self.last_score = 0.0
         self.scale = 1.0  # frame px per working px (set at init)
+        self.box_offset = (0.0, 0.0)  # working px added to each answer (set at init)
 
     @property
     def search_size(self) -> int:
@@ -163,6 +174,7 @@ class SiameseTracker(Tracker):
             raise RuntimeError("init() must be called before update()")
         frame = _check_frame(frame)
         box, confidence = self._update(self._working(frame))
+        box = Box.from_center(box.center[0] + self.box_offset[0], box.center[1] + self.box_offset[1], box.width, box.height)
         return _clip_box(box.scaled(self.scale), frame.shape), confidence
 
     def _working(self, frame: np.ndarray) -> np.ndarray:
@@ -193,6 +205,15 @@ class SiameseTracker(Tracker):
         self.distractors: Distractors | None = None
         if self.policy.distractors is not None:
             self.distractors = Distractors(frame, self._look_alikes(frame, box.center), self.policy.distractors)
+        self.box_offset = (0.0, 0.0)
+        if self.policy.box_offset_max_px:
+            peak = self._search(frame, box.center, self.search_size, self.policy.window_influence)
+            offset = (box.center[0] - peak.center[0], box.center[1] - peak.center[1])
+            if self.policy.box_offset_min_px <= math.hypot(*offset) * self.scale and \
+                    math.hypot(*offset) <= self.policy.box_offset_max_px:
+                # the state keeps the network's convention
+                self.box_offset = offset
+                self.center = self.previous_center = self.confident_center = peak.center
 
     def _update(self, frame: np.ndarray) -> tuple[Box, float]:
         policy = self.policy

@@ -60,6 +60,20 @@ def test_shipped_weights_follow_a_synthetic_run_and_untrained_ones_do_not(case, 
     assert untrained_errors.mean() > 3.0
 
 
+def test_the_answers_can_keep_where_the_reader_put_the_box_on_the_tip(case, tracker):
+    """A reader who centres boxes 3 px to the right of where the training boxes sat on the tip:
+    asked to, the tracker measures on the init frame the part of it the network does not follow
+    (the network answers "a tip" more than "this template") and keeps it in every answer."""
+    shifted = [Box(b.x1 + 3.0, b.y1, b.x2 + 3.0, b.y2) for b in case.boxes]
+    visible = list(case.visible)
+    keeping = SiameseTracker(num_threads=1, policy=SearchPolicy(box_offset_max_px=4.0))
+    kept, _ = _errors(keeping, case.frames, shifted, visible)
+    assert 1.0 < keeping.box_offset[0] < 3.5 and abs(keeping.box_offset[1]) < 1.0
+    ignored, _ = _errors(tracker, case.frames, shifted, visible)  # the default: off
+    assert tracker.box_offset == (0.0, 0.0)
+    assert np.median(kept) < 0.8 and np.median(ignored) > 1.2
+
+
 def test_loss_is_detected_and_the_tip_found_again_after_a_jump(case, tracker):
     visible = [i for i, v in enumerate(case.visible) if v]
     start = visible[0]
