@@ -174,7 +174,8 @@ class SiameseTracker(Tracker):
             raise RuntimeError("init() must be called before update()")
         frame = _check_frame(frame)
         box, confidence = self._update(self._working(frame))
-        box = Box.from_center(box.center[0] + self.box_offset[0], box.center[1] + self.box_offset[1], box.width, box.height)
+        (cx, cy), (dx, dy) = box.center, self.box_offset
+        box = Box.from_center(cx + dx, cy + dy, box.width, box.height)
         return _clip_box(box.scaled(self.scale), frame.shape), confidence
 
     def _working(self, frame: np.ndarray) -> np.ndarray:
@@ -209,10 +210,9 @@ class SiameseTracker(Tracker):
         if self.policy.box_offset_max_px:
             peak = self._search(frame, box.center, self.search_size, self.policy.window_influence)
             offset = (box.center[0] - peak.center[0], box.center[1] - peak.center[1])
-            if self.policy.box_offset_min_px <= math.hypot(*offset) * self.scale and \
-                    math.hypot(*offset) <= self.policy.box_offset_max_px:
-                # the state keeps the network's convention
-                self.box_offset = offset
+            distance = math.hypot(*offset)  # working px
+            if self.policy.box_offset_min_px <= distance * self.scale and distance <= self.policy.box_offset_max_px:
+                self.box_offset = offset  # the state keeps the network's convention
                 self.center = self.previous_center = self.confident_center = peak.center
 
     def _update(self, frame: np.ndarray) -> tuple[Box, float]:
