@@ -51,7 +51,7 @@ import numpy as np
 import torch
 
 from annotations.boxes import Box
-from tracker.base import Tracker
+from tracker.base import Tracker, clip_center, shrink, working_scale
 from tracker.baselines.ncc import TemplateMatcher
 from tracker.coil import CoilImage, CoilShape, CoilWalkPolicy, distal_end, follow, measure
 from tracker.distractors import DistractorPolicy, Distractors
@@ -163,32 +163,22 @@ class SiameseTracker(Tracker):
     @torch.inference_mode()
     def init(self, frame: np.ndarray, box: Box) -> None:
         frame = _check_frame(frame)
-        longer = max(frame.shape)
-        working = self.policy.working_size
-        self.scale = longer / working if working and longer > working else 1.0
-        self._init(self._working(frame), box.scaled(1.0 / self.scale))
+        self.scale = working_scale(frame.shape, self.policy.working_size)
+        self._init(shrink(frame, self.scale), box.scaled(1.0 / self.scale))
 
     @torch.inference_mode()
     def update(self, frame: np.ndarray) -> tuple[Box, float]:
         if self._template_features is None:
             raise RuntimeError("init() must be called before update()")
         frame = _check_frame(frame)
-        box, confidence = self._update(self._working(frame))
+        box, confidence = self._update(shrink(frame, self.scale))
         (cx, cy), (dx, dy) = box.center, self.box_offset
         box = Box.from_center(cx + dx, cy + dy, box.width, box.height)
-        return _clip_box(box.scaled(self.scale), frame.shape), confidence
-
-    def _working(self, frame: np.ndarray) -> np.ndarray:
-        """The frame at the working scale (``SearchPolicy.working_size``). The tracker's state
-        (centres, distractors, the coil) is in working-frame coordinates: a frame coordinate
-        divided by ``scale``."""
-        if self.scale == 1.0:
-            return frame
-        height, width = frame.shape
-        size = (max(1, round(width / self.scale)), max(1, round(height / self.scale)))
-        return cv2.resize(frame, size, interpolation=cv2.INTER_AREA)
+        return clip_center(box.scaled(self.scale), frame.shape), confidence
 
     def _init(self, frame: np.ndarray, box: Box) -> None:
+        """``init`` on the working frame (``shrink``): the state (centres, distractors, the
+        coil) is in working px, a frame coordinate divided by ``scale``."""
         size = self.config.model.template_size
         crop = warp_crop(frame, crop_transform(box.center, size), size)
         self._template_features = self.network.template(self._tensor(crop))
@@ -242,7 +232,7 @@ class SiameseTracker(Tracker):
         self.lost = True
         self.last_score = min(peak.score, policy.lost_score)
         box = Box.from_center(*self.confident_center, *self.box_size)
-        return _clip_box(box, frame.shape), self.calibrate(self.last_score)
+        return clip_center(box, frame.shape), self.calibrate(self.last_score)
 
     def _follow_context(self, previous_frame: np.ndarray, frame: np.ndarray) -> None:
         """Move the held position as its surroundings moved since the previous frame."""
@@ -272,7 +262,7 @@ class SiameseTracker(Tracker):
         self.confident_center = peak.center
         self.last_score = peak.score
         box = Box.from_center(peak.center[0], peak.center[1], *self.box_size)
-        return _clip_box(box, frame.shape), self.calibrate(peak.score)
+        return clip_center(box, frame.shape), self.calibrate(peak.score)
 
     def _to_coil_end(self, peak: "_Peak", frame: np.ndarray) -> "_Peak":
         """The network's peak at the coil's distal end instead of ``peak`` when ``peak`` lies
@@ -416,11 +406,3 @@ def _check_frame(frame: np.ndarray) -> np.ndarray:
     if frame.dtype != np.uint8:
         raise ValueError(f"expected a uint8 frame, got {frame.dtype}")
     return frame
-
-
-def _clip_box(box: Box, shape: tuple[int, int]) -> Box:
-    """Keep the box's centre inside the frame (the size is kept)."""
-    height, width = shape
-    cx = min(max(box.center[0], 0.0), float(width))
-    cy = min(max(box.center[1], 0.0), float(height))
-    return Box.from_center(cx, cy, box.width, box.height)

@@ -12,6 +12,7 @@ from tracker.baselines.filtered import (
     coordinated_turn_jacobian,
 )
 from tracker.baselines.ncc import NCCTracker, TemplateMatcher
+from tracker.base import AtWorkingScale
 from tracker.builder import TRACKER_NAMES, build_tracker
 from tracking_sequences import blob_sequence, center_errors, track
 
@@ -159,3 +160,17 @@ def test_unknown_tracker_name_is_bad_input():
 
     with pytest.raises(BadInputError, match="unknown tracker"):
         build_tracker("nope")
+
+
+def test_a_baseline_sees_a_1024_px_run_at_the_working_scale_and_answers_in_its_pixels():
+    # 40 px a frame at 1024 px is 20 px at 512: beyond NCC's 32 px search radius natively, within it shrunk
+    frames, truth = blob_sequence(frames=10, size=1024, start=(200.0, 500.0), step=(40.0, 0.0))
+    built = build_tracker("ncc")
+    assert isinstance(built, AtWorkingScale) and built.model_version == "ncc"
+    shrunk = center_errors(track(built, frames, truth[0])[0], truth[1:])
+    assert built.scale == 2.0 and shrunk.max() < 3.0
+    native = center_errors(track(NCCTracker(), frames, truth[0])[0], truth[1:])
+    assert native.max() > 20.0
+    small, small_truth = blob_sequence(frames=5)
+    track(built, small, small_truth[0])
+    assert built.scale == 1.0  # 128 px: as it is
