@@ -5,7 +5,9 @@ network serves several policies:
 
 - working scale: a frame larger than ``working_size`` (512 px) is shrunk to it first (a
   1024 px run by half, cv2.INTER_AREA), because the network was trained on 512 px runs and
-  every length below is in 512 px units; boxes are answered in the frame's own pixels;
+  every length below is in 512 px units; boxes are answered in the frame's own pixels, each
+  refined in a small crop of the native frame (``refine_size``) with a template cut from the
+  native init frame, since the shrunk frame holds half the pixels;
 - search region: a ``search_size`` crop (96 px, the training crop: the tip may be up to
   ~40 px from the crop centre, and moves up to ~22 px a frame) of the working frame
   around the predicted position, cut as a plain pixel-aligned slice;
@@ -106,6 +108,12 @@ class SearchPolicy:
     # before tracking (a 1024 px run by half), since the network, the lengths above, the walk's
     # and the distractors' are all set for 512 px frames, where a tip is about 12 px. None:
     # track at native resolution
+    refine_size: int | None = 64  # px; on a shrunk frame, the answer is refined in a crop this
+    # large of the native frame (a template cut from the native init frame; None: not refined)
+    # and moved to the peak there when it lies within refine_near_px and scores refine_min_score:
+    # tracking holds at the working scale, precision comes from the native pixels
+    refine_near_px: float = 6.0  # frame px
+    refine_min_score: float = 0.5
 
 
 @dataclass
@@ -150,6 +158,8 @@ class SiameseTracker(Tracker):
         self.last_score = 0.0
         self.scale = 1.0  # frame px per working px (set at init)
         self.box_offset = (0.0, 0.0)  # working px added to each answer (set at init)
+        self._native_template: torch.Tensor | None = None  # for the refinement of shrunk frames
+        self.refined = 0  # answers moved by the refinement in this run
 
     @property
     def search_size(self) -> int:
@@ -165,6 +175,10 @@ class SiameseTracker(Tracker):
         frame = _check_frame(frame)
         self.scale = working_scale(frame.shape, self.policy.working_size)
         self._init(shrink(frame, self.scale), box.scaled(1.0 / self.scale))
+        self._native_template, self.refined = None, 0
+        if self.scale != 1.0 and self.policy.refine_size:
+            size = self.config.model.template_size
+            self._native_template = self.network.template(self._tensor(warp_crop(frame, crop_transform(box.center, size), size)))
 
     @torch.inference_mode()
     def update(self, frame: np.ndarray) -> tuple[Box, float]:
@@ -172,9 +186,24 @@ class SiameseTracker(Tracker):
             raise RuntimeError("init() must be called before update()")
         frame = _check_frame(frame)
         box, confidence = self._update(shrink(frame, self.scale))
+        box = box.scaled(self.scale)
+        if self._native_template is not None and not self.lost:
+            box = self._refine(frame, box)
         (cx, cy), (dx, dy) = box.center, self.box_offset
-        box = Box.from_center(cx + dx, cy + dy, box.width, box.height)
-        return clip_center(box.scaled(self.scale), frame.shape), confidence
+        box = Box.from_center(cx + dx * self.scale, cy + dy * self.scale, box.width, box.height)
+        return clip_center(box, frame.shape), confidence
+
+    def _refine(self, frame: np.ndarray, box: Box) -> Box:
+        """``box`` (frame px) moved to the network's peak in a ``refine_size`` crop of the
+        native frame around it, matched with a template cut from the native init frame, when
+        that peak is strong and near: the working frame holds half the pixels of a 1024 px one."""
+        policy = self.policy
+        peak = self._search(frame, box.center, policy.refine_size, policy.window_influence, self._native_template)
+        near = math.hypot(peak.center[0] - box.center[0], peak.center[1] - box.center[1]) <= policy.refine_near_px
+        if near and peak.score >= policy.refine_min_score:
+            self.refined += 1
+            return Box.from_center(*peak.center, box.width, box.height)
+        return box
 
     def _init(self, frame: np.ndarray, box: Box) -> None:
         """``init`` on the working frame (``shrink``): the state (centres, distractors, the
@@ -300,7 +329,8 @@ class SiameseTracker(Tracker):
             self._windows[grid] = np.outer(hann, hann).astype(np.float32)
         return self._windows[grid]
 
-    def _cells(self, frame: np.ndarray, center: tuple[float, float], size: int) -> dict[str, np.ndarray]:
+    def _cells(self, frame: np.ndarray, center: tuple[float, float], size: int,
+               template: torch.Tensor | None = None) -> dict[str, np.ndarray]:
         """The network's maps over a ``size`` crop around ``center``; "cx" and "cy" in frame
         coordinates."""
         height, width = frame.shape
@@ -308,14 +338,16 @@ class SiameseTracker(Tracker):
         crop_center = (float(round(center[0])), float(round(center[1])))
         matrix = crop_transform(crop_center, size)
         crop = warp_crop(frame, matrix, size)
-        outputs = self.network.track(self._template_features, self._tensor(crop))
+        template = self._template_features if template is None else template
+        outputs = self.network.track(template, self._tensor(crop))
         cells = {key: value[0].float().cpu().numpy() for key, value in decode(outputs, self.stride).items()}
         cells["cx"] = cells["cx"] - matrix[0, 2]
         cells["cy"] = cells["cy"] - matrix[1, 2]
         return cells
 
-    def _search(self, frame: np.ndarray, center: tuple[float, float], size: int, window_influence: float) -> _Peak:
-        cells = self._cells(frame, center, size)
+    def _search(self, frame: np.ndarray, center: tuple[float, float], size: int, window_influence: float,
+                template: torch.Tensor | None = None) -> _Peak:
+        cells = self._cells(frame, center, size, template)
         score = cells["score"]
         if self.frames_lost and self.distractors is not None and len(self.distractors):  # searching for a lost tip
             score = np.where(self.distractors.mask(cells["cx"], cells["cy"]), 0.0, score).astype(np.float32)

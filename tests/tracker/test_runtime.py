@@ -183,13 +183,18 @@ def test_release_ships_the_run_that_loses_the_tip_least(tmp_path):
 def test_a_1024_px_run_is_tracked_at_the_working_scale_and_answered_in_its_own_pixels():
     """The network and the search's lengths are set for 512 px frames (a tip moves up to ~22 px
     a frame there). A 1024 px run, where everything is twice as large and twice as fast, is
-    shrunk to 512 px before tracking; at native resolution the same run is lost."""
+    shrunk to 512 px before tracking, and each answer refined in the native pixels; at native
+    resolution the same run is lost."""
     case = generate_case(9700, frames=90, size=1024)
     visible = list(case.visible)
     shrunk = SiameseTracker(num_threads=1)
     errors, _ = _errors(shrunk, case.frames, case.boxes, visible)
-    assert shrunk.scale == 2.0
+    assert shrunk.scale == 2.0 and shrunk.refined > 0.5 * errors.size
     assert errors.size >= 60 and errors.mean() < 4.0 and (errors > 5).mean() < 0.05
+    assert np.median(errors) < 1.0  # refined in the native pixels
+    unrefined = SiameseTracker(num_threads=1, policy=SearchPolicy(refine_size=None))
+    unrefined_errors, _ = _errors(unrefined, case.frames, case.boxes, visible)
+    assert unrefined.refined == 0 and np.median(unrefined_errors) > 1.5  # half the pixels
     native = SiameseTracker(num_threads=1, policy=SearchPolicy(working_size=None))
     native_errors, _ = _errors(native, case.frames, case.boxes, visible)
     assert native.scale == 1.0
