@@ -53,7 +53,7 @@ import numpy as np
 import torch
 
 from annotations.boxes import Box
-from tracker.base import Tracker, clip_center, shrink, working_scale
+from tracker.base import WORKING_SIZE, Tracker, clip_center, shrink, working_scale
 from tracker.baselines.ncc import TemplateMatcher
 from tracker.coil import CoilImage, CoilShape, CoilWalkPolicy, distal_end, follow, measure
 from tracker.distractors import DistractorPolicy, Distractors
@@ -104,7 +104,7 @@ class SearchPolicy:
     # answer when it is within this many working px. Off: on 512 px synthetic runs, whose readers'
     # convention the network learnt, it made 30 of 48 runs slightly worse and 15 better
     box_offset_min_px: float = 1.0  # frame px; a smaller offset is the network's own scatter
-    working_size: int | None = 512  # px; frames whose longer side exceeds it are shrunk to it
+    working_size: int | None = WORKING_SIZE  # 512 px; frames whose longer side exceeds it are shrunk to it
     # before tracking (a 1024 px run by half), since the network, the lengths above, the walk's
     # and the distractors' are all set for 512 px frames, where a tip is about 12 px. None:
     # track at native resolution
@@ -177,8 +177,7 @@ class SiameseTracker(Tracker):
         self._init(shrink(frame, self.scale), box.scaled(1.0 / self.scale))
         self._native_template, self.refined = None, 0
         if self.scale != 1.0 and self.policy.refine_size:
-            size = self.config.model.template_size
-            self._native_template = self.network.template(self._tensor(warp_crop(frame, crop_transform(box.center, size), size)))
+            self._native_template = self._template(frame, box.center)
 
     @torch.inference_mode()
     def update(self, frame: np.ndarray) -> tuple[Box, float]:
@@ -208,9 +207,7 @@ class SiameseTracker(Tracker):
     def _init(self, frame: np.ndarray, box: Box) -> None:
         """``init`` on the working frame (``shrink``): the state (centres, distractors, the
         coil) is in working px, a frame coordinate divided by ``scale``."""
-        size = self.config.model.template_size
-        crop = warp_crop(frame, crop_transform(box.center, size), size)
-        self._template_features = self.network.template(self._tensor(crop))
+        self._template_features = self._template(frame, box.center)
         self.box_size = (box.width, box.height)
         self.center = box.center
         self.previous_center = box.center
@@ -319,6 +316,11 @@ class SiameseTracker(Tracker):
         logit = math.log(max(score, 1e-6) / max(1.0 - score, 1e-6))
         z = self.calibration["a"] * logit + self.calibration["b"]
         return float(1.0 / (1.0 + math.exp(-max(min(z, 50.0), -50.0))))
+
+    def _template(self, frame: np.ndarray, center: tuple[float, float]) -> torch.Tensor:
+        """The network's template features of the ``template_size`` crop around ``center``."""
+        size = self.config.model.template_size
+        return self.network.template(self._tensor(warp_crop(frame, crop_transform(center, size), size)))
 
     def _tensor(self, crop: np.ndarray) -> torch.Tensor:
         return normalise_crop(torch.from_numpy(crop).to(self.device)[None, None])

@@ -63,14 +63,19 @@ def test_paired_difference_uses_only_shared_runs_and_refuses_none():
         paired_difference(one, [{"seed": 7, "mean_center_error_px": 1.0, "failure_rate": 0.0}])
 
 
-def test_the_command_compares_with_a_baseline_on_the_same_runs(tmp_path):
+def _run(tmp_path, *args: str) -> dict:
+    """``python -m tracker.evaluate ARGS --json OUT``: exit 0, and the figures it wrote."""
     import json
 
     from tracker.evaluate import main
 
     out = tmp_path / "figures.json"
-    assert main(["--seeds", "9000,9001", "--frames", "12", "--baseline", "shipped", "--json", str(out)]) == 0
-    figures = json.loads(out.read_text())
+    assert main([*args, "--json", str(out)]) == 0
+    return json.loads(out.read_text())
+
+
+def test_the_command_compares_with_a_baseline_on_the_same_runs(tmp_path):
+    figures = _run(tmp_path, "--seeds", "9000,9001", "--frames", "12", "--baseline", "shipped")
     assert figures["seeds"] == [9000, 9001] and len(figures["per_case"]) == 2
     low, high = figures["mean_center_error_px_ci95"]
     assert low <= figures["mean_center_error_px"] <= high
@@ -80,40 +85,22 @@ def test_the_command_compares_with_a_baseline_on_the_same_runs(tmp_path):
 
 
 def test_the_command_measures_the_coil_walk_against_the_same_weights_without_it(tmp_path):
-    import json
-
-    from tracker.evaluate import main
-
-    out = tmp_path / "figures.json"
     # 9617: a held-out run that the network alone loses to the coil's proximal end (test_coil.py)
-    assert main(["--seeds", "9617", "--baseline-without-coil-walk", "--json", str(out)]) == 0
-    against = json.loads(out.read_text())["against_baseline"]
+    against = _run(tmp_path, "--seeds", "9617", "--baseline-without-coil-walk")["against_baseline"]
     assert against["baseline"].endswith(" without the coil walk") and against["runs"] == 1
     assert against["failure_rate"]["change"] < -0.1 and against["failure_rate"]["runs_better"] == 1
 
 
 def test_the_command_measures_the_distractors_against_the_same_weights_without_them(tmp_path):
-    import json
-
-    from tracker.evaluate import main
-
-    out = tmp_path / "figures.json"
     # 9920: a held-out run that the tracker without them loses to the catheter's tip (test_distractors.py)
-    assert main(["--seeds", "9920", "--baseline-without-distractors", "--json", str(out)]) == 0
-    against = json.loads(out.read_text())["against_baseline"]
+    against = _run(tmp_path, "--seeds", "9920", "--baseline-without-distractors")["against_baseline"]
     assert against["baseline"].endswith(" without the distractors") and against["runs"] == 1
     assert against["failure_rate"]["change"] < -0.5 and against["failure_rate"]["runs_better"] == 1
 
 
 def test_the_command_measures_the_working_scale_on_1024_px_runs(tmp_path):
-    import json
-
-    from tracker.evaluate import main
-
-    out = tmp_path / "figures.json"
     # 9700 at 1024 px: lost at native resolution, tracked at 512 (test_runtime.py)
-    assert main(["--seeds", "9700", "--size", "1024", "--baseline-without-working-scale", "--json", str(out)]) == 0
-    figures = json.loads(out.read_text())
+    figures = _run(tmp_path, "--seeds", "9700", "--size", "1024", "--baseline-without-working-scale")
     assert figures["frame_size_px"] == 1024
     against = figures["against_baseline"]
     assert against["baseline"].endswith(" without the working scale") and against["runs"] == 1
