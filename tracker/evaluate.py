@@ -177,12 +177,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--baseline-without-working-scale", action="store_true",
                         help="track the baseline at the frames' native resolution instead of shrinking frames "
                              "larger than 512 px (SearchPolicy(working_size=None)); may be given with the others")
+    parser.add_argument("--baseline-without-motion-context", action="store_true",
+                        help="track the baseline with the constant-velocity prediction alone as its motion prior, "
+                             "without the surroundings' motion (SearchPolicy(motion_context_size=None)); "
+                             "may be given with the others")
     args = parser.parse_args(argv)
     from tracker.runtime import SearchPolicy, SiameseTracker
 
     tracker = SiameseTracker(weights=args.weights)
     without = {"coil walk": args.baseline_without_coil_walk, "distractors": args.baseline_without_distractors,
-               "working scale": args.baseline_without_working_scale}
+               "working scale": args.baseline_without_working_scale,
+               "motion context": args.baseline_without_motion_context}
     if args.baseline or any(without.values()):
         weights = args.weights if not args.baseline else None if args.baseline == "shipped" else args.baseline
         policy = SearchPolicy()
@@ -192,6 +197,8 @@ def main(argv: list[str] | None = None) -> int:
             policy.distractors = None
         if without["working scale"]:
             policy.working_size = None
+        if without["motion context"]:
+            policy.motion_context_size = None
         baseline = SiameseTracker(weights=weights, policy=policy)
         figures, before = evaluate_trackers([tracker, baseline], _seeds(args.seeds), args.frames, args.size)
         left_out = [part for part, off in without.items() if off]

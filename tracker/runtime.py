@@ -12,7 +12,10 @@ network serves several policies:
   ~40 px from the crop centre, and moves up to ~22 px a frame) of the working frame
   around the predicted position, cut as a plain pixel-aligned slice;
 - motion prior: a cosine (Hann) window over the response map, mixed in with
-  ``window_influence``; an optional constant-velocity prediction of the crop centre;
+  ``window_influence``, centred where the surroundings of the last position moved to
+  (``motion_context_size``, 64 px matched by normalised cross-correlation: the heart moves the
+  wire, the vessels and the tip together), or, where they give no match, on a
+  constant-velocity prediction;
 - sub-pixel position: the score-weighted mean of the regressed centres of the peak cell
   and its eight neighbours; the box size stays the init box's (a 12 px tip's size is
   better known from the annotation than from a regression on one frame);
@@ -86,6 +89,11 @@ class SearchPolicy:
     # within 1.7 px on average on 24 synthetic runs (half the last step, the velocity prior: 6.4
     # px), but carrying the held position did not lower the failures on 48 fresh runs (3.8 % ->
     # 4.8 % on seeds 9700-9747), so it is off
+    motion_context_size: int | None = 64  # px; while the tip is tracked, the crop (and the motion
+    # window) is centred where the surroundings of its last position moved to (normalised
+    # cross-correlation within context_reach), not on the constant-velocity prediction: the heart
+    # moves the wire, the vessels and the tip together, by up to ~30 px in one frame, and a window
+    # centred behind a fast tip hands the track to a look-alike beside it. None: velocity only
     context_reach: int = 32  # px the surroundings may move in one frame
     context_min_score: float = 0.5  # a weaker match of the surroundings leaves the position held
     coil_walk: CoilWalkPolicy | None = field(default_factory=CoilWalkPolicy)  # None: off. After
@@ -240,6 +248,9 @@ class SiameseTracker(Tracker):
         velocity = (self.center[0] - self.previous_center[0], self.center[1] - self.previous_center[1])
         gain = policy.velocity_gain if not self.frames_lost else 0.0
         predicted = (self.center[0] + gain * velocity[0], self.center[1] + gain * velocity[1])
+        if policy.motion_context_size and not self.frames_lost:
+            moved = self._surroundings_moved(previous_frame, frame, self.center, policy.motion_context_size)
+            predicted = moved or predicted
         if self.distractors is not None:
             self.distractors.carry(frame, self.confident_center)
         peak = self._search(frame, predicted, self.search_size, policy.window_influence)
@@ -262,14 +273,20 @@ class SiameseTracker(Tracker):
 
     def _follow_context(self, previous_frame: np.ndarray, frame: np.ndarray) -> None:
         """Move the held position as its surroundings moved since the previous frame."""
-        cx, cy = self.confident_center
-        side = float(self.policy.context_size)
-        surroundings = TemplateMatcher(previous_frame, Box.from_center(cx, cy, side, side), context=0)
-        if float(surroundings.template.std()) >= 2.0:  # a flat patch matches anything
-            match = surroundings.match(frame, self.confident_center, radius=self.policy.context_reach)
-            if match.score >= self.policy.context_min_score:
-                self.confident_center = match.center
+        moved = self._surroundings_moved(previous_frame, frame, self.confident_center, self.policy.context_size)
+        if moved is not None:
+            self.confident_center = moved
         self.center = self.previous_center = self.confident_center
+
+    def _surroundings_moved(self, previous_frame: np.ndarray, frame: np.ndarray, center: tuple[float, float],
+                            side: int) -> tuple[float, float] | None:
+        """Where the ``side`` px around ``center`` in ``previous_frame`` lie in ``frame``, found
+        within ``context_reach`` by normalised cross-correlation; None for a flat patch or a weak match."""
+        surroundings = TemplateMatcher(previous_frame, Box.from_center(*center, float(side), float(side)), context=0)
+        if float(surroundings.template.std()) < 2.0:  # a flat patch matches anything
+            return None
+        match = surroundings.match(frame, center, radius=self.policy.context_reach)
+        return match.center if match.score >= self.policy.context_min_score else None
 
     def _plausible(self, peak: "_Peak", predicted: tuple[float, float], reach: float) -> bool:
         """A peak strong enough, and near enough to the prediction unless it is very strong.

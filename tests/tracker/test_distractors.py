@@ -102,10 +102,11 @@ def _track(case, policy=None) -> _Track:
 @pytest.mark.skipif(not DEFAULT_WEIGHTS.is_file(), reason="no shipped weights")
 def test_a_run_the_network_alone_loses_to_the_catheters_tip_is_kept():
     # 9920 (held out from training): a contrast injection hides the tip in frames 1-4 and the
-    # re-detection takes the catheter's tip, 64 px away, which scores 0.81 at init
+    # re-detection takes the catheter's tip, 64 px away, which scores 0.81 at init. Both with the
+    # velocity prediction as the motion prior: the surroundings' motion keeps this run either way
     case = generate_case(9920, frames=90)
-    plain = _track(case, SearchPolicy(distractors=None))
-    track = _track(case)
+    plain = _track(case, SearchPolicy(distractors=None, motion_context_size=None))
+    track = _track(case, SearchPolicy(motion_context_size=None))
     assert (plain.errors > 5).mean() > 0.5 and plain.on_catheter >= 30
     assert (track.errors > 5).mean() < 0.05 and track.on_catheter == 0
     # the catheter's tip was one of the look-alikes found at init

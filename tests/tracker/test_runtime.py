@@ -184,7 +184,7 @@ def test_a_1024_px_run_is_tracked_at_the_working_scale_and_answered_in_its_own_p
     """The network and the search's lengths are set for 512 px frames (a tip moves up to ~22 px
     a frame there). A 1024 px run, where everything is twice as large and twice as fast, is
     shrunk to 512 px before tracking, and each answer refined in the native pixels; at native
-    resolution the same run is lost."""
+    resolution the same run is lost with the velocity prediction alone."""
     case = generate_case(9700, frames=90, size=1024)
     visible = list(case.visible)
     shrunk = SiameseTracker(num_threads=1)
@@ -195,7 +195,25 @@ def test_a_1024_px_run_is_tracked_at_the_working_scale_and_answered_in_its_own_p
     unrefined = SiameseTracker(num_threads=1, policy=SearchPolicy(refine_size=None))
     unrefined_errors, _ = _errors(unrefined, case.frames, case.boxes, visible)
     assert unrefined.refined == 0 and np.median(unrefined_errors) > 1.5  # half the pixels
-    native = SiameseTracker(num_threads=1, policy=SearchPolicy(working_size=None))
+    # at native resolution with the velocity prediction alone (the surroundings' motion holds
+    # this run at native resolution too, at half the speed)
+    native = SiameseTracker(num_threads=1, policy=SearchPolicy(working_size=None, motion_context_size=None))
     native_errors, _ = _errors(native, case.frames, case.boxes, visible)
     assert native.scale == 1.0
     assert (native_errors > 5).mean() > 0.3
+
+
+def test_a_fast_tip_is_followed_where_its_surroundings_moved():
+    """9631 (held out): at frame 38 the heartbeat moves the tip 23 px in one frame. A window
+    centred on the constant-velocity prediction lies behind it, and the track goes to a
+    look-alike; centred where the 64 px around the last position moved to, it stays on the tip."""
+    case = generate_case(9631, frames=90, size=512)
+    visible = list(case.visible)
+    assert np.hypot(*np.subtract(case.tip_points[38], case.tip_points[37])) > 20
+    scored = np.asarray([i for i in range(visible.index(True) + 1, len(visible)) if visible[i]])
+    errors, _ = _errors(SiameseTracker(num_threads=1), case.frames, case.boxes, visible)
+    velocity = SiameseTracker(num_threads=1, policy=SearchPolicy(motion_context_size=None))
+    velocity_errors, _ = _errors(velocity, case.frames, case.boxes, visible)
+    after = scored >= 38
+    assert (errors[after] > 5).mean() < 0.1
+    assert (velocity_errors[after] > 5).mean() > 0.5
