@@ -27,9 +27,10 @@ network serves several policies:
   synthetic runs, P(centre error <= 2 px), stored with the weights;
 - target loss: a peak score under ``lost_score``, or a jump beyond what the heart moves a
   tip in one frame (``max_jump_px``) without a very strong score, counts as lost: the last
-  confident position is held (optionally carried frame by frame with its surroundings, the
+  confident position is held and carried frame by frame with its surroundings (the
   ``context_size`` px around it found again by normalised cross-correlation: the heart
-  moves the wire, the vessels and the hidden tip together); from the second such frame on,
+  moves the wire, the vessels and the hidden tip together), and the reach of a peak that may
+  take the track back grows by ``jump_growth_px`` a lost frame; from the second such frame on,
   a re-detection runs over a wider region (``redetect_size``, 256 px) around the last
   confident position, by default as a 3 x 3 scan of search-size crops (the crop size the
   network was trained on; one larger crop is the alternative); while lost, every frame is searched that way and the last
@@ -77,18 +78,21 @@ class SearchPolicy:
     max_jump_px: float = 30.0  # farther from the prediction than this (the tip moves <= ~22 px a
     # frame) a peak is taken only when its score reaches confident_jump_score: a noisy frame
     # or a hidden tip must not hand the track to the other end of the wire
-    jump_growth_px: float = 15.0  # the reach grows by this per frame the target stays lost
+    jump_growth_px: float = 5.0  # the reach grows by this per frame the target stays lost (the
+    # held position moves with its surroundings, context_size, so the reach need not cover the
+    # heart's motion; 15 px, right for a position held still, lets look-alikes far away take it)
     confident_jump_score: float = 0.97
     redetect_after: int = 2  # frames lost before the wider scan (a brief occlusion is held)
     redetect_mode: str = "tiles"  # "tiles": a 3x3 scan of search-size crops; "wide": one larger crop
     redetect_size: int = 256  # px, the wide crop, or the span the tiles cover
     redetect_accept: float = 0.5  # a re-detection is taken when its peak score reaches this
     neighbourhood: int = 1  # cells around the peak averaged for the sub-pixel centre
-    context_size: int | None = None  # px around the held position that carry it along while the
+    context_size: int | None = 64  # px around the held position that carry it along while the
     # target is lost; None: hold it still. 64 px of surroundings predict the tip's next position
     # within 1.7 px on average on 24 synthetic runs (half the last step, the velocity prior: 6.4
-    # px), but carrying the held position did not lower the failures on 48 fresh runs (3.8 % ->
-    # 4.8 % on seeds 9700-9747), so it is off
+    # px). Alone it did not lower the failures (3.8 -> 4.8 % on seeds 9700-9747); with the
+    # motion context below and a reach that grows by jump_growth_px = 5 instead of 15 px a lost
+    # frame, it does (336 runs: 4.07 -> 3.15 %)
     motion_context_size: int | None = 64  # px; while the tip is tracked, the crop (and the motion
     # window) is centred where the surroundings of its last position moved to (normalised
     # cross-correlation within context_reach), not on the constant-velocity prediction: the heart

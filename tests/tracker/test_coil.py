@@ -104,8 +104,11 @@ def test_the_walk_keeps_a_run_the_network_alone_loses_to_the_coils_other_end():
                 on_coil_end += np.hypot(*(np.asarray(box.center) - case.coil_ends[index])) < 8
         return np.asarray(errors), on_coil_end, tracker
 
-    plain_errors, plain_on_coil_end, _ = track(SearchPolicy(coil_walk=None))
-    errors, on_coil_end, tracker = track(SearchPolicy())
+    # a lost position held still, and a reach that grows by 15 px a lost frame: with the
+    # position carried along by its surroundings (the default) this run is kept without the walk
+    held = dict(context_size=None, jump_growth_px=15.0)
+    plain_errors, plain_on_coil_end, _ = track(SearchPolicy(coil_walk=None, **held))
+    errors, on_coil_end, tracker = track(SearchPolicy(**held))
     assert (plain_errors > 5).mean() > 0.2 and plain_on_coil_end >= 10
     assert (errors > 5).mean() < 0.1 and on_coil_end < plain_on_coil_end / 2
     assert tracker.coil.usable and tracker.coil_moves >= 1

@@ -74,6 +74,14 @@ def test_at_most_max_count_look_alikes_are_followed():
     assert len(Distractors(_frame((0, 0), 0), centers, POLICY)) == POLICY.max_count
 
 
+# The lost position held still, with a reach that grows by 15 px a lost frame: these runs test
+# the mask, and with the default (the position carried by its surroundings, a reach growing by
+# 5 px) 9614 and 9745 take five frames instead of one to find the tip again after a loss, with or
+# without the distractors
+HELD = dict(context_size=None, jump_growth_px=15.0)
+VELOCITY_AND_HELD = dict(HELD, motion_context_size=None)
+
+
 class _Track(NamedTuple):
     errors: np.ndarray  # centre error in the frames where the tip is visible
     on_catheter: int  # visible frames whose box lies within 8 px of the catheter's tip
@@ -103,10 +111,10 @@ def _track(case, policy=None) -> _Track:
 def test_a_run_the_network_alone_loses_to_the_catheters_tip_is_kept():
     # 9920 (held out from training): a contrast injection hides the tip in frames 1-4 and the
     # re-detection takes the catheter's tip, 64 px away, which scores 0.81 at init. Both with the
-    # velocity prediction as the motion prior: the surroundings' motion keeps this run either way
+    # velocity prediction and a lost position held still: the surroundings keep this run either way
     case = generate_case(9920, frames=90)
-    plain = _track(case, SearchPolicy(distractors=None, motion_context_size=None))
-    track = _track(case, SearchPolicy(motion_context_size=None))
+    plain = _track(case, SearchPolicy(distractors=None, **VELOCITY_AND_HELD))
+    track = _track(case, SearchPolicy(**VELOCITY_AND_HELD))
     assert (plain.errors > 5).mean() > 0.5 and plain.on_catheter >= 30
     assert (track.errors > 5).mean() < 0.05 and track.on_catheter == 0
     # the catheter's tip was one of the look-alikes found at init
@@ -118,7 +126,7 @@ def test_a_run_the_network_alone_loses_to_the_catheters_tip_is_kept():
 def test_a_look_alike_on_the_tips_own_path_does_not_hide_the_tracked_tip():
     # 9614 (held out): the tip moves onto a point that scored like a tip at init, 40 px away;
     # the mask applies only while the tip is lost, so the tracked tip is not hidden there
-    track = _track(generate_case(9614, frames=90))
+    track = _track(generate_case(9614, frames=90), SearchPolicy(**HELD))
     assert track.closest_px < POLICY.mask_px
     assert (track.errors > 5).mean() < 0.02
 
@@ -128,6 +136,6 @@ def test_a_patch_is_not_taken_again_while_it_holds_the_tip():
     # 9745 (held out): a look-alike 83 px away at init comes within 30 px of the tip. A patch
     # taken there holds the tip and slides onto it, and the mask then hides the tip after a
     # dark frame (8 % failed frames when every good match takes the patch again)
-    track = _track(generate_case(9745, frames=90))
+    track = _track(generate_case(9745, frames=90), SearchPolicy(**HELD))
     assert track.closest_px < POLICY.min_separation_px
     assert (track.errors > 5).mean() < 0.02

@@ -85,29 +85,31 @@ def test_the_command_compares_with_a_baseline_on_the_same_runs(tmp_path):
 
 
 def test_the_command_measures_the_coil_walk_against_the_same_weights_without_it(tmp_path):
-    # 9617: a held-out run that the network alone loses to the coil's proximal end (test_coil.py)
-    against = _run(tmp_path, "--seeds", "9617", "--baseline-without-coil-walk")["against_baseline"]
+    # 9645: a held-out run that the tracker without the walk loses to the coil for most of its
+    # frames (76 % failed, against 23 % with it)
+    against = _run(tmp_path, "--seeds", "9645", "--baseline-without-coil-walk")["against_baseline"]
     assert against["baseline"].endswith(" without the coil walk") and against["runs"] == 1
-    assert against["failure_rate"]["change"] < -0.1 and against["failure_rate"]["runs_better"] == 1
+    assert against["failure_rate"]["change"] < -0.3 and against["failure_rate"]["runs_better"] == 1
 
 
 def test_the_command_measures_the_distractors_against_the_same_weights_without_them(tmp_path):
-    # 9625: a held-out run that the tracker without them loses to the catheter's tip for longer
-    # (76 % of the frames failed against 59 %)
-    against = _run(tmp_path, "--seeds", "9625", "--baseline-without-distractors")["against_baseline"]
+    # 10047: with the default search policy the distractors change this run's track (7.7 % of
+    # the frames failed, 6.4 % without them); on most runs they now change nothing
+    against = _run(tmp_path, "--seeds", "10047", "--baseline-without-distractors")["against_baseline"]
     assert against["baseline"].endswith(" without the distractors") and against["runs"] == 1
-    assert against["failure_rate"]["change"] < -0.1 and against["failure_rate"]["runs_better"] == 1
+    change = against["mean_center_error_px"]
+    assert change["change"] != 0.0 and change["runs_better"] + change["runs_worse"] == 1  # another tracker ran
 
 
 def test_the_command_measures_the_working_scale_on_1024_px_runs(tmp_path):
-    # 9700 at 1024 px: lost at native resolution with the velocity prediction alone, tracked at
-    # 512 (test_runtime.py)
-    figures = _run(tmp_path, "--seeds", "9700", "--size", "1024", "--baseline-without-working-scale",
-                   "--baseline-without-motion-context")
-    assert figures["frame_size_px"] == 1024
+    # 9700 at 1024 px: lost at native resolution by the old search policy, kept at 512
+    # (test_runtime.py); with the default policy native resolution keeps it too, less precisely
+    figures = _run(tmp_path, "--seeds", "9700", "--size", "1024", "--baseline-without-working-scale")
+    assert figures["frame_size_px"] == 1024 and figures["per_case"][0]["failure_rate"] < 0.05
     against = figures["against_baseline"]
-    assert against["baseline"].endswith(" without the working scale and the motion context") and against["runs"] == 1
-    assert against["failure_rate"]["change"] < -0.3 and against["failure_rate"]["runs_better"] == 1
+    assert against["baseline"].endswith(" without the working scale") and against["runs"] == 1
+    change = against["mean_center_error_px"]
+    assert change["change"] != 0.0 and change["runs_better"] + change["runs_worse"] == 1  # another tracker ran
 
 
 def test_the_command_measures_the_motion_context_against_the_velocity_prediction_alone(tmp_path):

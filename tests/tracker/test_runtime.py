@@ -117,7 +117,7 @@ def test_a_lost_target_is_carried_along_with_its_surroundings():
     frames = _drifting_texture(8, step=(6, -4))
     never_found = dict(lost_score=1.01, redetect_accept=1.01)  # no peak can be taken: lost throughout
     carried = SiameseTracker(num_threads=1, policy=SearchPolicy(**never_found, context_size=64))
-    still = SiameseTracker(num_threads=1, policy=SearchPolicy(**never_found))  # the default: held still
+    still = SiameseTracker(num_threads=1, policy=SearchPolicy(**never_found, context_size=None))  # held still
     start = Box.from_center(128.0, 128.0, 12.0, 12.0)
     for tracker in (carried, still):
         tracker.init(frames[0], start)
@@ -184,7 +184,7 @@ def test_a_1024_px_run_is_tracked_at_the_working_scale_and_answered_in_its_own_p
     """The network and the search's lengths are set for 512 px frames (a tip moves up to ~22 px
     a frame there). A 1024 px run, where everything is twice as large and twice as fast, is
     shrunk to 512 px before tracking, and each answer refined in the native pixels; at native
-    resolution the same run is lost with the velocity prediction alone."""
+    resolution the same run is lost with the velocity prediction and a position held still."""
     case = generate_case(9700, frames=90, size=1024)
     visible = list(case.visible)
     shrunk = SiameseTracker(num_threads=1)
@@ -195,9 +195,10 @@ def test_a_1024_px_run_is_tracked_at_the_working_scale_and_answered_in_its_own_p
     unrefined = SiameseTracker(num_threads=1, policy=SearchPolicy(refine_size=None))
     unrefined_errors, _ = _errors(unrefined, case.frames, case.boxes, visible)
     assert unrefined.refined == 0 and np.median(unrefined_errors) > 1.5  # half the pixels
-    # at native resolution with the velocity prediction alone (the surroundings' motion holds
-    # this run at native resolution too, at half the speed)
-    native = SiameseTracker(num_threads=1, policy=SearchPolicy(working_size=None, motion_context_size=None))
+    # at native resolution with the velocity prediction and a lost position held still (the
+    # surroundings' motion holds this run at native resolution too, at half the speed)
+    native = SiameseTracker(num_threads=1, policy=SearchPolicy(working_size=None, motion_context_size=None,
+                                                               context_size=None, jump_growth_px=15.0))
     native_errors, _ = _errors(native, case.frames, case.boxes, visible)
     assert native.scale == 1.0
     assert (native_errors > 5).mean() > 0.3
