@@ -181,13 +181,18 @@ def main(argv: list[str] | None = None) -> int:
                         help="track the baseline with the constant-velocity prediction alone as its motion prior, "
                              "without the surroundings' motion (SearchPolicy(motion_context_size=None)); "
                              "may be given with the others")
+    parser.add_argument("--baseline-without-carried-position", action="store_true",
+                        help="the baseline holds a lost tip's position still, with a reach that grows by 15 px a "
+                             "lost frame (SearchPolicy(context_size=None, jump_growth_px=15)); with "
+                             "--baseline-without-motion-context, the search policy before both")
     args = parser.parse_args(argv)
     from tracker.runtime import SearchPolicy, SiameseTracker
 
     tracker = SiameseTracker(weights=args.weights)
     without = {"coil walk": args.baseline_without_coil_walk, "distractors": args.baseline_without_distractors,
                "working scale": args.baseline_without_working_scale,
-               "motion context": args.baseline_without_motion_context}
+               "motion context": args.baseline_without_motion_context,
+               "carried position": args.baseline_without_carried_position}
     if args.baseline or any(without.values()):
         weights = args.weights if not args.baseline else None if args.baseline == "shipped" else args.baseline
         policy = SearchPolicy()
@@ -199,6 +204,8 @@ def main(argv: list[str] | None = None) -> int:
             policy.working_size = None
         if without["motion context"]:
             policy.motion_context_size = None
+        if without["carried position"]:
+            policy.context_size, policy.jump_growth_px = None, 15.0
         baseline = SiameseTracker(weights=weights, policy=policy)
         figures, before = evaluate_trackers([tracker, baseline], _seeds(args.seeds), args.frames, args.size)
         left_out = [part for part, off in without.items() if off]

@@ -92,7 +92,7 @@ class SearchPolicy:
     # within 1.7 px on average on 24 synthetic runs (half the last step, the velocity prior: 6.4
     # px). Alone it did not lower the failures (3.8 -> 4.8 % on seeds 9700-9747); with the
     # motion context below and a reach that grows by jump_growth_px = 5 instead of 15 px a lost
-    # frame, it does (336 runs: 4.07 -> 3.15 %)
+    # frame, it does (336 runs: 4.07 -> 3.16 %)
     motion_context_size: int | None = 64  # px; while the tip is tracked, the crop (and the motion
     # window) is centred where the surroundings of its last position moved to (normalised
     # cross-correlation within context_reach), not on the constant-velocity prediction: the heart

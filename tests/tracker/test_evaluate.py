@@ -117,3 +117,11 @@ def test_the_command_measures_the_motion_context_against_the_velocity_prediction
     against = _run(tmp_path, "--seeds", "9631", "--baseline-without-motion-context")["against_baseline"]
     assert against["baseline"].endswith(" without the motion context") and against["runs"] == 1
     assert against["failure_rate"]["change"] < -0.3 and against["failure_rate"]["runs_better"] == 1
+
+
+def test_the_command_measures_the_carried_position_against_a_position_held_still(tmp_path):
+    # 11244: the tip is hidden behind the catheter for six frames; held still, with a reach grown
+    # to 120 px, the track goes to a look-alike 130 px away and stays there (100 % failed frames)
+    against = _run(tmp_path, "--seeds", "11244", "--baseline-without-carried-position")["against_baseline"]
+    assert against["baseline"].endswith(" without the carried position") and against["runs"] == 1
+    assert against["failure_rate"]["change"] < -0.5 and against["failure_rate"]["runs_better"] == 1
