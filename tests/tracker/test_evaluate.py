@@ -113,10 +113,11 @@ def test_the_command_measures_the_working_scale_on_1024_px_runs(tmp_path):
 
 
 def test_the_command_measures_the_motion_context_against_the_velocity_prediction_alone(tmp_path):
-    # 9631: a tip that moves 23 px in one frame, lost behind the velocity prediction (test_runtime.py)
-    against = _run(tmp_path, "--seeds", "9631", "--baseline-without-motion-context")["against_baseline"]
+    # 11006: a tip that moves 30 px in one frame, lost behind the velocity prediction (test_runtime.py;
+    # 36 % of the frames fail without the motion context, none with it)
+    against = _run(tmp_path, "--seeds", "11006", "--baseline-without-motion-context")["against_baseline"]
     assert against["baseline"].endswith(" without the motion context") and against["runs"] == 1
-    assert against["failure_rate"]["change"] < -0.3 and against["failure_rate"]["runs_better"] == 1
+    assert against["failure_rate"]["change"] < -0.2 and against["failure_rate"]["runs_better"] == 1
 
 
 def test_the_command_measures_the_carried_position_against_a_position_held_still(tmp_path):

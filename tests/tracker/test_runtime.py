@@ -205,16 +205,18 @@ def test_a_1024_px_run_is_tracked_at_the_working_scale_and_answered_in_its_own_p
 
 
 def test_a_fast_tip_is_followed_where_its_surroundings_moved():
-    """9631 (held out): at frame 38 the heartbeat moves the tip 23 px in one frame. A window
+    """11006 (held out): at frame 51 the heartbeat moves the tip 30 px in one frame. A window
     centred on the constant-velocity prediction lies behind it, and the track goes to a
-    look-alike; centred where the 64 px around the last position moved to, it stays on the tip."""
-    case = generate_case(9631, frames=90, size=512)
+    look-alike 49 px away; centred where the 64 px around the last position moved to, it stays
+    on the tip. (9631, chosen first, has its 23 px step on one machine only: the synthetic runs
+    differ between machines in the last bits, and some tracks with them.)"""
+    case = generate_case(11006, frames=90, size=512)
     visible = list(case.visible)
-    assert np.hypot(*np.subtract(case.tip_points[38], case.tip_points[37])) > 20
+    assert np.hypot(*np.subtract(case.tip_points[51], case.tip_points[50])) > 25
     scored = np.asarray([i for i in range(visible.index(True) + 1, len(visible)) if visible[i]])
     errors, _ = _errors(SiameseTracker(num_threads=1), case.frames, case.boxes, visible)
     velocity = SiameseTracker(num_threads=1, policy=SearchPolicy(motion_context_size=None))
     velocity_errors, _ = _errors(velocity, case.frames, case.boxes, visible)
-    after = scored >= 38
-    assert (errors[after] > 5).mean() < 0.1
+    after = scored >= 51
+    assert (errors[after] > 5).mean() < 0.05
     assert (velocity_errors[after] > 5).mean() > 0.5
