@@ -185,6 +185,10 @@ def main(argv: list[str] | None = None) -> int:
                         help="the baseline holds a lost tip's position still, with a reach that grows by 15 px a "
                              "lost frame (SearchPolicy(context_size=None, jump_growth_px=15)); with "
                              "--baseline-without-motion-context, the search policy before both")
+    parser.add_argument("--baseline-without-weak-peak-check", action="store_true",
+                        help="the baseline takes a weak peak wherever it lies within reach, instead of following "
+                             "the surroundings when a peak under weak_score lies away from where they moved "
+                             "(SearchPolicy(weak_score=None)); may be given with the others")
     args = parser.parse_args(argv)
     from tracker.runtime import SearchPolicy, SiameseTracker
 
@@ -192,7 +196,8 @@ def main(argv: list[str] | None = None) -> int:
     without = {"coil walk": args.baseline_without_coil_walk, "distractors": args.baseline_without_distractors,
                "working scale": args.baseline_without_working_scale,
                "motion context": args.baseline_without_motion_context,
-               "carried position": args.baseline_without_carried_position}
+               "carried position": args.baseline_without_carried_position,
+               "weak peak check": args.baseline_without_weak_peak_check}
     if args.baseline or any(without.values()):
         weights = args.weights if not args.baseline else None if args.baseline == "shipped" else args.baseline
         policy = SearchPolicy()
@@ -206,6 +211,8 @@ def main(argv: list[str] | None = None) -> int:
             policy.motion_context_size = None
         if without["carried position"]:
             policy.context_size, policy.jump_growth_px = None, 15.0
+        if without["weak peak check"]:
+            policy.weak_score = None
         baseline = SiameseTracker(weights=weights, policy=policy)
         figures, before = evaluate_trackers([tracker, baseline], _seeds(args.seeds), args.frames, args.size)
         left_out = [part for part, off in without.items() if off]

@@ -16,6 +16,11 @@ network serves several policies:
   (``motion_context_size``, 64 px matched by normalised cross-correlation: the heart moves the
   wire, the vessels and the tip together), or, where they give no match, on a
   constant-velocity prediction;
+- a weak peak astray: a peak under ``weak_score`` (the tip hidden by a contrast-filled vessel
+  scores 0.2-0.6 where a seen tip scores 0.8-0.95) that lies more than ``weak_reach_px`` from
+  where the surroundings moved is not taken; the track follows the surroundings for that frame
+  (and reports the weak score's confidence), so that a hidden tip's position does not drift onto
+  whatever the network finds beside it before the loss is declared;
 - sub-pixel position: the score-weighted mean of the regressed centres of the peak cell
   and its eight neighbours; the box size stays the init box's (a 12 px tip's size is
   better known from the annotation than from a regression on one frame);
@@ -100,6 +105,11 @@ class SearchPolicy:
     # centred behind a fast tip hands the track to a look-alike beside it. None: velocity only
     context_reach: int = 32  # px the surroundings may move in one frame
     context_min_score: float = 0.5  # a weaker match of the surroundings leaves the position held
+    weak_score: float | None = 0.5  # a peak under this (a hidden tip's score, 0.2-0.6) lying more
+    # than weak_reach_px from where the surroundings moved is not taken: the track follows the
+    # surroundings for that frame. None: any peak over lost_score within max_jump_px is taken.
+    # Declaring such a frame lost instead was worse (the wider re-detection then found look-alikes)
+    weak_reach_px: float = 8.0
     coil_walk: CoilWalkPolicy | None = field(default_factory=CoilWalkPolicy)  # None: off. After
     # each accepted peak, walk along the coil to its distal end (tracker/coil.py): the peak
     # often lies on the coil's proximal end or along the coil
@@ -231,6 +241,7 @@ class SiameseTracker(Tracker):
         walk = self.policy.coil_walk
         self.coil: CoilShape | None = measure(CoilImage(frame), box.center, walk) if walk else None
         self.coil_moves = 0  # peaks moved to the coil's distal end in this run
+        self.followed_surroundings = 0  # weak peaks astray not taken in this run
         self.distractors: Distractors | None = None
         if self.policy.distractors is not None:
             self.distractors = Distractors(frame, self._look_alikes(frame, box.center), self.policy.distractors)
@@ -252,6 +263,7 @@ class SiameseTracker(Tracker):
         velocity = (self.center[0] - self.previous_center[0], self.center[1] - self.previous_center[1])
         gain = policy.velocity_gain if not self.frames_lost else 0.0
         predicted = (self.center[0] + gain * velocity[0], self.center[1] + gain * velocity[1])
+        moved = None
         if policy.motion_context_size and not self.frames_lost:
             moved = self._surroundings_moved(previous_frame, frame, self.center, policy.motion_context_size)
             predicted = moved or predicted
@@ -260,6 +272,8 @@ class SiameseTracker(Tracker):
         peak = self._search(frame, predicted, self.search_size, policy.window_influence)
         reach = policy.max_jump_px + policy.jump_growth_px * self.frames_lost
         if self._plausible(peak, predicted, reach):
+            if moved is not None and self._astray(peak, moved):
+                return self._follow_surroundings(moved, peak, frame)
             return self._accept(peak, frame)
         self.frames_lost += 1
         if policy.context_size and not carried:  # lost from this frame on
@@ -274,6 +288,21 @@ class SiameseTracker(Tracker):
         self.last_score = min(peak.score, policy.lost_score)
         box = Box.from_center(*self.confident_center, *self.box_size)
         return clip_center(box, frame.shape), self.calibrate(self.last_score)
+
+    def _astray(self, peak: "_Peak", moved: tuple[float, float]) -> bool:
+        """A weak peak away from where the surroundings moved: what the network finds beside a
+        hidden tip."""
+        weak = self.policy.weak_score is not None and peak.score < self.policy.weak_score
+        return weak and math.hypot(peak.center[0] - moved[0], peak.center[1] - moved[1]) > self.policy.weak_reach_px
+
+    def _follow_surroundings(self, moved: tuple[float, float], peak: "_Peak", frame: np.ndarray) -> tuple[Box, float]:
+        """Answer where the surroundings moved instead of a weak peak astray; still tracked."""
+        self.followed_surroundings += 1
+        self.previous_center, self.center = self.center, moved
+        self.confident_center = moved
+        self.last_score = peak.score
+        box = Box.from_center(moved[0], moved[1], *self.box_size)
+        return clip_center(box, frame.shape), self.calibrate(peak.score)
 
     def _follow_context(self, previous_frame: np.ndarray, frame: np.ndarray) -> None:
         """Move the held position as its surroundings moved since the previous frame."""

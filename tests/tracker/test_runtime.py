@@ -204,6 +204,24 @@ def test_a_1024_px_run_is_tracked_at_the_working_scale_and_answered_in_its_own_p
     assert (native_errors > 5).mean() > 0.3
 
 
+def test_a_hidden_tip_is_not_drifted_onto_a_weak_peak_beside_it():
+    """10017 (held out): a contrast-filled vessel hides the tip at frames 12-15, where the
+    network's peak falls to 0.29 and lies 13 px away at frame 15. Taken, it leads the track off
+    the tip for most of the run; a weak peak that far from where the surroundings moved is not
+    taken, the answer follows the surroundings there, and the tip is kept."""
+    case = generate_case(10017, frames=90, size=512)
+    visible = list(case.visible)
+    assert not any(visible[12:16])
+    checked = SiameseTracker(num_threads=1)
+    errors, confidences = _errors(checked, case.frames, case.boxes, visible)
+    assert checked.followed_surroundings >= 1
+    unchecked = SiameseTracker(num_threads=1, policy=SearchPolicy(weak_score=None))
+    unchecked_errors, _ = _errors(unchecked, case.frames, case.boxes, visible)
+    assert unchecked.followed_surroundings == 0
+    assert (errors > 5).mean() < 0.15
+    assert (unchecked_errors > 5).mean() > 0.5
+
+
 def test_a_fast_tip_is_followed_where_its_surroundings_moved():
     """11006 (held out): at frame 51 the heartbeat moves the tip 30 px in one frame. A window
     centred on the constant-velocity prediction lies behind it, and the track goes to a
