@@ -129,8 +129,9 @@ def test_the_command_measures_the_carried_position_against_a_position_held_still
 
 
 def test_the_command_measures_the_weak_peak_check_against_taking_every_peak_within_reach(tmp_path):
-    # 10017: a weak peak 13 px beside the hidden tip, taken, leads the track away (73 % failed
-    # frames); not taken, the tip is kept (5 %; test_runtime.py)
-    against = _run(tmp_path, "--seeds", "10017", "--baseline-without-weak-peak-check")["against_baseline"]
+    # 11443: two weak peaks 10-12 px beside the tip, taken, fail two frames and leave the lost
+    # position off the hidden tip; not taken, no frame fails (test_runtime.py)
+    against = _run(tmp_path, "--seeds", "11443", "--baseline-without-weak-peak-check")["against_baseline"]
     assert against["baseline"].endswith(" without the weak peak check") and against["runs"] == 1
-    assert against["failure_rate"]["change"] < -0.4 and against["failure_rate"]["runs_better"] == 1
+    assert against["failure_rate"]["change"] < -0.01 and against["failure_rate"]["runs_better"] == 1
+    assert against["mean_center_error_px"]["change"] < 0

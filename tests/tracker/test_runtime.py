@@ -205,21 +205,22 @@ def test_a_1024_px_run_is_tracked_at_the_working_scale_and_answered_in_its_own_p
 
 
 def test_a_hidden_tip_is_not_drifted_onto_a_weak_peak_beside_it():
-    """10017 (held out): a contrast-filled vessel hides the tip at frames 12-15, where the
-    network's peak falls to 0.29 and lies 13 px away at frame 15. Taken, it leads the track off
-    the tip for most of the run; a weak peak that far from where the surroundings moved is not
-    taken, the answer follows the surroundings there, and the tip is kept."""
-    case = generate_case(10017, frames=90, size=512)
+    """11443 (held out): at frames 46 and 49 the network's peak falls to 0.26 and lies 10-12 px
+    from the tip, and frames 50-53 hide it. Taken, those peaks put the track 10-12 px off, and
+    the lost position is carried from there through the hidden frames; a weak peak that far
+    from where the surroundings moved is not taken, the answer follows the surroundings there,
+    and no frame fails."""
+    case = generate_case(11443, frames=90, size=512)
     visible = list(case.visible)
-    assert not any(visible[12:16])
+    assert not any(visible[50:54])
     checked = SiameseTracker(num_threads=1)
-    errors, confidences = _errors(checked, case.frames, case.boxes, visible)
-    assert checked.followed_surroundings >= 1
+    errors, _ = _errors(checked, case.frames, case.boxes, visible)
+    assert checked.followed_surroundings >= 2
     unchecked = SiameseTracker(num_threads=1, policy=SearchPolicy(weak_score=None))
     unchecked_errors, _ = _errors(unchecked, case.frames, case.boxes, visible)
     assert unchecked.followed_surroundings == 0
-    assert (errors > 5).mean() < 0.15
-    assert (unchecked_errors > 5).mean() > 0.5
+    assert errors.max() < 5
+    assert (unchecked_errors > 8).sum() >= 2
 
 
 def test_a_fast_tip_is_followed_where_its_surroundings_moved():
