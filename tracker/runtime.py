@@ -298,11 +298,7 @@ class SiameseTracker(Tracker):
     def _follow_surroundings(self, moved: tuple[float, float], peak: "_Peak", frame: np.ndarray) -> tuple[Box, float]:
         """Answer where the surroundings moved instead of a weak peak astray; still tracked."""
         self.followed_surroundings += 1
-        self.previous_center, self.center = self.center, moved
-        self.confident_center = moved
-        self.last_score = peak.score
-        box = Box.from_center(moved[0], moved[1], *self.box_size)
-        return clip_center(box, frame.shape), self.calibrate(peak.score)
+        return self._answer(moved, peak.score, frame)
 
     def _follow_context(self, previous_frame: np.ndarray, frame: np.ndarray) -> None:
         """Move the held position as its surroundings moved since the previous frame."""
@@ -334,11 +330,15 @@ class SiameseTracker(Tracker):
         peak = self._to_coil_end(peak, frame)
         self.lost = False
         self.frames_lost = 0
-        self.previous_center, self.center = self.center, peak.center
-        self.confident_center = peak.center
-        self.last_score = peak.score
-        box = Box.from_center(peak.center[0], peak.center[1], *self.box_size)
-        return clip_center(box, frame.shape), self.calibrate(peak.score)
+        return self._answer(peak.center, peak.score, frame)
+
+    def _answer(self, center: tuple[float, float], score: float, frame: np.ndarray) -> tuple[Box, float]:
+        """The tracked position moves to ``center``; its box and the confidence of ``score``."""
+        self.previous_center, self.center = self.center, center
+        self.confident_center = center
+        self.last_score = score
+        box = Box.from_center(center[0], center[1], *self.box_size)
+        return clip_center(box, frame.shape), self.calibrate(score)
 
     def _to_coil_end(self, peak: "_Peak", frame: np.ndarray) -> "_Peak":
         """The network's peak at the coil's distal end instead of ``peak`` when ``peak`` lies
