@@ -24,7 +24,11 @@ _ONE = 1 << _SHIFT
 def resample(points: np.ndarray, step: float) -> np.ndarray:
     """Points spaced ``step`` px apart along a polyline."""
     lengths = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(points, axis=0).T))])
-    samples = np.arange(0.0, lengths[-1] + 1e-6, step)
+    # The count must not depend on the last bits: vessels grow in steps of exactly 2 px, so their
+    # length is a whole number of px give or take rounding, and the rounding differs between
+    # machines (numpy's SIMD sin and cos). A sample more or less changes how many random numbers the
+    # wire draws, and so the whole run; a length within 1/1000 step of a whole step counts as one.
+    samples = np.arange(int(np.floor(lengths[-1] / step + 1e-3)) + 1) * step
     return np.stack([np.interp(samples, lengths, points[:, 0]), np.interp(samples, lengths, points[:, 1])],
                     axis=1).astype(np.float32)
 

@@ -13,6 +13,7 @@ from labelme._label_file import LabelFile
 from annotations.boxes import Box
 from annotations.labelme_io import read_annotator_folder
 from annotations.synthetic import generate_case, generate_dataset, simulate_annotators, write_case
+from annotations.synthetic.devices import resample
 from annotations.synthetic.scene import build_scene
 
 
@@ -36,6 +37,19 @@ def test_same_seed_same_case_and_other_seed_other_case():
     assert first.boxes == again.boxes and first.visible == again.visible and first.patient == again.patient
     assert not np.array_equal(first.frames, other.frames)
     assert first.patient["PatientName"] != other.patient["PatientName"]
+
+
+def test_a_polyline_is_resampled_alike_whatever_the_last_bits_of_its_length():
+    """Vessels grow in steps of exactly 2 px, so a path's length is a whole number of px up to
+    rounding, and the rounding differs between machines (numpy's SIMD sin and cos). The count of
+    samples must not follow it: one sample more changes how many random numbers the wire draws,
+    and with them the whole run (seed 11443's tip lay 46 px apart on two machines)."""
+    counts = set()
+    for error in (-3e-5, -1e-6, 0.0, 1e-6, 3e-5):
+        points = np.array([[0.0, 0.0], [100.0, 0.0], [100.0, 82.0 + error]])
+        counts.add(len(resample(points, 1.0)))
+    assert counts == {183}
+    assert len(resample(np.array([[0.0, 0.0], [10.4, 0.0]]), 1.0)) == 11
 
 
 def test_shapes_types_and_metadata(small_case):
