@@ -66,6 +66,11 @@ class Distractors:
     def centers(self) -> list[tuple[float, float]]:
         return [item.center for item in self._items]
 
+    @property
+    def patches(self) -> list[np.ndarray]:
+        """The surroundings each distractor is matched with now (taken at init or again since)."""
+        return [item.matcher.template for item in self._items]
+
     def _patch(self, frame: np.ndarray, center: tuple[float, float]) -> TemplateMatcher:
         side = float(self.policy.patch_px)
         return TemplateMatcher(frame, Box.from_center(center[0], center[1], side, side), context=0)

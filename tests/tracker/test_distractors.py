@@ -64,14 +64,14 @@ def test_a_weak_match_holds_the_position_and_too_many_forget_the_look_alike():
 def test_the_patch_is_taken_again_only_while_it_does_not_hold_the_tip():
     # a patch taken where it holds the tip would slide onto the tip, and the mask would then hide it
     followed = Distractors(_frame((0, 0), 0), [tuple(END)], POLICY)
-    taken_at_init = followed._items[0].matcher.template.copy()
+    taken_at_init = followed.patches[0].copy()
     beside = tuple(END + STEP + (12.0, 0.0))  # the tip, within min_separation_px of the look-alike
     followed.carry(_frame(STEP, 1), beside)
     assert np.linalg.norm(np.asarray(followed.centers[0]) - (END + STEP)) < 1.0
-    assert np.array_equal(followed._items[0].matcher.template, taken_at_init)
+    assert np.array_equal(followed.patches[0], taken_at_init)
     followed.carry(_frame(2 * STEP, 2), FAR)
     assert np.linalg.norm(np.asarray(followed.centers[0]) - (END + 2 * STEP)) < 1.0
-    assert not np.array_equal(followed._items[0].matcher.template, taken_at_init)
+    assert not np.array_equal(followed.patches[0], taken_at_init)
 
 
 def test_the_mask_covers_the_look_alikes_only():
