@@ -31,6 +31,30 @@ from tracker.bench import FAILURE_PX, run_bootstrap
 LOST_RUN_FAILURES = 0.05  # a run counts as lost when more than this share of its frames fail
 
 
+# What a baseline may leave out: its flag, the flag's help, and the SearchPolicy fields that leave it
+# out. Several may be given together; without --baseline, the baseline is --weights itself.
+WITHOUT: dict[str, tuple[str, str, dict]] = {
+    "coil walk": ("--baseline-without-coil-walk", "track the baseline without the walk along the coil",
+                  dict(coil_walk=None)),
+    "distractors": ("--baseline-without-distractors",
+                    "track the baseline without following the look-alikes seen at init", dict(distractors=None)),
+    "working scale": ("--baseline-without-working-scale",
+                      "track the baseline at the frames' native resolution instead of shrinking frames larger "
+                      "than 512 px", dict(working_size=None)),
+    "motion context": ("--baseline-without-motion-context",
+                       "track the baseline with the constant-velocity prediction alone as its motion prior, "
+                       "without the surroundings' motion", dict(motion_context_size=None)),
+    "carried position": ("--baseline-without-carried-position",
+                         "the baseline holds a lost tip's position still, with a reach that grows by 15 px a "
+                         "lost frame; with --baseline-without-motion-context, the search policy before both",
+                         dict(context_size=None, jump_growth_px=15.0)),
+    "weak peak check": ("--baseline-without-weak-peak-check",
+                        "the baseline takes a weak peak wherever it lies within reach, instead of following the "
+                        "surroundings when a peak under weak_score lies away from where they moved",
+                        dict(weak_score=None)),
+}
+
+
 def track_case(tracker, case) -> dict[str, list[float]]:
     visible = [i for i, v in enumerate(case.visible) if v]
     if not visible:
@@ -167,55 +191,24 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--fit-calibration", action="store_true", help="fit Platt scaling and store it in the weights file")
     parser.add_argument("--json", default=None, help="write the figures to this JSON file")
     parser.add_argument("--baseline", default=None,
-                        help="weights to compare with on the same runs (paired by run; 'shipped' for the default)")
-    parser.add_argument("--baseline-without-coil-walk", action="store_true",
-                        help="track the baseline without the walk along the coil (SearchPolicy(coil_walk=None)); "
-                             "without --baseline, the baseline is --weights itself")
-    parser.add_argument("--baseline-without-distractors", action="store_true",
-                        help="track the baseline without following the look-alikes seen at init "
-                             "(SearchPolicy(distractors=None)); may be given with --baseline-without-coil-walk")
-    parser.add_argument("--baseline-without-working-scale", action="store_true",
-                        help="track the baseline at the frames' native resolution instead of shrinking frames "
-                             "larger than 512 px (SearchPolicy(working_size=None)); may be given with the others")
-    parser.add_argument("--baseline-without-motion-context", action="store_true",
-                        help="track the baseline with the constant-velocity prediction alone as its motion prior, "
-                             "without the surroundings' motion (SearchPolicy(motion_context_size=None)); "
-                             "may be given with the others")
-    parser.add_argument("--baseline-without-carried-position", action="store_true",
-                        help="the baseline holds a lost tip's position still, with a reach that grows by 15 px a "
-                             "lost frame (SearchPolicy(context_size=None, jump_growth_px=15)); with "
-                             "--baseline-without-motion-context, the search policy before both")
-    parser.add_argument("--baseline-without-weak-peak-check", action="store_true",
-                        help="the baseline takes a weak peak wherever it lies within reach, instead of following "
-                             "the surroundings when a peak under weak_score lies away from where they moved "
-                             "(SearchPolicy(weak_score=None)); may be given with the others")
+                        help="weights to compare with on the same runs (paired by run; 'shipped' for the default); "
+                             "with only --baseline-without-* flags, the baseline is --weights itself")
+    for flag, text, fields in WITHOUT.values():
+        policy = ", ".join(f"{name}={value}" for name, value in fields.items())
+        parser.add_argument(flag, action="store_true", help=f"{text} (SearchPolicy({policy})); may be given with the others")
     args = parser.parse_args(argv)
     from tracker.runtime import SearchPolicy, SiameseTracker
 
     tracker = SiameseTracker(weights=args.weights)
-    without = {"coil walk": args.baseline_without_coil_walk, "distractors": args.baseline_without_distractors,
-               "working scale": args.baseline_without_working_scale,
-               "motion context": args.baseline_without_motion_context,
-               "carried position": args.baseline_without_carried_position,
-               "weak peak check": args.baseline_without_weak_peak_check}
-    if args.baseline or any(without.values()):
+    left_out = [part for part, (flag, _, _) in WITHOUT.items() if getattr(args, flag[2:].replace("-", "_"))]
+    if args.baseline or left_out:
         weights = args.weights if not args.baseline else None if args.baseline == "shipped" else args.baseline
         policy = SearchPolicy()
-        if without["coil walk"]:
-            policy.coil_walk = None
-        if without["distractors"]:
-            policy.distractors = None
-        if without["working scale"]:
-            policy.working_size = None
-        if without["motion context"]:
-            policy.motion_context_size = None
-        if without["carried position"]:
-            policy.context_size, policy.jump_growth_px = None, 15.0
-        if without["weak peak check"]:
-            policy.weak_score = None
+        for part in left_out:
+            for name, value in WITHOUT[part][2].items():
+                setattr(policy, name, value)
         baseline = SiameseTracker(weights=weights, policy=policy)
         figures, before = evaluate_trackers([tracker, baseline], _seeds(args.seeds), args.frames, args.size)
-        left_out = [part for part, off in without.items() if off]
         name = baseline.model_version + (" without the " + " and the ".join(left_out) if left_out else "")
         figures["against_baseline"] = {"baseline": name,
                                        **paired_difference(before["per_case"], figures["per_case"])}
