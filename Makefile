@@ -25,7 +25,9 @@ demo: setup
 test: setup browser
 	$(PY) -m pytest -q
 
-# Reproduce the shipped weights (tracker/weights/default.pt): about 20 minutes on 2 CPU cores.
+# Reproduce the shipped weights (tracker/weights/default.pt): about 15 minutes on 2 CPU cores. Seed 5 is
+# the one of seeds 0, 2, 3, 4, 5 and 6 that tracker.release chose (fewest failures on seeds 9700-9747):
+# train each with --seed N into runs/sN, then python -m tracker.release --run runs/s0 ... --run runs/s6.
 weights: setup
-	$(PY) -m app train --out runs/default --synthetic 32 --epochs 20 --seed 0 --no-progress
+	$(PY) -m app train --out runs/default --synthetic 32 --epochs 20 --seed 5 --no-progress
 	$(PY) -m tracker.release --run runs/default

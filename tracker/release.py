@@ -33,7 +33,7 @@ CALIBRATION_SEEDS = list(range(9000, 9008))
 # and 9400-9423 tuned the policy and the training, so they are not held out any more.
 EVALUATION_SEEDS = list(range(9600, 9648))
 SELECTION_SEEDS = list(range(9700, 9748))  # choosing among training seeds; used for nothing else
-TRAINING_COMMAND = "tiptrack train --out runs/default --synthetic 32 --epochs 20 --seed 0"
+TRAINING_COMMAND = "tiptrack train --out runs/default --synthetic 32 --epochs 20 --seed 5"
 
 
 def select_run(runs: list[Path], seeds: list[int], frames: int, size: int = 512) -> tuple[Path, list[dict]]:
@@ -73,7 +73,7 @@ def release(run: Path, out: Path, command: str, frames: int = 90, selection: lis
         "training_data": (f"{history['config']['train']['synthetic_cases']} synthetic runs of "
                           f"{history['config']['train']['synthetic_frames']} frames at "
                           f"{history['config']['train']['synthetic_size']} px "
-                          f"(annotations.synthetic.generate_case, seeds 10000..), split by sequence"),
+                          f"(annotations.synthetic.generate_case, {_synthetic_seeds(history)}), split by sequence"),
         "train_sequences": history["train_sequences"],
         "validation_sequences": history["validation_sequences"],
         "epochs_done": history["epochs_done"],
@@ -89,6 +89,13 @@ def release(run: Path, out: Path, command: str, frames: int = 90, selection: lis
     }
     write_json_atomic(out.with_suffix(".json"), card)
     return card
+
+
+def _synthetic_seeds(history: dict) -> str:
+    """The generator's seeds of the training and validation runs, as "seeds FIRST-LAST"."""
+    names = history["train_sequences"] + history["validation_sequences"]
+    seeds = sorted(int(name.split("_", 1)[1]) for name in names if name.startswith("synthetic_"))
+    return f"seeds {seeds[0]}-{seeds[-1]}" if seeds else "no synthetic runs"
 
 
 def main(argv: list[str] | None = None) -> int:

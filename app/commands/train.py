@@ -22,7 +22,7 @@ Runs unchanged under torchrun --nproc_per_node=N (DistributedDataParallel: gloo 
 nccl on CUDA); only rank 0 writes.
 
 Example (the shipped weights, see tracker/weights/default.json for the exact line):
-  tiptrack train --out runs/default --synthetic 32 --epochs 20 --seed 0
+  tiptrack train --out runs/default --synthetic 32 --epochs 20 --seed 5
 """
 
 SYNTHETIC_SEED_BASE = 10000

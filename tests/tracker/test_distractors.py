@@ -88,9 +88,8 @@ def test_at_most_max_count_look_alikes_are_followed():
 
 
 # The lost position held still, with a reach that grows by 15 px a lost frame: these runs test
-# the mask, and with the default (the position carried by its surroundings, a reach growing by
-# 5 px) 9614 and 9745 take five frames instead of one to find the tip again after a loss, with or
-# without the distractors
+# the mask, which matters where a held position lets the re-detection roam; with the default (the
+# position carried by its surroundings, a reach growing by 5 px) the re-detection stays near the tip
 HELD = dict(context_size=None, jump_growth_px=15.0)
 VELOCITY_AND_HELD = dict(HELD, motion_context_size=None)
 
@@ -122,13 +121,12 @@ def _track(case, policy=None) -> _Track:
 
 @pytest.mark.skipif(not DEFAULT_WEIGHTS.is_file(), reason="no shipped weights")
 def test_a_run_the_network_alone_loses_to_the_catheters_tip_is_kept():
-    # 11017 (held out from training): with the velocity prediction and a lost position held still,
-    # the network alone goes to the catheter's tip and stays there for 39 frames (46 % failed);
-    # the catheter's tip, found at init, is masked while the tip is lost, and the track never
-    # sits on it (10 % failed). The surroundings keep this run either way (the default: no failed
-    # frame). 9920, chosen first, showed this on one machine only: the synthetic runs differ
-    # between machines in the last bits, and some tracks with them
-    case = generate_case(11017, frames=90)
+    # 11141 (held out from training): with the velocity prediction and a lost position held still,
+    # the network alone goes to the catheter's tip, 54 px from the tip at init, and stays there
+    # for 81 frames (95 % failed); the catheter's tip, found at init, is masked while the tip is
+    # lost, and the track never sits on it (5 % failed). 9920 and 11017, chosen before, stopped
+    # showing it when the synthetic runs were made the same on every machine and the weights retrained
+    case = generate_case(11141, frames=90)
     plain = _track(case, SearchPolicy(distractors=None, **VELOCITY_AND_HELD))
     track = _track(case, SearchPolicy(**VELOCITY_AND_HELD))
     assert (plain.errors > 5).mean() > 0.3 and plain.on_catheter >= 25
@@ -140,20 +138,20 @@ def test_a_run_the_network_alone_loses_to_the_catheters_tip_is_kept():
 
 @pytest.mark.skipif(not DEFAULT_WEIGHTS.is_file(), reason="no shipped weights")
 def test_a_look_alike_on_the_tips_own_path_does_not_hide_the_tracked_tip():
-    # 9614 (held out): the tip moves onto a point that scored like a tip at init, 40 px away;
-    # the mask applies only while the tip is lost, so the tracked tip is not hidden there
-    track = _track(generate_case(9614, frames=90), SearchPolicy(**HELD))
+    # 9630 (held out): the tip moves onto a point that scored like a tip at init (within 1 px of
+    # it); the mask applies only while the tip is lost, so the tracked tip is not hidden there
+    track = _track(generate_case(9630, frames=90), SearchPolicy(**HELD))
     assert track.closest_px < POLICY.mask_px
     assert (track.errors > 5).mean() < 0.02
 
 
 @pytest.mark.skipif(not DEFAULT_WEIGHTS.is_file(), reason="no shipped weights")
 def test_a_patch_is_not_taken_again_while_it_holds_the_tip():
-    # 9745 (held out): a look-alike 83 px away at init comes within 30 px of the tip, and the
-    # tip is kept (not a lost run: at most 5 % failed frames). On one machine, taking the patch
-    # again there made the mask hide the tip after a dark frame (8 % failed frames); on another,
-    # whose synthetic frames differ in the last bits, both gave 3.4 %: the drawn test above pins
-    # the rule itself
+    # 9745 (held out): a look-alike seen at init comes within 30 px of the tip (24 px), and the
+    # tip is kept (not a lost run: at most 5 % failed frames; none fails). Before the synthetic
+    # runs were made the same on every machine, taking the patch again there made the mask hide
+    # the tip after a dark frame on one machine and changed nothing on another: the drawn test
+    # above pins the rule itself
     track = _track(generate_case(9745, frames=90), SearchPolicy(**HELD))
     assert track.closest_px < POLICY.min_separation_px
     assert (track.errors > 5).mean() < 0.05
