@@ -70,7 +70,8 @@ class TrainConfig:
     # is then a negative: the network must match the template, not answer "a tip" wherever one lies
     # (trained without them, the twin's template scores the tip higher than the twin). At 0.25, on
     # training seeds 0-2 over six sets (189 runs), failures fell by 1.6 and 3.7 points for seeds 1
-    # and 2 and rose by 0.2 for seed 0, the shipped weights' seed, so it stays off (README)
+    # and 2 and rose by 0.2 for seed 0, the shipped seed then; on two of the three benchmarks it was
+    # worse for all three seeds, so it stays off (README; the runs before the generator fix)
     hard_negatives: int = 8  # per pair, the highest-scoring negative cells ...
     hard_negative_weight: float = 0.0  # ... weigh this much more in BCE (distractors: the other
     # end of the radiopaque segment, catheter bends); 0 is plain balanced BCE. At 1 with a margin
