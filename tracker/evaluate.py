@@ -193,14 +193,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--baseline", default=None,
                         help="weights to compare with on the same runs (paired by run; 'shipped' for the default); "
                              "with only --baseline-without-* flags, the baseline is --weights itself")
-    for flag, text, fields in WITHOUT.values():
+    dests = {}  # part -> the attribute argparse gives its flag
+    for part, (flag, text, fields) in WITHOUT.items():
         policy = ", ".join(f"{name}={value}" for name, value in fields.items())
-        parser.add_argument(flag, action="store_true", help=f"{text} (SearchPolicy({policy})); may be given with the others")
+        dests[part] = parser.add_argument(
+            flag, action="store_true", help=f"{text} (SearchPolicy({policy})); may be given with the others").dest
     args = parser.parse_args(argv)
     from tracker.runtime import SearchPolicy, SiameseTracker
 
     tracker = SiameseTracker(weights=args.weights)
-    left_out = [part for part, (flag, _, _) in WITHOUT.items() if getattr(args, flag[2:].replace("-", "_"))]
+    left_out = [part for part, dest in dests.items() if getattr(args, dest)]
     if args.baseline or left_out:
         weights = args.weights if not args.baseline else None if args.baseline == "shipped" else args.baseline
         policy = SearchPolicy()

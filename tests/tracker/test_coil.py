@@ -90,7 +90,7 @@ def test_the_direction_follows_a_turning_coil_and_holds_where_the_ridge_is_faint
 
 @pytest.mark.skipif(not DEFAULT_WEIGHTS.is_file(), reason="no shipped weights")
 def test_the_walk_keeps_a_run_the_network_alone_loses_to_the_coils_other_end():
-    case = generate_case(9737, frames=90)  # held out: no training run and no policy choice used it
+    case = generate_case(9737, frames=90)  # held out from training (9700-9747 chose the training seed)
     visible = [i for i, seen in enumerate(case.visible) if seen]
 
     def track(policy):
