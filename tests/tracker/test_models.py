@@ -123,3 +123,51 @@ def test_batchnorm_folding_keeps_the_outputs():
     assert not any(isinstance(m, torch.nn.BatchNorm2d) for m in model.modules())
     for key in before:
         torch.testing.assert_close(after[key], before[key], atol=1e-4, rtol=1e-4)
+
+
+def test_an_ensemble_answers_with_the_mean_of_its_members_raw_outputs():
+    from tracker.models.ensemble import SiameseEnsemble
+
+    torch.manual_seed(2)
+    first, second = build_model(tiny_model_config()).eval(), build_model(tiny_model_config()).eval()
+    ensemble = SiameseEnsemble([first, second]).eval()
+    z, x = torch.randn(1, 1, 32, 32), torch.randn(1, 1, 64, 64)
+    with torch.no_grad():
+        features = ensemble.template(z)
+        answer, one, other = ensemble.track(features, x), first(z, x), second(z, x)
+        assert features.shape[1] == 2 * first.template(z).shape[1]  # one tensor: the network's interface
+        torch.testing.assert_close(ensemble(z, x)["cls"], answer["cls"])
+    for key in answer:
+        torch.testing.assert_close(answer[key], (one[key] + other[key]) / 2)
+    assert not torch.allclose(one["cls"], other["cls"])  # two different networks, not one twice
+    with pytest.raises(ValueError, match="one model config"):
+        SiameseEnsemble([first, build_model(tiny_model_config(head_channels=8))])
+
+
+def test_an_ensemble_file_loads_as_its_members_and_refuses_mixed_configs(tmp_path):
+    from annotations.errors import BadInputError
+    from tracker.models.ensemble import SiameseEnsemble
+    from tracker.models.weights import load_weights, save_ensemble
+    from tracker.training.trainer import save_weights
+
+    torch.manual_seed(3)
+    members = [build_model(tiny_model_config()).eval() for _ in range(2)]
+    paths = [tmp_path / f"m{index}.pt" for index in range(2)]
+    for network, path in zip(members, paths):
+        save_weights(path, network, Config(model=tiny_model_config()), half=False)
+    save_ensemble(tmp_path / "both.pt", paths)
+    loaded = load_weights(tmp_path / "both.pt")
+    assert isinstance(loaded.network, SiameseEnsemble) and len(loaded.network.members) == 2
+    z, x = torch.randn(1, 1, 32, 32), torch.randn(1, 1, 64, 64)
+    with torch.no_grad():
+        for network, member in zip(members, loaded.network.members):
+            torch.testing.assert_close(member(z, x)["cls"], network(z, x)["cls"])
+    other = tmp_path / "other.pt"
+    save_weights(other, build_model(tiny_model_config(head_channels=8)), Config(model=tiny_model_config(head_channels=8)))
+    with pytest.raises(BadInputError, match="configs differ"):
+        save_ensemble(tmp_path / "mixed.pt", [paths[0], other])
+    state = torch.load(tmp_path / "both.pt", weights_only=True)
+    state["members"] = []
+    torch.save(state, tmp_path / "empty.pt")
+    with pytest.raises(BadInputError, match="no members"):
+        load_weights(tmp_path / "empty.pt")

@@ -3,27 +3,33 @@
 A weights file (``tracker/weights/default.pt``) is a torch-saved dict: ``format``,
 ``config`` (Config.to_dict()), ``state_dict`` (fp16 or fp32) and optionally
 ``calibration`` (Platt parameters fitted on held-out data) and ``history``.
-Training checkpoints (``checkpoint_last.pt``) load too.
+An ensemble's file (``ENSEMBLE_FORMAT``) holds ``members``, one state dict per network of
+the one config, in place of ``state_dict``. Training checkpoints (``checkpoint_last.pt``)
+load too.
 """
 
 from __future__ import annotations
 
 import hashlib
+import io
 from dataclasses import dataclass
 from pathlib import Path
 
 import torch
 
+from annotations.atomic import write_bytes_atomic
 from annotations.errors import BadInputError
 from tracker.models.config import Config
+from tracker.models.ensemble import SiameseEnsemble
 from tracker.models.siamese import SiameseNet, build_model
 
 DEFAULT_WEIGHTS = Path(__file__).resolve().parent.parent / "weights" / "default.pt"
+ENSEMBLE_FORMAT = "tiptrack-siamese-ensemble-1"
 
 
 @dataclass
 class LoadedWeights:
-    network: SiameseNet
+    network: SiameseNet | SiameseEnsemble
     config: Config
     sha256: str
     calibration: dict | None
@@ -36,18 +42,43 @@ def load_weights(path: str | Path | None = None, device: str | torch.device = "c
         raise BadInputError("weights file not found", str(path))
     data = path.read_bytes()
     try:
-        import io
         state = torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises several types for a file that is not a checkpoint
         raise BadInputError(f"not a tiptrack weights file ({type(exc).__name__})", str(path)) from None
-    if not isinstance(state, dict) or "config" not in state or not ({"state_dict", "model"} & set(state)):
+    if not isinstance(state, dict) or "config" not in state or not ({"state_dict", "model", "members"} & set(state)):
         raise BadInputError("not a tiptrack weights file (no config and state_dict)", str(path))
     try:
         config = Config.from_dict(state["config"])
     except (KeyError, ValueError) as exc:
         raise BadInputError(f"weights file has an invalid config: {exc}", str(path)) from None
-    network = build_model(config.model)
-    weights = state.get("state_dict", state.get("model"))
-    network.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in weights.items()})
+    if "members" in state:
+        if not isinstance(state["members"], list) or not state["members"]:
+            raise BadInputError("ensemble weights file has no members", str(path))
+        network = SiameseEnsemble([_network(config, weights, path) for weights in state["members"]])
+    else:
+        network = _network(config, state.get("state_dict", state.get("model")), path)
     network.to(device).eval()
     return LoadedWeights(network, config, hashlib.sha256(data).hexdigest(), state.get("calibration"), path)
+
+
+def _network(config: Config, weights: dict, path: Path) -> SiameseNet:
+    network = build_model(config.model)
+    try:
+        network.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in weights.items()})
+    except (AttributeError, RuntimeError) as exc:  # not a dict, or tensors of another model
+        raise BadInputError(f"weights do not fit the file's config ({type(exc).__name__})", str(path)) from None
+    return network
+
+
+def save_ensemble(path: str | Path, members: list[str | Path]) -> bytes:
+    """One weights file holding the networks of ``members`` (weights files of one model
+    config; fp16 as they are) as an ensemble; returns the file's bytes."""
+    states = [torch.load(member, map_location="cpu", weights_only=True) for member in members]
+    configs = [Config.from_dict(state["config"]) for state in states]
+    if any(config.model != configs[0].model for config in configs[1:]):
+        raise BadInputError("the members' model configs differ", ", ".join(str(m) for m in members))
+    buffer = io.BytesIO()
+    torch.save({"format": ENSEMBLE_FORMAT, "config": states[0]["config"],
+                "members": [state.get("state_dict", state.get("model")) for state in states]}, buffer)
+    write_bytes_atomic(Path(path), buffer.getvalue())
+    return buffer.getvalue()
