@@ -1,16 +1,19 @@
-"""Turn a training run into the shipped weights: calibrate, evaluate, write the card data.
+"""Turn training runs into the shipped weights: calibrate, evaluate, write the card data.
 
-    python -m tracker.release --run runs/default [--run runs/other ...] [--out tracker/weights/default.pt]
+    python -m tracker.release --run runs/s5 --run runs/s0 [--members 2] [--out tracker/weights/default.pt]
 
-With several runs (the same recipe under different training seeds), each is tracked on
-the selection runs (``SELECTION_SEEDS``) and the one with the fewest failures ships: a few
-lost tracks decide the mean error, and seeds of one recipe differ in how many they lose.
+One run ships its network; several runs (the same recipe under different training seeds)
+ship as an ensemble of ``--members`` of them (all by default), which averages their
+outputs (``tracker.models.ensemble``): seeds of one recipe lose the tip on different runs,
+and two together lose it far less often than either. With more runs than members, each
+run is tracked alone on the selection runs (``SELECTION_SEEDS``) and the ones with the
+fewest failures ship.
 
-Copies RUN/model.pt (fp16), fits the confidence calibration on held-out synthetic runs
-(seeds ``CALIBRATION_SEEDS``), measures the figures on other held-out runs
-(``EVALUATION_SEEDS``; training uses seeds 10000 and up) and writes ``default.json``
-next to the weights: config, training command, seed, training time, per-epoch validation,
-held-out figures and the file's sha256.
+Copies RUN/model.pt (fp16), or joins the members' into one file, fits the confidence
+calibration on held-out synthetic runs (seeds ``CALIBRATION_SEEDS``), measures the figures
+on other held-out runs (``EVALUATION_SEEDS``; training uses seeds 10000 and up) and writes
+``default.json`` next to the weights: config, the members' training commands, seeds,
+training times and per-epoch validation, held-out figures and the file's sha256.
 """
 
 from __future__ import annotations
@@ -26,18 +29,19 @@ import torch
 
 from annotations.atomic import write_json_atomic
 from tracker.evaluate import evaluate, fit_platt, store_calibration
-from tracker.models.weights import DEFAULT_WEIGHTS
+from tracker.models.weights import DEFAULT_WEIGHTS, save_ensemble
 
 CALIBRATION_SEEDS = list(range(9000, 9008))
 # 48 runs: on 24-run sets one lost run moves the mean by 1-2 px. 9100-9111, 9200-9211, 9300-9323
 # and 9400-9423 tuned the policy and the training, so they are not held out any more.
 EVALUATION_SEEDS = list(range(9600, 9648))
 SELECTION_SEEDS = list(range(9700, 9748))  # choosing among training seeds; used for nothing else
-TRAINING_COMMAND = "tiptrack train --out runs/default --synthetic 32 --epochs 20 --seed 5"
 
 
-def select_run(runs: list[Path], seeds: list[int], frames: int, size: int = 512) -> tuple[Path, list[dict]]:
-    """The run whose weights lose the tip least on the selection runs (then: lowest mean error)."""
+def select_runs(runs: list[Path], count: int, seeds: list[int], frames: int,
+                size: int = 512) -> tuple[list[Path], list[dict]]:
+    """The ``count`` runs whose weights, each alone, lose the tip least on the selection runs
+    (then: lowest mean error), best first; and every run's figures, in the order given."""
     from tracker.evaluate import evaluate_trackers
     from tracker.runtime import SiameseTracker
 
@@ -46,16 +50,28 @@ def select_run(runs: list[Path], seeds: list[int], frames: int, size: int = 512)
                    "mean_center_error_px": round(figures["mean_center_error_px"], 3),
                    "lost_runs": figures["lost_runs"]}
                   for run, figures in zip(runs, evaluate_trackers(trackers, seeds, frames, size))]
-    best, _ = min(zip(runs, candidates), key=lambda pair: (pair[1]["failure_rate"], pair[1]["mean_center_error_px"]))
-    return best, candidates
+    ranked = sorted(zip(runs, candidates), key=lambda pair: (pair[1]["failure_rate"], pair[1]["mean_center_error_px"]))
+    return [run for run, _ in ranked[:count]], candidates
 
 
-def release(run: Path, out: Path, command: str, frames: int = 90, selection: list[dict] | None = None) -> dict:
+def training_command(run: Path, history: dict) -> str:
+    """The ``tiptrack train`` line that reproduces ``run`` (the recipe's defaults otherwise)."""
+    train = history["config"]["train"]
+    return (f"tiptrack train --out {run} --synthetic {train['synthetic_cases']} --epochs {train['epochs']} "
+            f"--seed {train['seed']}")
+
+
+def release(runs: list[Path], out: Path, command: str, frames: int = 90,
+            selection: list[dict] | None = None) -> dict:
+    """Ship ``runs`` (one: its network; several: their ensemble) to ``out`` with its card."""
     from tracker.runtime import SiameseTracker
 
-    history = json.loads((run / "history.json").read_text())
+    histories = [json.loads((run / "history.json").read_text()) for run in runs]
     out.parent.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(run / "model.pt", out)
+    if len(runs) == 1:
+        shutil.copyfile(runs[0] / "model.pt", out)
+    else:
+        save_ensemble(out, [run / "model.pt" for run in runs])
     tracker = SiameseTracker(weights=str(out), num_threads=1)  # one thread: steadier on shared cores
     calibration_run = evaluate(tracker, CALIBRATION_SEEDS, frames)
     calibration = fit_platt(calibration_run["_scores"], [e <= 2.0 for e in calibration_run["_errors"]])
@@ -66,19 +82,10 @@ def release(run: Path, out: Path, command: str, frames: int = 90, selection: lis
     card = {
         "model_version": tracker.model_version,
         "sha256": sha256,
-        "config": history["config"],
-        "parameters": history["parameters"],
-        "training_command": command,
-        "seed": history["config"]["train"]["seed"],
-        "training_data": (f"{history['config']['train']['synthetic_cases']} synthetic runs of "
-                          f"{history['config']['train']['synthetic_frames']} frames at "
-                          f"{history['config']['train']['synthetic_size']} px "
-                          f"(annotations.synthetic.generate_case, {_synthetic_seeds(history)}), split by sequence"),
-        "train_sequences": history["train_sequences"],
-        "validation_sequences": history["validation_sequences"],
-        "epochs_done": history["epochs_done"],
-        "training_seconds": round(sum(h["epoch_seconds"] for h in history["history"]), 1),
-        "history": history["history"],
+        "config": histories[0]["config"]["model"],
+        "parameters": sum(history["parameters"] for history in histories),
+        "release_command": command,
+        "members": [_member(run, history) for run, history in zip(runs, histories)],
         "selection": ({"seeds": SELECTION_SEEDS, "frames_per_case": frames, "candidates": selection}
                       if selection else None),
         "calibration": calibration,
@@ -91,6 +98,25 @@ def release(run: Path, out: Path, command: str, frames: int = 90, selection: lis
     return card
 
 
+def _member(run: Path, history: dict) -> dict:
+    """One network's training, for the card."""
+    train = history["config"]["train"]
+    return {
+        "training_command": training_command(run, history),
+        "seed": train["seed"],
+        "config": history["config"],
+        "parameters": history["parameters"],
+        "training_data": (f"{train['synthetic_cases']} synthetic runs of {train['synthetic_frames']} frames at "
+                          f"{train['synthetic_size']} px (annotations.synthetic.generate_case, "
+                          f"{_synthetic_seeds(history)}), split by sequence"),
+        "train_sequences": history["train_sequences"],
+        "validation_sequences": history["validation_sequences"],
+        "epochs_done": history["epochs_done"],
+        "training_seconds": round(sum(h["epoch_seconds"] for h in history["history"]), 1),
+        "history": history["history"],
+    }
+
+
 def _synthetic_seeds(history: dict) -> str:
     """The generator's seeds of the training and validation runs, as "seeds FIRST-LAST"."""
     names = history["train_sequences"] + history["validation_sequences"]
@@ -99,20 +125,27 @@ def _synthetic_seeds(history: dict) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description="calibrate and evaluate a training run and ship its weights")
+    parser = argparse.ArgumentParser(description="calibrate and evaluate training runs and ship their weights")
     parser.add_argument("--run", required=True, type=Path, action="append",
-                        help="training output folder (with model.pt, history.json); repeat to ship the best of several")
+                        help="training output folder (with model.pt, history.json); repeat for an ensemble")
+    parser.add_argument("--members", type=int, default=None, metavar="K",
+                        help="ship the K runs that lose the tip least on the selection runs (default: all)")
     parser.add_argument("--out", type=Path, default=DEFAULT_WEIGHTS, help="where the weights go")
-    parser.add_argument("--command", default=TRAINING_COMMAND, help="the training command, for the card")
     parser.add_argument("--frames", type=int, default=90, help="frames per held-out synthetic run")
     args = parser.parse_args(argv)
-    run, selection = args.run[0], None
-    if len(args.run) > 1:
-        run, selection = select_run(args.run, SELECTION_SEEDS, args.frames)
+    count = args.members or len(args.run)
+    if not 1 <= count <= len(args.run):
+        parser.error(f"--members must be between 1 and the number of runs ({len(args.run)})")
+    runs, selection = args.run, None
+    if count < len(args.run):
+        runs, selection = select_runs(args.run, count, SELECTION_SEEDS, args.frames)
         for candidate in selection:
             print(json.dumps(candidate))
-        print(f"shipping {run}")
-    card = release(run, args.out, args.command, args.frames, selection)
+        print("shipping " + ", ".join(str(run) for run in runs))
+    command = "python -m tracker.release " + " ".join(f"--run {run}" for run in args.run)
+    if count < len(args.run):
+        command += f" --members {count}"
+    card = release(runs, args.out, command, args.frames, selection)
     print(json.dumps({"sha256": card["sha256"], "held_out": card["held_out"], "calibration": card["calibration"]},
                      indent=2))
     return 0

@@ -165,19 +165,21 @@ def test_version_builder_and_bad_use(tracker, tmp_path):
         SiameseTracker(weights=str(tmp_path / "junk.pt"))
 
 
-def test_release_ships_the_run_that_loses_the_tip_least(tmp_path):
-    from tracker.release import select_run
+def test_release_ships_the_runs_that_lose_the_tip_least(tmp_path):
+    from tracker.release import select_runs
 
     untrained, shipped = tmp_path / "untrained", tmp_path / "shipped"
     untrained.mkdir(), shipped.mkdir()
     torch.manual_seed(0)
     save_weights(untrained / "model.pt", build_model(), Config())
     (shipped / "model.pt").write_bytes(DEFAULT_WEIGHTS.read_bytes())
-    chosen, candidates = select_run([untrained, shipped], [SEED, SEED + 1], frames=20)
-    assert chosen == shipped
+    chosen, candidates = select_runs([untrained, shipped], 1, [SEED, SEED + 1], frames=20)
+    assert chosen == [shipped]
     assert [c["run"] for c in candidates] == [str(untrained), str(shipped)]
     assert candidates[1]["failure_rate"] < candidates[0]["failure_rate"]
     assert candidates[0]["lost_runs"] >= 1
+    both, _ = select_runs([untrained, shipped], 2, [SEED], frames=20)
+    assert both == [shipped, untrained]  # best first
 
 
 def test_a_1024_px_run_is_tracked_at_the_working_scale_and_answered_in_its_own_pixels():
