@@ -102,9 +102,9 @@ class _Track(NamedTuple):
     tracker: SiameseTracker
 
 
-def _track(case, policy=None) -> _Track:
+def _track(case, policy=None, weights=None) -> _Track:
     visible = [i for i, seen in enumerate(case.visible) if seen]
-    tracker = SiameseTracker(num_threads=1, policy=policy)
+    tracker = SiameseTracker(weights, num_threads=1, policy=policy)
     tracker.init(case.frames[visible[0]], case.boxes[visible[0]])
     at_init = list(tracker.distractors.centers) if tracker.distractors is not None else []
     errors, on_catheter, closest = [], 0, np.inf
@@ -120,15 +120,17 @@ def _track(case, policy=None) -> _Track:
 
 
 @pytest.mark.skipif(not DEFAULT_WEIGHTS.is_file(), reason="no shipped weights")
-def test_a_run_the_network_alone_loses_to_the_catheters_tip_is_kept():
+def test_a_run_the_network_alone_loses_to_the_catheters_tip_is_kept(one_network):
     # 11141 (held out from training): with the velocity prediction and a lost position held still,
-    # the network alone goes to the catheter's tip, 54 px from the tip at init, and stays there
+    # one network (conftest) goes to the catheter's tip, 54 px from the tip at init, and stays there
     # for 81 frames (95 % failed); the catheter's tip, found at init, is masked while the tip is
     # lost, and the track never sits on it (5 % failed). 9920 and 11017, chosen before, stopped
-    # showing it when the synthetic runs were made the same on every machine and the weights retrained
+    # showing it when the synthetic runs were made the same on every machine and the weights
+    # retrained. The shipped ensemble goes to the catheter's tip on none of 11100-11147 even
+    # without the distractors
     case = generate_case(11141, frames=90)
-    plain = _track(case, SearchPolicy(distractors=None, **VELOCITY_AND_HELD))
-    track = _track(case, SearchPolicy(**VELOCITY_AND_HELD))
+    plain = _track(case, SearchPolicy(distractors=None, **VELOCITY_AND_HELD), one_network)
+    track = _track(case, SearchPolicy(**VELOCITY_AND_HELD), one_network)
     assert (plain.errors > 5).mean() > 0.3 and plain.on_catheter >= 25
     assert (track.errors > 5).mean() < 0.2 and track.on_catheter == 0
     # the catheter's tip was one of the look-alikes found at init

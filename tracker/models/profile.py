@@ -69,7 +69,9 @@ def profile(backbone: str, threads: int, frames: int, device: str = "cpu") -> di
     tracker.policy = SearchPolicy(lost_score=0.0, max_jump_px=1e9, redetect_after=10**9)
     tracker.init(frame, Box(250.0, 250.0, 262.0, 262.0))
     update_ms = _time(lambda: tracker.update(frame), frames)
-    return {"config": backbone, "parameters": parameter_count(build_model(config.model)),
+    members = len(getattr(network, "members", [network]))  # the shipped weights are an ensemble
+    return {"config": backbone if members == 1 else f"{backbone} x{members}",
+            "parameters": members * parameter_count(build_model(config.model)),
             "template_ms": float(template_ms.mean()), "track_ms": float(track_ms.mean()),
             "update_ms": float(update_ms.mean()), "update_p95_ms": float(np.percentile(update_ms, 95)),
             "fps": float(1000.0 / update_ms.mean()), "threads": threads}

@@ -82,3 +82,16 @@ def save_ensemble(path: str | Path, members: list[str | Path]) -> bytes:
                 "members": [state.get("state_dict", state.get("model")) for state in states]}, buffer)
     write_bytes_atomic(Path(path), buffer.getvalue())
     return buffer.getvalue()
+
+
+def save_member(path: str | Path, ensemble: str | Path, index: int) -> bytes:
+    """Member ``index`` of the ensemble file ``ensemble`` alone, as a one-network weights file
+    (to measure what a mechanism does for one network, or how much the ensemble adds)."""
+    state = torch.load(ensemble, map_location="cpu", weights_only=True)
+    members = state.get("members")
+    if not isinstance(members, list) or not 0 <= index < len(members):
+        raise BadInputError(f"no member {index} in this weights file", str(ensemble))
+    buffer = io.BytesIO()
+    torch.save({"format": "tiptrack-siamese-1", "config": state["config"], "state_dict": members[index]}, buffer)
+    write_bytes_atomic(Path(path), buffer.getvalue())
+    return buffer.getvalue()
