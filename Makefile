@@ -32,4 +32,4 @@ test: setup browser
 weights: setup
 	$(PY) -m app train --out runs/s5 --synthetic 32 --epochs 20 --seed 5 --no-progress
 	$(PY) -m app train --out runs/s2 --synthetic 32 --epochs 20 --seed 2 --no-progress
-	$(PY) -m tracker.release --run runs/s5 --run runs/s2
+	$(PY) -m tracker.release --run runs/s5 --run runs/s2 --members 2

@@ -1,13 +1,13 @@
 """Turn training runs into the shipped weights: calibrate, evaluate, write the card data.
 
-    python -m tracker.release --run runs/s5 --run runs/s0 [--members 2] [--out tracker/weights/default.pt]
+    python -m tracker.release --run runs/s5 --run runs/s2 [--members 2] [--out tracker/weights/default.pt]
 
-One run ships its network; several runs (the same recipe under different training seeds)
-ship as an ensemble of ``--members`` of them (all by default), which averages their
-outputs (``tracker.models.ensemble``): seeds of one recipe lose the tip on different runs,
-and two together lose it far less often than either. With more runs than members, each
-run is tracked alone on the selection runs (``SELECTION_SEEDS``) and the ones with the
-fewest failures ship.
+Of several runs (the same recipe under different training seeds) the ``--members`` best
+ship (1 by default: one network; more: their ensemble, which averages their outputs,
+``tracker.models.ensemble``; seeds of one recipe lose the tip on different runs, and two
+together lose it less often than either). With more runs than members, each run is
+tracked alone on the selection runs (``SELECTION_SEEDS``) and the ones with the fewest
+failures ship.
 
 Copies RUN/model.pt (fp16), or joins the members' into one file, fits the confidence
 calibration on held-out synthetic runs (seeds ``CALIBRATION_SEEDS``), measures the figures
@@ -128,12 +128,13 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description="calibrate and evaluate training runs and ship their weights")
     parser.add_argument("--run", required=True, type=Path, action="append",
                         help="training output folder (with model.pt, history.json); repeat for an ensemble")
-    parser.add_argument("--members", type=int, default=None, metavar="K",
-                        help="ship the K runs that lose the tip least on the selection runs (default: all)")
+    parser.add_argument("--members", type=int, default=1, metavar="K",
+                        help="ship the K runs that lose the tip least on the selection runs, as one ensemble "
+                             "when K > 1 (default 1)")
     parser.add_argument("--out", type=Path, default=DEFAULT_WEIGHTS, help="where the weights go")
     parser.add_argument("--frames", type=int, default=90, help="frames per held-out synthetic run")
     args = parser.parse_args(argv)
-    count = args.members or len(args.run)
+    count = args.members
     if not 1 <= count <= len(args.run):
         parser.error(f"--members must be between 1 and the number of runs ({len(args.run)})")
     runs, selection = args.run, None
@@ -143,7 +144,7 @@ def main(argv: list[str] | None = None) -> int:
             print(json.dumps(candidate))
         print("shipping " + ", ".join(str(run) for run in runs))
     command = "python -m tracker.release " + " ".join(f"--run {run}" for run in args.run)
-    if count < len(args.run):
+    if count != 1:
         command += f" --members {count}"
     card = release(runs, args.out, command, args.frames, selection)
     print(json.dumps({"sha256": card["sha256"], "held_out": card["held_out"], "calibration": card["calibration"]},

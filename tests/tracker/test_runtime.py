@@ -166,7 +166,7 @@ def test_version_builder_and_bad_use(tracker, tmp_path):
 
 
 def test_release_ships_the_runs_that_lose_the_tip_least(tmp_path):
-    from tracker.release import select_runs
+    from tracker.release import main, select_runs
 
     untrained, shipped = tmp_path / "untrained", tmp_path / "shipped"
     untrained.mkdir(), shipped.mkdir()
@@ -180,6 +180,10 @@ def test_release_ships_the_runs_that_lose_the_tip_least(tmp_path):
     assert candidates[0]["lost_runs"] >= 1
     both, _ = select_runs([untrained, shipped], 2, [SEED], frames=20)
     assert both == [shipped, untrained]  # best first
+    for members in ("0", "3"):  # more members than runs, or none, is refused before any work
+        with pytest.raises(SystemExit) as refused:
+            main(["--run", str(untrained), "--run", str(shipped), "--members", members, "--out", str(tmp_path / "w.pt")])
+        assert refused.value.code == 2 and not (tmp_path / "w.pt").exists()
 
 
 def test_a_1024_px_run_is_tracked_at_the_working_scale_and_answered_in_its_own_pixels():
