@@ -24,6 +24,7 @@ from tracker.models.ensemble import SiameseEnsemble
 from tracker.models.siamese import SiameseNet, build_model
 
 DEFAULT_WEIGHTS = Path(__file__).resolve().parent.parent / "weights" / "default.pt"
+FORMAT = "tiptrack-siamese-1"  # one network's weights file (tracker.training.trainer.save_weights)
 ENSEMBLE_FORMAT = "tiptrack-siamese-ensemble-1"
 
 
@@ -77,11 +78,8 @@ def save_ensemble(path: str | Path, members: list[str | Path]) -> bytes:
     configs = [Config.from_dict(state["config"]) for state in states]
     if any(config.model != configs[0].model for config in configs[1:]):
         raise BadInputError("the members' model configs differ", ", ".join(str(m) for m in members))
-    buffer = io.BytesIO()
-    torch.save({"format": ENSEMBLE_FORMAT, "config": states[0]["config"],
-                "members": [state.get("state_dict", state.get("model")) for state in states]}, buffer)
-    write_bytes_atomic(Path(path), buffer.getvalue())
-    return buffer.getvalue()
+    return _write(path, {"format": ENSEMBLE_FORMAT, "config": states[0]["config"],
+                         "members": [state.get("state_dict", state.get("model")) for state in states]})
 
 
 def save_member(path: str | Path, ensemble: str | Path, index: int) -> bytes:
@@ -91,7 +89,11 @@ def save_member(path: str | Path, ensemble: str | Path, index: int) -> bytes:
     members = state.get("members")
     if not isinstance(members, list) or not 0 <= index < len(members):
         raise BadInputError(f"no member {index} in this weights file", str(ensemble))
+    return _write(path, {"format": FORMAT, "config": state["config"], "state_dict": members[index]})
+
+
+def _write(path: str | Path, state: dict) -> bytes:
     buffer = io.BytesIO()
-    torch.save({"format": "tiptrack-siamese-1", "config": state["config"], "state_dict": members[index]}, buffer)
+    torch.save(state, buffer)
     write_bytes_atomic(Path(path), buffer.getvalue())
     return buffer.getvalue()

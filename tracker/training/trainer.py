@@ -32,6 +32,7 @@ from torch.utils.data import DataLoader, DistributedSampler
 from annotations.atomic import write_bytes_atomic, write_json_atomic
 from tracker.models.config import Config
 from tracker.models.siamese import build_model, normalise_crop, parameter_count
+from tracker.models.weights import FORMAT
 from tracker.training.actor import TrackingActor, pair_metrics
 from tracker.training.data import TrackingSequence, split_by_sequence
 from tracker.training.sampler import PairDataset
@@ -77,7 +78,7 @@ def save_weights(path: Path, network: torch.nn.Module, config: Config, extra: di
                  half: bool = True) -> str:
     """Weights-only file (fp16 storage by default); returns its sha256."""
     weights = {k: (v.half() if half and v.is_floating_point() else v) for k, v in network.state_dict().items()}
-    data = state_dict_bytes({"format": "tiptrack-siamese-1", "config": config.to_dict(), "state_dict": weights,
+    data = state_dict_bytes({"format": FORMAT, "config": config.to_dict(), "state_dict": weights,
                              **(extra or {})})
     write_bytes_atomic(path, data)
     return hashlib.sha256(data).hexdigest()
