@@ -2,16 +2,19 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
-from tracker.models.weights import DEFAULT_WEIGHTS, save_member
+ONE_NETWORK = Path(__file__).resolve().parent / "weights" / "seed5-32runs.pt"
 
 
 @pytest.fixture(scope="session")
-def one_network(tmp_path_factory) -> str:
-    """The shipped ensemble's first member alone (the network of training seed 5): the runs that
-    show what a search mechanism does for one network. The ensemble loses those runs far less
-    often, and keeps several of them without the mechanism."""
-    path = tmp_path_factory.mktemp("weights") / "member0.pt"
-    save_member(path, DEFAULT_WEIGHTS, 0)
-    return str(path)
+def one_network() -> str:
+    """One network that needs the search mechanisms: training seed 5 on 32 synthetic runs
+    (``tiptrack train --out runs/s5 --synthetic 32 --epochs 20 --seed 5`` writes the same
+    state dict; it was the first member of the release before, ``siamese-light-c0af80e89422``).
+    The runs of the mechanism tests were chosen on it, where it loses the tip without the
+    mechanism; the shipped weights, trained on more runs, lose most of those runs far less
+    often, and keep several of them without any mechanism."""
+    return str(ONE_NETWORK)
