@@ -25,11 +25,10 @@ demo: setup
 test: setup browser
 	$(PY) -m pytest -q
 
-# Reproduce the shipped weights (tracker/weights/default.pt): about 30 minutes on 2 CPU cores. They are
-# an ensemble of the two networks, seeds 5 and 2, that tracker.release chose among seeds 0, 2, 3, 4, 5
-# and 6 (each alone, the fewest failures on seeds 9700-9747): train each with --seed N into runs/sN,
-# then python -m tracker.release --run runs/s0 ... --run runs/s6 --members 2.
+# Reproduce the shipped weights (tracker/weights/default.pt): about 15 minutes on 2 CPU cores. They are
+# the network of training seed 2 on 128 synthetic runs, which tracker.release chose among seeds 2, 3, 5
+# and 6 of that recipe (each alone, the fewest failures on seeds 9700-9747): train each with --seed N
+# into runs/n128-sN, then python -m tracker.release --run runs/n128-s2 ... --run runs/n128-s6.
 weights: setup
-	$(PY) -m app train --out runs/s5 --synthetic 32 --epochs 20 --seed 5 --no-progress
-	$(PY) -m app train --out runs/s2 --synthetic 32 --epochs 20 --seed 2 --no-progress
-	$(PY) -m tracker.release --run runs/s5 --run runs/s2 --members 2
+	$(PY) -m app train --out runs/n128-s2 --synthetic 128 --epochs 20 --seed 2 --no-progress
+	$(PY) -m tracker.release --run runs/n128-s2

@@ -21,9 +21,9 @@ DIR/history.json (per-epoch loss, validation centre error and IoU) after every e
 Runs unchanged under torchrun --nproc_per_node=N (DistributedDataParallel: gloo on CPU,
 nccl on CUDA); only rank 0 writes.
 
-Example (the shipped weights are two such networks, seeds 5 and 2, released as one
-ensemble by python -m tracker.release; tracker/weights/default.json has the exact lines):
-  tiptrack train --out runs/s5 --synthetic 32 --epochs 20 --seed 5
+Example (the shipped weights are this network, chosen among four training seeds by
+python -m tracker.release; tracker/weights/default.json has the exact lines):
+  tiptrack train --out runs/n128-s2 --synthetic 128 --epochs 20 --seed 2
 """
 
 SYNTHETIC_SEED_BASE = 10000

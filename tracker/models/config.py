@@ -85,7 +85,9 @@ class TrainConfig:
     intensity_range: float = 0.1
     noise_sigma: float = 6.0  # grey levels, upper bound of the per-sample Gaussian noise
     blur_sigma: float = 1.2  # upper bound of the per-sample Gaussian blur
-    synthetic_cases: int = 32
+    synthetic_cases: int = 128  # the generator's scenes are what the network generalises from:
+    # seeds 5 and 2 on 32 runs failed 3.73 / 4.60 % of 384 held-out runs' frames, on 128 runs
+    # 2.77 / 1.60 %, on 384 runs 2.42 / 1.85 % (README, model card); 40,960 pairs in all either way
     synthetic_frames: int = 60
     synthetic_size: int = 512
     validation_fraction: float = 0.125
