@@ -126,8 +126,8 @@ def test_a_run_the_network_alone_loses_to_the_catheters_tip_is_kept(one_network)
     # for 81 frames (95 % failed); the catheter's tip, found at init, is masked while the tip is
     # lost, and the track never sits on it (5 % failed). 9920 and 11017, chosen before, stopped
     # showing it when the synthetic runs were made the same on every machine and the weights
-    # retrained. The shipped ensemble goes to the catheter's tip on none of 11100-11147 even
-    # without the distractors
+    # retrained. Neither the shipped network nor the pair released before it changes a run of
+    # 11100-11147 without the distractors
     case = generate_case(11141, frames=90)
     plain = _track(case, SearchPolicy(distractors=None, **VELOCITY_AND_HELD), one_network)
     track = _track(case, SearchPolicy(**VELOCITY_AND_HELD), one_network)

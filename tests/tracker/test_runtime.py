@@ -216,8 +216,8 @@ def test_a_hidden_tip_is_not_drifted_onto_a_weak_peak_beside_it(one_network):
     0.46 and lies 12 px from the tip; taken, it puts the track 12-21 px off by frame 43, then on the coil's
     other end and on a look-alike 80 px away for the rest of the run. A weak peak that far from
     where the surroundings moved is not taken: the answer follows the surroundings there, and the
-    track stays on the tip. (The shipped ensemble's peak there is another: it fails 51 % of this
-    run with the check and 38 % without.)"""
+    track stays on the tip. (The shipped network, trained on 128 runs, fails 5 % of this run with
+    the check or without it; the pair released before it 51 % with it and 38 % without.)"""
     case = generate_case(11046, frames=90, size=512)
     visible = list(case.visible)
     assert not any(visible[35:43])
@@ -237,7 +237,8 @@ def test_a_fast_tip_is_followed_where_its_surroundings_moved(one_network):
     other end, 24-30 px off, and stays there; centred where the 64 px around the last position
     moved to, it stays on the tip. (11006 and 9631, chosen before, stopped showing it when the
     synthetic runs were made the same on every machine, and the weights retrained. The shipped
-    ensemble fails 21 % of this run without the motion context and 5 % with it.)"""
+    network fails 25 % of this run with the motion context or without it; the pair released
+    before it 21 % without and 5 % with.)"""
     case = generate_case(9731, frames=90, size=512)
     visible = list(case.visible)
     steps = np.hypot(*np.diff(case.tip_points, axis=0).T)
