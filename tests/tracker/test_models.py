@@ -171,3 +171,30 @@ def test_an_ensemble_file_loads_as_its_members_and_refuses_mixed_configs(tmp_pat
     torch.save(state, tmp_path / "empty.pt")
     with pytest.raises(BadInputError, match="no members"):
         load_weights(tmp_path / "empty.pt")
+
+
+def test_a_member_is_written_back_out_alone_and_a_missing_one_is_refused(tmp_path):
+    from annotations.errors import BadInputError
+    from tracker.models.siamese import SiameseNet
+    from tracker.models.weights import load_weights, save_ensemble, save_member
+    from tracker.training.trainer import save_weights
+
+    torch.manual_seed(4)
+    members = [build_model(tiny_model_config()).eval() for _ in range(2)]
+    paths = [tmp_path / f"m{index}.pt" for index in range(2)]
+    for network, path in zip(members, paths):
+        save_weights(path, network, Config(model=tiny_model_config()), half=False)
+    save_ensemble(tmp_path / "both.pt", paths)
+    save_member(tmp_path / "second.pt", tmp_path / "both.pt", 1)
+    second = load_weights(tmp_path / "second.pt").network
+    assert isinstance(second, SiameseNet)
+    z, x = torch.randn(1, 1, 32, 32), torch.randn(1, 1, 64, 64)
+    with torch.no_grad():
+        torch.testing.assert_close(second(z, x)["cls"], members[1](z, x)["cls"])
+        assert not torch.allclose(second(z, x)["cls"], members[0](z, x)["cls"])
+    for index in (2, -1):
+        with pytest.raises(BadInputError, match=f"no member {index}"):
+            save_member(tmp_path / "none.pt", tmp_path / "both.pt", index)
+    with pytest.raises(BadInputError, match="no member 0"):  # one network's file has no members
+        save_member(tmp_path / "none.pt", paths[0], 0)
+    assert not (tmp_path / "none.pt").exists()
