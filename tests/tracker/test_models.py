@@ -144,18 +144,27 @@ def test_an_ensemble_answers_with_the_mean_of_its_members_raw_outputs():
         SiameseEnsemble([first, build_model(tiny_model_config(head_channels=8))])
 
 
+def _ensemble_file(tmp_path, seed: int):
+    """Two tiny networks, their weights files m0.pt and m1.pt, and both joined in both.pt."""
+    from tracker.models.weights import save_ensemble
+    from tracker.training.trainer import save_weights
+
+    torch.manual_seed(seed)
+    members = [build_model(tiny_model_config()).eval() for _ in range(2)]
+    paths = [tmp_path / f"m{index}.pt" for index in range(2)]
+    for network, path in zip(members, paths):
+        save_weights(path, network, Config(model=tiny_model_config()), half=False)
+    save_ensemble(tmp_path / "both.pt", paths)
+    return members, paths
+
+
 def test_an_ensemble_file_loads_as_its_members_and_refuses_mixed_configs(tmp_path):
     from annotations.errors import BadInputError
     from tracker.models.ensemble import SiameseEnsemble
     from tracker.models.weights import load_weights, save_ensemble
     from tracker.training.trainer import save_weights
 
-    torch.manual_seed(3)
-    members = [build_model(tiny_model_config()).eval() for _ in range(2)]
-    paths = [tmp_path / f"m{index}.pt" for index in range(2)]
-    for network, path in zip(members, paths):
-        save_weights(path, network, Config(model=tiny_model_config()), half=False)
-    save_ensemble(tmp_path / "both.pt", paths)
+    members, paths = _ensemble_file(tmp_path, seed=3)
     loaded = load_weights(tmp_path / "both.pt")
     assert isinstance(loaded.network, SiameseEnsemble) and len(loaded.network.members) == 2
     z, x = torch.randn(1, 1, 32, 32), torch.randn(1, 1, 64, 64)
@@ -176,15 +185,9 @@ def test_an_ensemble_file_loads_as_its_members_and_refuses_mixed_configs(tmp_pat
 def test_a_member_is_written_back_out_alone_and_a_missing_one_is_refused(tmp_path):
     from annotations.errors import BadInputError
     from tracker.models.siamese import SiameseNet
-    from tracker.models.weights import load_weights, save_ensemble, save_member
-    from tracker.training.trainer import save_weights
+    from tracker.models.weights import load_weights, save_member
 
-    torch.manual_seed(4)
-    members = [build_model(tiny_model_config()).eval() for _ in range(2)]
-    paths = [tmp_path / f"m{index}.pt" for index in range(2)]
-    for network, path in zip(members, paths):
-        save_weights(path, network, Config(model=tiny_model_config()), half=False)
-    save_ensemble(tmp_path / "both.pt", paths)
+    members, paths = _ensemble_file(tmp_path, seed=4)
     save_member(tmp_path / "second.pt", tmp_path / "both.pt", 1)
     second = load_weights(tmp_path / "second.pt").network
     assert isinstance(second, SiameseNet)
