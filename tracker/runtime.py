@@ -87,6 +87,9 @@ class SearchPolicy:
     # held position moves with its surroundings, context_size, so the reach need not cover the
     # heart's motion; 15 px, right for a position held still, lets look-alikes far away take it)
     confident_jump_score: float = 0.97
+    lost_jump_score: float = 0.90  # the same while the target is lost (known distractors masked):
+    # a seen tip scores 0.9-0.95, and a lost tip found again beyond the reach (it moved on while
+    # held) scores so too. At 0.97 such re-detections were refused
     redetect_after: int = 2  # frames lost before the wider scan (a brief occlusion is held)
     redetect_mode: str = "tiles"  # "tiles": a 3x3 scan of search-size crops; "wide": one larger crop
     redetect_size: int = 256  # px, the wide crop, or the span the tiles cover
@@ -113,9 +116,11 @@ class SearchPolicy:
     coil_walk: CoilWalkPolicy | None = field(default_factory=CoilWalkPolicy)  # None: off. After
     # each accepted peak, walk along the coil to its distal end (tracker/coil.py): the peak
     # often lies on the coil's proximal end or along the coil
-    coil_accept_share: float = 0.5  # the network's peak at the coil's end must score this share
-    # of the accepted peak's score (and coil_accept_score) to move the track there
-    coil_accept_score: float = 0.25
+    coil_accept_share: float = 0.25  # the network's peak at the coil's end must score this share
+    # of the accepted peak's score (and coil_accept_score) to move the track there: a tip half
+    # hidden scores a third of the coil's proximal end. 0.5 and 0.25 -> 0.25 and 0.15: three of 384
+    # held-out runs better, none worse. Moving without the network's peak there was worse (2.28 %)
+    coil_accept_score: float = 0.15
     coil_near_px: float = 6.0  # and lie this close to where the walk ended
     distractors: DistractorPolicy | None = field(default_factory=DistractorPolicy)  # None: off.
     # The network's other strong peaks at init (the catheter's tip, ...) are followed through
@@ -324,7 +329,8 @@ class SiameseTracker(Tracker):
         if peak.score < (self.policy.lost_score if not self.frames_lost else self.policy.redetect_accept):
             return False
         jump = math.hypot(peak.center[0] - predicted[0], peak.center[1] - predicted[1])
-        return jump <= reach or peak.score >= self.policy.confident_jump_score
+        strong = self.policy.confident_jump_score if not self.frames_lost else self.policy.lost_jump_score
+        return jump <= reach or peak.score >= strong
 
     def _accept(self, peak: "_Peak", frame: np.ndarray) -> tuple[Box, float]:
         peak = self._to_coil_end(peak, frame)

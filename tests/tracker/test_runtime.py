@@ -237,7 +237,7 @@ def test_a_fast_tip_is_followed_where_its_surroundings_moved(one_network):
     other end, 24-30 px off, and stays there; centred where the 64 px around the last position
     moved to, it stays on the tip. (11006 and 9631, chosen before, stopped showing it when the
     synthetic runs were made the same on every machine, and the weights retrained. The shipped
-    network fails 25 % of this run with the motion context or without it; the pair released
+    network fails 9 % of this run with the motion context and 15 % without it; the pair released
     before it 21 % without and 5 % with.)"""
     case = generate_case(9731, frames=90, size=512)
     visible = list(case.visible)
@@ -250,3 +250,22 @@ def test_a_fast_tip_is_followed_where_its_surroundings_moved(one_network):
     after = (scored >= 9) & (scored <= 36)
     assert (errors[after] > 5).sum() == 0
     assert (velocity_errors[after] > 5).mean() > 0.6
+
+
+def test_a_lost_tip_that_moved_beyond_the_reach_is_found_again_by_a_strong_peak():
+    """10017 (held out), shipped weights: from frame 40 the track slides onto the coil's other end
+    and is declared lost at frame 48; at frame 50 the tip has moved on 52 px from the held position,
+    beyond the reach, and the re-detection scores it 0.94. A peak that strong is taken while the
+    target is lost (``lost_jump_score``, 0.90) and the track stays on the tip to the run's end;
+    refused as before (0.97, the tracked frames' bar), a weak look-alike in reach takes it instead."""
+    case = generate_case(10017, frames=90, size=512)
+    visible = list(case.visible)
+    scored = np.asarray([i for i in range(visible.index(True) + 1, len(visible)) if visible[i]])
+    after = (scored >= 50) & (scored <= 60)
+    tracker = SiameseTracker(num_threads=1)
+    errors, _ = _errors(tracker, case.frames, case.boxes, visible)
+    strict = SiameseTracker(num_threads=1, policy=SearchPolicy(lost_jump_score=0.97))
+    strict_errors, _ = _errors(strict, case.frames, case.boxes, visible)
+    assert after.sum() >= 8
+    assert (errors[after] < 2.0).all()
+    assert (strict_errors[after] > 5).all()
