@@ -89,7 +89,8 @@ class SearchPolicy:
     confident_jump_score: float = 0.97
     lost_jump_score: float = 0.90  # the same while the target is lost (known distractors masked):
     # a seen tip scores 0.9-0.95, and a lost tip found again beyond the reach (it moved on while
-    # held) scores so too. At 0.97 such re-detections were refused
+    # held) scores so too. At 0.97 such re-detections were refused: 384 held-out runs 1.60 ->
+    # 1.51 % failed frames. The tracked frames keep 0.97 (a catheter's tip beyond the reach scores 0.9)
     redetect_after: int = 2  # frames lost before the wider scan (a brief occlusion is held)
     redetect_mode: str = "tiles"  # "tiles": a 3x3 scan of search-size crops; "wide": one larger crop
     redetect_size: int = 256  # px, the wide crop, or the span the tiles cover
@@ -116,11 +117,12 @@ class SearchPolicy:
     coil_walk: CoilWalkPolicy | None = field(default_factory=CoilWalkPolicy)  # None: off. After
     # each accepted peak, walk along the coil to its distal end (tracker/coil.py): the peak
     # often lies on the coil's proximal end or along the coil
-    coil_accept_share: float = 0.25  # the network's peak at the coil's end must score this share
-    # of the accepted peak's score (and coil_accept_score) to move the track there: a tip half
-    # hidden scores a third of the coil's proximal end. 0.5 and 0.25 -> 0.25 and 0.15: three of 384
-    # held-out runs better, none worse. Moving without the network's peak there was worse (2.28 %)
-    coil_accept_score: float = 0.15
+    coil_accept_share: float = 0.5  # the network's peak at the coil's end must score this share
+    # of the accepted peak's score (and coil_accept_score) to move the track there. 0.25 and 0.15
+    # made three of 384 held-out runs better and none worse, but on the clinical run p1 the walk
+    # then went along the contrast filling the vessel beyond the catheter's end, and the track with
+    # it; moving without the network's peak there was worse (2.28 % failed frames against 1.60)
+    coil_accept_score: float = 0.25
     coil_near_px: float = 6.0  # and lie this close to where the walk ended
     distractors: DistractorPolicy | None = field(default_factory=DistractorPolicy)  # None: off.
     # The network's other strong peaks at init (the catheter's tip, ...) are followed through

@@ -237,7 +237,7 @@ def test_a_fast_tip_is_followed_where_its_surroundings_moved(one_network):
     other end, 24-30 px off, and stays there; centred where the 64 px around the last position
     moved to, it stays on the tip. (11006 and 9631, chosen before, stopped showing it when the
     synthetic runs were made the same on every machine, and the weights retrained. The shipped
-    network fails 9 % of this run with the motion context and 15 % without it; the pair released
+    network fails 25 % of this run with the motion context or without it; the pair released
     before it 21 % without and 5 % with.)"""
     case = generate_case(9731, frames=90, size=512)
     visible = list(case.visible)
