@@ -35,7 +35,8 @@ network serves several policies:
   confident position is held and carried frame by frame with its surroundings (the
   ``context_size`` px around it found again by normalised cross-correlation: the heart
   moves the wire, the vessels and the hidden tip together), and the reach of a peak that may
-  take the track back grows by ``jump_growth_px`` a lost frame; from the second such frame on,
+  take the track back grows by ``jump_growth_px`` a lost frame (a peak beyond it takes the track
+  back when it scores ``lost_jump_score``, as a seen tip does); from the second such frame on,
   a re-detection runs over a wider region (``redetect_size``, 256 px) around the last
   confident position, by default as a 3 x 3 scan of search-size crops (the crop size the
   network was trained on; one larger crop is the alternative); while lost, every frame is searched that way and the last
