@@ -329,10 +329,14 @@ class SiameseTracker(Tracker):
         """A peak strong enough, and near enough to the prediction unless it is very strong.
         Taking the target back after a loss needs ``redetect_accept``, not just ``lost_score``:
         while the tip is hidden, weak look-alikes must not capture the track."""
-        if peak.score < (self.policy.lost_score if not self.frames_lost else self.policy.redetect_accept):
+        policy = self.policy
+        if self.frames_lost:
+            floor, strong = policy.redetect_accept, policy.lost_jump_score
+        else:
+            floor, strong = policy.lost_score, policy.confident_jump_score
+        if peak.score < floor:
             return False
         jump = math.hypot(peak.center[0] - predicted[0], peak.center[1] - predicted[1])
-        strong = self.policy.confident_jump_score if not self.frames_lost else self.policy.lost_jump_score
         return jump <= reach or peak.score >= strong
 
     def _accept(self, peak: "_Peak", frame: np.ndarray) -> tuple[Box, float]:

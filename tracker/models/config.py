@@ -86,7 +86,7 @@ class TrainConfig:
     noise_sigma: float = 6.0  # grey levels, upper bound of the per-sample Gaussian noise
     blur_sigma: float = 1.2  # upper bound of the per-sample Gaussian blur
     synthetic_cases: int = 128  # the generator's scenes are what the network generalises from:
-    # seeds 5 and 2 on 32 runs failed 3.73 / 4.60 % of 384 held-out runs' frames, on 128 runs
+    # seeds 5 and 2 on 32 runs failed 3.73 / 4.35 % of 384 held-out runs' frames, on 128 runs
     # 2.77 / 1.60 %, on 384 runs 2.42 / 1.85 % (README, model card); 40,960 pairs in all either way
     synthetic_frames: int = 60
     synthetic_size: int = 512
