@@ -193,8 +193,7 @@ def distal_end(image: CoilImage, point: tuple[float, float], coil: CoilShape,
     if distal.length_px < policy.min_walk_px or distal.mean_strength < policy.path_share * coil.strength:
         return None
     proximal = image.walk(point, direction, threshold, max_steps=steps)
-    tolerance = max(policy.length_tolerance * coil.length_px, policy.min_length_tolerance_px)
-    if abs(distal.length_px + proximal.length_px - coil.length_px) > tolerance:
+    if abs(distal.length_px + proximal.length_px - coil.length_px) > length_tolerance(coil, policy):
         return None
     return distal.end
 
@@ -206,3 +205,55 @@ def follow(image: CoilImage, tip: tuple[float, float], coil: CoilShape, policy: 
     if strength < policy.threshold_share * coil.strength:
         return coil
     return replace(coil, direction=(float(heading[0]), float(heading[1])))
+
+
+def length_tolerance(coil: CoilShape, policy: CoilWalkPolicy) -> float:
+    """How far a walk's length may miss the coil's and still be taken for the coil."""
+    return max(policy.length_tolerance * coil.length_px, policy.min_length_tolerance_px)
+
+
+def proximal_end(image: CoilImage, tip: tuple[float, float], coil: CoilShape,
+                 policy: CoilWalkPolicy) -> tuple[float, float] | None:
+    """Where the coil that ends distally at ``tip`` ends proximally: the walk along the coil's
+    direction, when it runs about the coil's length; ``None`` when it does not."""
+    tolerance = length_tolerance(coil, policy)
+    along = image.walk(tip, np.asarray(coil.direction, np.float32), policy.threshold_share * coil.strength,
+                       max_steps=int((coil.length_px + tolerance) / image.step_px))
+    return along.end if abs(along.length_px - coil.length_px) <= tolerance else None
+
+
+def other_end(image: CoilImage, point: tuple[float, float], toward: tuple[float, float], coil: CoilShape,
+              policy: CoilWalkPolicy) -> tuple[float, float] | None:
+    """The coil's other end, walked from ``point`` along the coil heading for ``toward``, when
+    ``point`` is the proximal end of a coil whose tip lies nearer ``toward``: the coil runs its
+    length from ``point`` that way, ends nearer ``toward`` by half a coil or more, and ends there
+    as a wire's tip does (no darker straight beyond it than the wire's shaft beyond ``point``).
+    ``None`` otherwise. The runtime asks this of a lost tip found again at a coil's end: the
+    two ends look alike to the network, and a tip hidden for a few frames has no heading to walk
+    by, only the position it was held at (``toward``)."""
+    distance = math.hypot(toward[0] - point[0], toward[1] - point[1])
+    if distance < 0.5 * coil.length_px:
+        return None
+    heading, strength = image.direction(point, around=((toward[0] - point[0]) / distance,
+                                                       (toward[1] - point[1]) / distance))
+    if strength < policy.path_share * coil.strength:
+        return None
+    along = image.walk(point, heading, policy.threshold_share * coil.strength,
+                       max_steps=int(coil.length_px / image.step_px))
+    if along.length_px < coil.length_px - length_tolerance(coil, policy) or along.mean_strength < policy.path_share * coil.strength:
+        return None
+    end = along.end
+    if math.hypot(end[0] - toward[0], end[1] - toward[1]) > distance - 0.5 * coil.length_px:
+        return None
+    if _beyond(image, end, point) > _beyond(image, point, end):
+        return None
+    return end
+
+
+def _beyond(image: CoilImage, end: tuple[float, float], other: tuple[float, float]) -> float:
+    """How dark the ridge straight beyond the coil's ``end`` is (the coil runs from ``end``
+    toward ``other``): the shaft continues beyond the proximal end, nothing beyond the tip."""
+    vector = (other[0] - end[0], other[1] - end[1])
+    norm = math.hypot(*vector) or 1.0
+    heading, _ = image.direction(end, around=(vector[0] / norm, vector[1] / norm))
+    return float(image.ridge(end, -heading, _DIRECTION_SPAN)[0])

@@ -44,7 +44,10 @@ network serves several policies:
 - the coil's distal end: the network often takes the radiopaque coil's other end, or a
   point along the coil, for the tip; after each accepted peak a walk along the coil in the
   direction the tip pointed (tracker/coil.py) proposes the coil's distal end, and the
-  network's peak there takes the track when it scores at least half as well;
+  network's peak there takes the track when it scores at least half as well; the coil's proximal
+  end, walked from each accepted tip, is carried to the next frame's prediction and ignored by
+  that frame's searches (``coil_end_mask_px``), and a lost tip found again at a coil's end is
+  moved to the coil's other end when that end lies nearer the held position (``refind_coil_end``);
 - known distractors: the network's other strong peaks over the re-detection region at
   ``init`` (the catheter's tip, a branching) are followed through the run by their
   surroundings, and the searches made while the tip is lost ignore them, so that a lost tip
@@ -56,7 +59,7 @@ network serves several policies:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
@@ -65,7 +68,8 @@ import torch
 from annotations.boxes import Box
 from tracker.base import WORKING_SIZE, Tracker, clip_center, shrink, working_scale
 from tracker.baselines.ncc import TemplateMatcher
-from tracker.coil import CoilImage, CoilShape, CoilWalkPolicy, distal_end, follow, measure
+from tracker.coil import (CoilImage, CoilShape, CoilWalkPolicy, distal_end, follow, length_tolerance, measure,
+                          other_end, proximal_end)
 from tracker.distractors import DistractorPolicy, Distractors
 from tracker.models.fuse import fuse_batchnorm
 from tracker.models.siamese import decode, normalise_crop
@@ -125,6 +129,16 @@ class SearchPolicy:
     # it; moving without the network's peak there was worse (2.28 % failed frames against 1.60)
     coil_accept_score: float = 0.25
     coil_near_px: float = 6.0  # and lie this close to where the walk ended
+    coil_end_mask_px: float | None = 10.0  # None: off. On tracked frames the cells within this of
+    # the coil's proximal end (walked from the last tip, carried to this frame's prediction) are
+    # ignored: the network scores that end like the tip, often higher (run 9731: the track went
+    # back and forth between the two ends, 25 % failed frames; masked, none). Not while lost: the
+    # held position need not be the tip's, and the refound end is walked back instead (below)
+    coil_end_min_length_px: float = 24.0  # a shorter coil's end lies where the tip may move in a frame
+    refind_coil_end: bool = True  # a lost tip found again at a coil's end that lies farther from the
+    # held position than the coil's other end is moved to that end (tracker/coil.py, other_end): with
+    # the network's peak there, or without it when that end lies within the walk's tolerance of the
+    # held position (the network may not see the tip yet: run 9943, 49 -> 5 % failed frames)
     distractors: DistractorPolicy | None = field(default_factory=DistractorPolicy)  # None: off.
     # The network's other strong peaks at init (the catheter's tip, ...) are followed through
     # the run and ignored by the searches made while the tip is lost (tracker/distractors.py)
@@ -249,6 +263,12 @@ class SiameseTracker(Tracker):
         walk = self.policy.coil_walk
         self.coil: CoilShape | None = measure(CoilImage(frame), box.center, walk) if walk else None
         self.coil_moves = 0  # peaks moved to the coil's distal end in this run
+        self.other_end_moves = 0  # refound tips moved to the coil's other end in this run
+        self.coil_end_masked = 0  # searches in this run in which the coil's proximal end was ignored
+        self.coil_end_offset: tuple[float, float] | None = None  # from the tip to the coil's proximal end
+        self._masked_end: tuple[float, float] | None = None  # where it is ignored in this frame
+        if self.coil is not None:
+            self._measure_coil_end(CoilImage(frame, around=box.center), box.center)
         self.followed_surroundings = 0  # weak peaks astray not taken in this run
         self.distractors: Distractors | None = None
         if self.policy.distractors is not None:
@@ -275,6 +295,9 @@ class SiameseTracker(Tracker):
         if policy.motion_context_size and not self.frames_lost:
             moved = self._surroundings_moved(previous_frame, frame, self.center, policy.motion_context_size)
             predicted = moved or predicted
+        self._masked_end = None
+        if self.coil_end_offset is not None and not self.frames_lost:
+            self._masked_end = (predicted[0] + self.coil_end_offset[0], predicted[1] + self.coil_end_offset[1])
         if self.distractors is not None:
             self.distractors.carry(frame, self.confident_center)
         peak = self._search(frame, predicted, self.search_size, policy.window_influence)
@@ -340,6 +363,8 @@ class SiameseTracker(Tracker):
         return jump <= reach or peak.score >= strong
 
     def _accept(self, peak: "_Peak", frame: np.ndarray) -> tuple[Box, float]:
+        if self.frames_lost and self.policy.refind_coil_end:
+            peak = self._from_coil_end(peak, frame)
         peak = self._to_coil_end(peak, frame)
         self.lost = False
         self.frames_lost = 0
@@ -369,7 +394,47 @@ class SiameseTracker(Tracker):
                 peak = there
                 self.coil_moves += 1
         self.coil = follow(image, peak.center, self.coil, walk)
+        self._measure_coil_end(image, peak.center)
         return peak
+
+    def _from_coil_end(self, peak: "_Peak", frame: np.ndarray) -> "_Peak":
+        """A lost tip found again at a coil's end: the coil's other end instead, when that end lies
+        nearer the held position (tracker/coil.py, ``other_end``), with the network's peak there, or
+        without it when the held position is within the walk's tolerance of that end. The coil's
+        direction is then the refound one (the followed direction went stale while the tip was lost)."""
+        walk, coil = self.policy.coil_walk, self.coil
+        if walk is None or coil is None or not coil.usable:
+            return peak
+        held = self.confident_center
+        end = other_end(CoilImage(frame, around=peak.center), peak.center, held, coil, walk)
+        if end is None:
+            return peak
+        tolerance = length_tolerance(coil, walk)
+        there = self._search(frame, end, self.search_size, self.policy.window_influence)
+        if (math.hypot(there.center[0] - end[0], there.center[1] - end[1]) <= tolerance
+                and there.score >= max(self.policy.coil_accept_score, self.policy.coil_accept_share * peak.score)):
+            found = there
+        elif math.hypot(end[0] - held[0], end[1] - held[1]) <= tolerance:
+            found = _Peak(end, peak.score, peak.size)
+        else:
+            return peak
+        along = (peak.center[0] - found.center[0], peak.center[1] - found.center[1])
+        norm = math.hypot(*along) or 1.0
+        self.coil = replace(coil, direction=(along[0] / norm, along[1] / norm))
+        self.other_end_moves += 1
+        return found
+
+    def _measure_coil_end(self, image: CoilImage, tip: tuple[float, float]) -> None:
+        """Where the coil's proximal end lies from ``tip`` (kept from the last frame whose walk
+        found it; none for a short or unusable coil, or with the mask off)."""
+        policy, coil = self.policy, self.coil
+        if (not policy.coil_end_mask_px or policy.coil_walk is None or coil is None or not coil.usable
+                or coil.length_px < policy.coil_end_min_length_px):
+            self.coil_end_offset = None
+            return
+        end = proximal_end(image, tip, coil, policy.coil_walk)
+        if end is not None:
+            self.coil_end_offset = (end[0] - tip[0], end[1] - tip[1])
 
     # --- pieces -------------------------------------------------------------------------
     def calibrate(self, score: float) -> float:
@@ -416,6 +481,12 @@ class SiameseTracker(Tracker):
         score = cells["score"]
         if self.frames_lost and self.distractors is not None and len(self.distractors):  # searching for a lost tip
             score = np.where(self.distractors.mask(cells["cx"], cells["cy"]), 0.0, score).astype(np.float32)
+        elif not self.frames_lost and self._masked_end is not None and template is None:  # a tracked tip
+            end_x, end_y = self._masked_end
+            hidden = np.hypot(cells["cx"] - end_x, cells["cy"] - end_y) < self.policy.coil_end_mask_px
+            if hidden.any():
+                self.coil_end_masked += 1
+                score = np.where(hidden, 0.0, score).astype(np.float32)
         grid = score.shape[0]
         penalised = score * (1.0 - window_influence) + self._window(grid) * window_influence
         row, col = np.unravel_index(int(np.argmax(penalised)), penalised.shape)

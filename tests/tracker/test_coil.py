@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from annotations.synthetic import generate_case
-from tracker.coil import CoilImage, CoilWalkPolicy, distal_end, follow, measure
+from tracker.coil import CoilImage, CoilWalkPolicy, distal_end, follow, measure, other_end, proximal_end
 from tracker.models.weights import DEFAULT_WEIGHTS
 from tracker.runtime import SearchPolicy, SiameseTracker
 
@@ -132,3 +132,29 @@ def test_a_window_around_the_peak_measures_what_the_whole_frame_does(around):
         np.testing.assert_allclose(windowed.ridge(points[0], [[1.0, 0.0], [0.0, 1.0]]),
                                    whole.ridge(points[0], [[1.0, 0.0], [0.0, 1.0]]), atol=1e-3)
         np.testing.assert_allclose(windowed._sample(points), whole._sample(points), atol=1e-3)
+
+
+def test_the_proximal_end_is_walked_from_the_tip():
+    frame = _frame()
+    coil = measure(CoilImage(frame), tuple(TIP), POLICY)
+    end = proximal_end(CoilImage(frame), tuple(TIP), coil, POLICY)
+    assert end is not None and np.linalg.norm(np.asarray(end) - COIL_END) < 6.0
+    assert proximal_end(CoilImage(np.full_like(frame, 140)), tuple(TIP), coil, POLICY) is None
+
+
+def test_the_other_end_of_a_coil_found_at_its_proximal_end_is_its_tip():
+    frame = _frame()
+    coil = measure(CoilImage(frame), tuple(TIP), POLICY)
+    held = tuple(TIP + np.array([3.0, -2.0]))  # where a hidden tip was held
+    end = other_end(CoilImage(frame), tuple(COIL_END), held, coil, POLICY)
+    assert end is not None and np.linalg.norm(np.asarray(end) - TIP) < 6.0
+
+
+def test_the_tip_is_not_moved_to_the_proximal_end_even_when_held_there():
+    """The two ends are told apart by what lies straight beyond them: the shaft beyond the
+    proximal end, nothing beyond the tip."""
+    frame = _frame()
+    coil = measure(CoilImage(frame), tuple(TIP), POLICY)
+    assert other_end(CoilImage(frame), tuple(TIP), tuple(COIL_END), coil, POLICY) is None
+    near = tuple(COIL_END + 0.3 * (TIP - COIL_END))  # held less than half a coil away
+    assert other_end(CoilImage(frame), tuple(COIL_END), near, coil, POLICY) is None

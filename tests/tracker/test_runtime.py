@@ -257,7 +257,8 @@ def test_a_lost_tip_that_moved_beyond_the_reach_is_found_again_by_a_strong_peak(
     and is declared lost at frame 48; at frame 50 the tip has moved on 52 px from the held position,
     beyond the reach, and the re-detection scores it 0.94. A peak that strong is taken while the
     target is lost (``lost_jump_score``, 0.90) and the track stays on the tip to the run's end;
-    refused as before (0.97, the tracked frames' bar), a weak look-alike in reach takes it instead."""
+    refused as before (0.97, the tracked frames' bar), a weak look-alike in reach takes it instead,
+    and the track comes back only at frame 56, walked from a refound coil's end (``refind_coil_end``)."""
     case = generate_case(10017, frames=90, size=512)
     visible = list(case.visible)
     scored = np.asarray([i for i in range(visible.index(True) + 1, len(visible)) if visible[i]])
@@ -268,4 +269,49 @@ def test_a_lost_tip_that_moved_beyond_the_reach_is_found_again_by_a_strong_peak(
     strict_errors, _ = _errors(strict, case.frames, case.boxes, visible)
     assert after.sum() >= 8
     assert (errors[after] < 2.0).all()
-    assert (strict_errors[after] > 5).all()
+    assert (strict_errors[(scored >= 50) & (scored <= 55)] > 5).all()
+
+
+def _on_coil_end(tracker, case, visible):
+    """Scored frames whose answer lies within 8 px of the coil's proximal end."""
+    start = visible.index(True)
+    tracker.init(case.frames[start], case.boxes[start])
+    count = 0
+    for index in range(start + 1, len(case.frames)):
+        box, _ = tracker.update(case.frames[index])
+        count += visible[index] and np.hypot(*(np.asarray(box.center) - case.coil_ends[index])) < 8
+    return count
+
+
+def test_the_coils_proximal_end_does_not_take_a_tracked_tip():
+    """9731 (held out), shipped weights: from frame 47 the network scores the coil's proximal end
+    0.8-0.96 and the tip 0.5; without the mask the track jumps there, the walk brings it back, it
+    jumps again, 22 of 87 frames off by more than 5 px. Ignoring the cells at that end (walked from
+    the last tip, carried to the prediction) keeps every frame on the tip."""
+    case = generate_case(9731, frames=90, size=512)
+    visible = list(case.visible)
+    tracker = SiameseTracker(num_threads=1)
+    errors, _ = _errors(tracker, case.frames, case.boxes, visible)
+    assert tracker.coil_end_offset is not None and tracker.coil_end_masked > 0
+    assert (errors > 5).sum() == 0
+    unmasked = SiameseTracker(num_threads=1, policy=SearchPolicy(coil_end_mask_px=None))
+    unmasked_errors, _ = _errors(unmasked, case.frames, case.boxes, visible)
+    assert (unmasked_errors > 5).sum() >= 15
+    assert _on_coil_end(SiameseTracker(num_threads=1, policy=SearchPolicy(coil_end_mask_px=None)), case, visible) >= 10
+    assert _on_coil_end(SiameseTracker(num_threads=1), case, visible) == 0
+
+
+def test_a_lost_tip_refound_at_the_coils_proximal_end_is_moved_to_its_tip():
+    """9943 (held out), shipped weights: the tip is lost at frame 49 and the coil's proximal end,
+    76 px from the held position, scores 0.92 at frame 50, while the network scores the tip 0.2.
+    Taken as it is, the track stays on that end to the run's end (42 of 85 frames off); the coil
+    walked from there toward the held position ends at the tip, which takes the track."""
+    case = generate_case(9943, frames=90, size=512)
+    visible = list(case.visible)
+    tracker = SiameseTracker(num_threads=1)
+    errors, _ = _errors(tracker, case.frames, case.boxes, visible)
+    assert tracker.other_end_moves >= 1
+    assert (errors > 5).mean() < 0.1
+    plain = SiameseTracker(num_threads=1, policy=SearchPolicy(refind_coil_end=False))
+    plain_errors, _ = _errors(plain, case.frames, case.boxes, visible)
+    assert (plain_errors > 5).mean() > 0.4
