@@ -60,15 +60,15 @@ class Walk:
 class CoilImage:
     """One frame, smoothed, with ridge measurements along headings.
 
-    Given ``around``, only a window around that point is smoothed at first (most frames walk
-    a step or two); a measurement that reaches beyond it smooths the whole frame, so the
+    Given ``around``, only a window around that point (``window_px`` either side, 48 px unless
+    told) is smoothed at first (most frames walk a step or two); a measurement that reaches beyond it smooths the whole frame, so the
     values are the whole frame's either way (up to the blur's last-digit rounding)."""
 
     _WINDOW_PX = 48  # half-width of the first window
     _MARGIN_PX = 8  # the blur's kernel reach plus the bilinear neighbour
 
     def __init__(self, frame: np.ndarray, around: tuple[float, float] | None = None, side_px: float = 3.5,
-                 blur_px: float = 1.2, step_px: float = 2.0) -> None:
+                 blur_px: float = 1.2, step_px: float = 2.0, window_px: int | None = None) -> None:
         self.frame = frame
         self.blur_px = blur_px
         self.side_px = side_px  # the coil is ~2 px wide: its sides at 3.5 px are background
@@ -78,7 +78,7 @@ class CoilImage:
             self._smooth(0, 0, width, height)
         else:
             x, y = int(round(around[0])), int(round(around[1]))
-            half = self._WINDOW_PX
+            half = window_px or self._WINDOW_PX
             self._smooth(min(max(x - half, 0), width), min(max(y - half, 0), height),
                          min(max(x + half, 0), width), min(max(y + half, 0), height))
 

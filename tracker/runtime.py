@@ -268,7 +268,7 @@ class SiameseTracker(Tracker):
         self.coil_end_offset: tuple[float, float] | None = None  # from the tip to the coil's proximal end
         self._masked_end: tuple[float, float] | None = None  # where it is ignored in this frame
         if self.coil is not None:
-            self._measure_coil_end(CoilImage(frame, around=box.center), box.center)
+            self._measure_coil_end(frame, box.center)
         self.followed_surroundings = 0  # weak peaks astray not taken in this run
         self.distractors: Distractors | None = None
         if self.policy.distractors is not None:
@@ -394,7 +394,7 @@ class SiameseTracker(Tracker):
                 peak = there
                 self.coil_moves += 1
         self.coil = follow(image, peak.center, self.coil, walk)
-        self._measure_coil_end(image, peak.center)
+        self._measure_coil_end(frame, peak.center)
         return peak
 
     def _from_coil_end(self, peak: "_Peak", frame: np.ndarray) -> "_Peak":
@@ -424,14 +424,19 @@ class SiameseTracker(Tracker):
         self.other_end_moves += 1
         return found
 
-    def _measure_coil_end(self, image: CoilImage, tip: tuple[float, float]) -> None:
+    def _measure_coil_end(self, frame: np.ndarray, tip: tuple[float, float]) -> None:
         """Where the coil's proximal end lies from ``tip`` (kept from the last frame whose walk
-        found it; none for a short or unusable coil, or with the mask off)."""
+        found it; none for a short or unusable coil, or with the mask off). The frame is smoothed
+        around the coil's middle only, far enough to hold the walk: the whole frame's blur would
+        cost more than the walk."""
         policy, coil = self.policy, self.coil
         if (not policy.coil_end_mask_px or policy.coil_walk is None or coil is None or not coil.usable
                 or coil.length_px < policy.coil_end_min_length_px):
             self.coil_end_offset = None
             return
+        half = 0.5 * coil.length_px
+        middle = (tip[0] + half * coil.direction[0], tip[1] + half * coil.direction[1])
+        image = CoilImage(frame, around=middle, window_px=int(coil.length_px) + 16)
         end = proximal_end(image, tip, coil, policy.coil_walk)
         if end is not None:
             self.coil_end_offset = (end[0] - tip[0], end[1] - tip[1])
