@@ -61,8 +61,9 @@ class CoilImage:
     """One frame, smoothed, with ridge measurements along headings.
 
     Given ``around``, only a window around that point (``window_px`` either side, 48 px unless
-    told) is smoothed at first (most frames walk a step or two); a measurement that reaches beyond it smooths the whole frame, so the
-    values are the whole frame's either way (up to the blur's last-digit rounding)."""
+    told) is smoothed at first (most frames walk a step or two); a measurement that reaches
+    beyond it smooths the whole frame, so the values are the whole frame's either way (up to the
+    blur's last-digit rounding)."""
 
     _WINDOW_PX = 48  # half-width of the first window
     _MARGIN_PX = 8  # the blur's kernel reach plus the bilinear neighbour
@@ -240,7 +241,8 @@ def other_end(image: CoilImage, point: tuple[float, float], toward: tuple[float,
         return None
     along = image.walk(point, heading, policy.threshold_share * coil.strength,
                        max_steps=int(coil.length_px / image.step_px))
-    if along.length_px < coil.length_px - length_tolerance(coil, policy) or along.mean_strength < policy.path_share * coil.strength:
+    too_short = along.length_px < coil.length_px - length_tolerance(coil, policy)
+    if too_short or along.mean_strength < policy.path_share * coil.strength:
         return None
     end = along.end
     if math.hypot(end[0] - toward[0], end[1] - toward[1]) > distance - 0.5 * coil.length_px:

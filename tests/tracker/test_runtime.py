@@ -272,15 +272,18 @@ def test_a_lost_tip_that_moved_beyond_the_reach_is_found_again_by_a_strong_peak(
     assert (strict_errors[(scored >= 50) & (scored <= 55)] > 5).all()
 
 
-def _on_coil_end(tracker, case, visible):
-    """Scored frames whose answer lies within 8 px of the coil's proximal end."""
+def _errors_and_coil_end(tracker, case, visible):
+    """``_errors``' centre errors, and how many scored frames answer within 8 px of the coil's
+    proximal end, from one pass over the run."""
     start = visible.index(True)
     tracker.init(case.frames[start], case.boxes[start])
-    count = 0
+    errors, on_coil_end = [], 0
     for index in range(start + 1, len(case.frames)):
         box, _ = tracker.update(case.frames[index])
-        count += visible[index] and np.hypot(*(np.asarray(box.center) - case.coil_ends[index])) < 8
-    return count
+        if visible[index]:
+            errors.append(box.center_distance(case.boxes[index]))
+            on_coil_end += np.hypot(*(np.asarray(box.center) - case.coil_ends[index])) < 8
+    return np.asarray(errors), on_coil_end
 
 
 def test_the_coils_proximal_end_does_not_take_a_tracked_tip():
@@ -291,14 +294,14 @@ def test_the_coils_proximal_end_does_not_take_a_tracked_tip():
     case = generate_case(9731, frames=90, size=512)
     visible = list(case.visible)
     tracker = SiameseTracker(num_threads=1)
-    errors, _ = _errors(tracker, case.frames, case.boxes, visible)
+    errors, on_coil_end = _errors_and_coil_end(tracker, case, visible)
     assert tracker.coil_end_offset is not None and tracker.coil_end_masked > 0
     assert (errors > 5).sum() == 0
     unmasked = SiameseTracker(num_threads=1, policy=SearchPolicy(coil_end_mask_px=None))
-    unmasked_errors, _ = _errors(unmasked, case.frames, case.boxes, visible)
+    unmasked_errors, unmasked_on_coil_end = _errors_and_coil_end(unmasked, case, visible)
     assert (unmasked_errors > 5).sum() >= 15
-    assert _on_coil_end(SiameseTracker(num_threads=1, policy=SearchPolicy(coil_end_mask_px=None)), case, visible) >= 10
-    assert _on_coil_end(SiameseTracker(num_threads=1), case, visible) == 0
+    assert unmasked_on_coil_end >= 10
+    assert on_coil_end == 0
 
 
 def test_a_lost_tip_refound_at_the_coils_proximal_end_is_moved_to_its_tip():
