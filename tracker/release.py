@@ -55,10 +55,25 @@ def select_runs(runs: list[Path], count: int, seeds: list[int], frames: int,
 
 
 def training_command(run: Path, history: dict) -> str:
-    """The ``tiptrack train`` line that reproduces ``run`` (the recipe's defaults otherwise)."""
-    train = history["config"]["train"]
+    """The ``tiptrack train`` line that reproduces ``run``: its flags, and a ``--config`` for every
+    value of the run's config that differs from the recipe's defaults (a card that dropped one,
+    e.g. the runs' length, would name a different network)."""
+    from tracker.models.config import Config
+
+    config = history["config"]
+    train = config["train"]
+    flagged = {"synthetic_cases", "epochs", "seed"}
+    defaults = Config().to_dict()
+    overrides = [f" --config {section}.{key}={_config_value(value)}"
+                 for section in ("model", "train") for key, value in config.get(section, {}).items()
+                 if not (section == "train" and key in flagged) and defaults[section].get(key) != value]
     return (f"tiptrack train --out {run} --synthetic {train['synthetic_cases']} --epochs {train['epochs']} "
-            f"--seed {train['seed']}")
+            f"--seed {train['seed']}" + "".join(overrides))
+
+
+def _config_value(value) -> str:
+    """A config value as ``--config`` reads it back."""
+    return str(value).lower() if isinstance(value, bool) else str(value)
 
 
 def release(runs: list[Path], out: Path, command: str, frames: int = 90,

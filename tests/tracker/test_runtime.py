@@ -186,6 +186,30 @@ def test_release_ships_the_runs_that_lose_the_tip_least(tmp_path):
         assert refused.value.code == 2 and not (tmp_path / "w.pt").exists()
 
 
+def test_the_cards_training_command_names_every_value_that_differs_from_the_recipe():
+    """The card's ``tiptrack train`` line, read back by the command's own parser, gives the run's
+    config: a changed default (here the runs' length and the neck's width) is written out."""
+    import shlex
+
+    from app.cli import build_parser
+    from app.commands.train import build_config
+    from tracker.release import training_command
+
+    config = Config()
+    config.merge({"train.synthetic_frames": 90, "train.seed": 6, "model.neck_channels": 48,
+                  "train.lr": 0.01, "train.synthetic_cases": 128})
+    command = training_command("runs/f90-s6", {"config": config.to_dict()})
+    assert "--config train.synthetic_frames=90" in command and "--seed 6" in command
+    words = shlex.split(command)
+    assert words[:2] == ["tiptrack", "train"]
+    args = build_parser().parse_args(words[1:])
+    rebuilt = build_config(args)
+    rebuilt.train.synthetic_cases = args.synthetic
+    assert rebuilt.to_dict() == config.to_dict()
+    plain = training_command("runs/n128-s2", {"config": Config().to_dict()})
+    assert "--config" not in plain
+
+
 def test_a_1024_px_run_is_tracked_at_the_working_scale_and_answered_in_its_own_pixels():
     """The network and the search's lengths are set for 512 px frames (a tip moves up to ~22 px
     a frame there). A 1024 px run, where everything is twice as large and twice as fast, is
