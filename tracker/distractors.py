@@ -11,14 +11,17 @@ runtime scans the re-detection region with the network and hands the strong peak
 from the confirmed tip to ``Distractors``. Each is followed frame to frame by normalised
 cross-correlation of the patch around it (a catheter's end is a large, contrasted
 structure, easier to follow by its surroundings than the 12 px tip), with the patch taken
-again at each good match and the position held over weak ones (the frames of an
-injection). While the tip is lost, every search of the network ignores the cells whose
-regressed centre lies within ``mask_px`` of a distractor.
+at init (``retake_patch``: taken again at each good match, as before stop 21; such a patch
+slides along the catheter, 13-18 px off its tip within 20-38 frames, or onto the tip) and
+the position held over weak matches (the frames of an injection). While the tip is lost,
+every search of the network ignores the cells whose regressed centre lies within
+``mask_px`` of a distractor.
 
 Only while it is lost: while the tip is tracked, the motion window keeps the track on it,
 and the tip's own path may lead onto a distractor (a branching the tip moves into, the
-catheter's tip coming close to the wire's), where a mask would hide it. Nor is a patch
-taken again while it holds the last confident tip position: it would slide onto the tip.
+catheter's tip coming close to the wire's), where a mask would hide it. Nor, when patches
+are taken again, is one taken while it holds the last confident tip position: it would
+slide onto the tip.
 """
 
 from __future__ import annotations
@@ -43,6 +46,11 @@ class DistractorPolicy:
     min_match: float = 0.5  # a weaker match holds the position and keeps the old patch
     max_misses: int = 10  # weak matches in a row after which a distractor is forgotten
     mask_px: float = 8.0  # cells whose centre lies this close to a distractor are ignored
+    retake_patch: bool = False  # True: the patch is taken again at each good match far from the
+    # tip (before stop 21); False: the patch taken at init follows the distractor through the run.
+    # Taken again, it drifted (30082 and 30076: the catheter's tip, 13-18 px from its patch, was
+    # taken 100 px from the lost tip). On 599 fresh runs (seeds 60000-60599, README) the patch of
+    # init changed one run, by one frame fewer failed; a 16 px mask instead was worse on 1000
 
 
 @dataclass
@@ -76,9 +84,9 @@ class Distractors:
         return TemplateMatcher(frame, Box.from_center(center[0], center[1], side, side), context=0)
 
     def carry(self, frame: np.ndarray, tip: tuple[float, float]) -> None:
-        """Find each distractor again in ``frame`` near where it was. The patch is taken
-        again from ``frame`` only while it does not hold the ``tip``: a patch that holds it
-        would slide onto the tip, and the mask would then hide it."""
+        """Find each distractor again in ``frame`` near where it was, with its patch of init
+        (``retake_patch``: taken again from ``frame``, but only while it does not hold the
+        ``tip``: a patch that holds it would slide onto the tip, and the mask would then hide it)."""
         kept = []
         clear = self.policy.min_separation_px
         for item in self._items:
@@ -87,7 +95,8 @@ class Distractors:
                 match = item.matcher.match(frame, item.center, self.policy.reach_px)
             if match is not None and match.score >= self.policy.min_match:
                 far = math.hypot(match.center[0] - tip[0], match.center[1] - tip[1]) > clear
-                kept.append(_Distractor(match.center, self._patch(frame, match.center) if far else item.matcher))
+                retake = self.policy.retake_patch and far
+                kept.append(_Distractor(match.center, self._patch(frame, match.center) if retake else item.matcher))
             elif item.misses + 1 < self.policy.max_misses:
                 kept.append(_Distractor(item.center, item.matcher, item.misses + 1))
         self._items = kept

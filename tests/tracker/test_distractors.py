@@ -4,6 +4,7 @@ the tip's own path."""
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import NamedTuple
 
 import cv2
@@ -61,9 +62,18 @@ def test_a_weak_match_holds_the_position_and_too_many_forget_the_look_alike():
     assert len(followed) == 0
 
 
-def test_the_patch_is_taken_again_only_while_it_does_not_hold_the_tip():
-    # a patch taken where it holds the tip would slide onto the tip, and the mask would then hide it
+def test_the_patch_of_init_follows_the_look_alike_through_the_run():
     followed = Distractors(_frame((0, 0), 0), [tuple(END)], POLICY)
+    taken_at_init = followed.patches[0].copy()
+    for k in range(1, 4):
+        followed.carry(_frame(k * STEP, k), FAR)
+        assert np.linalg.norm(np.asarray(followed.centers[0]) - (END + k * STEP)) < 1.0
+        assert np.array_equal(followed.patches[0], taken_at_init)
+
+
+def test_a_patch_taken_again_is_taken_only_while_it_does_not_hold_the_tip():
+    # a patch taken where it holds the tip would slide onto the tip, and the mask would then hide it
+    followed = Distractors(_frame((0, 0), 0), [tuple(END)], replace(POLICY, retake_patch=True))
     taken_at_init = followed.patches[0].copy()
     beside = tuple(END + STEP + (12.0, 0.0))  # the tip, within min_separation_px of the look-alike
     followed.carry(_frame(STEP, 1), beside)
@@ -148,12 +158,35 @@ def test_a_look_alike_on_the_tips_own_path_does_not_hide_the_tracked_tip():
 
 
 @pytest.mark.skipif(not DEFAULT_WEIGHTS.is_file(), reason="no shipped weights")
-def test_a_patch_is_not_taken_again_while_it_holds_the_tip():
-    # 9745 (held out): a look-alike seen at init comes within 30 px of the tip (24 px), and the
-    # tip is kept (not a lost run: at most 5 % failed frames; none fails). Before the synthetic
+@pytest.mark.parametrize("retake", [True, False], ids=["patch-taken-again", "patch-of-init"])
+def test_a_patch_is_not_taken_again_while_it_holds_the_tip(retake):
+    # 9745 (held out): with patches taken again, a look-alike seen at init comes within 30 px of
+    # the tip (24 px) and its patch is then kept; the tip is kept (not a lost run: at most 5 %
+    # failed frames). Followed by its patch of init, the look-alike stays over 40 px from the tip
+    # (the patch taken again had slid toward it), and the tip is kept too. Before the synthetic
     # runs were made the same on every machine, taking the patch again there made the mask hide
     # the tip after a dark frame on one machine and changed nothing on another: the drawn test
     # above pins the rule itself
-    track = _track(generate_case(9745, frames=90), SearchPolicy(**HELD))
-    assert track.closest_px < POLICY.min_separation_px
+    policy = SearchPolicy(**HELD, distractors=replace(POLICY, retake_patch=retake))
+    track = _track(generate_case(9745, frames=90), policy)
+    if retake:
+        assert track.closest_px < POLICY.min_separation_px
+    else:
+        assert track.closest_px > 40.0
     assert (track.errors > 5).mean() < 0.05
+
+
+@pytest.mark.skipif(not DEFAULT_WEIGHTS.is_file(), reason="no shipped weights")
+def test_a_catheter_tip_followed_by_its_patch_of_init_does_not_take_a_lost_tip():
+    # 30082 (held out), shipped weights: the catheter's tip is found at init. Its patch taken again
+    # at each frame slides along the catheter, 13 px off its tip when the tip is lost at frame 38;
+    # the 8 px mask misses it there, and at frame 39 the re-detection takes the catheter's tip, 100
+    # px from the tip, scoring 0.94, for the rest of the run. Followed by the patch of init it is
+    # masked, and the lost tip is found again on the tip
+    case = generate_case(30082, frames=90)
+    start = case.visible.index(True)
+    retaken = _track(case, SearchPolicy(distractors=replace(POLICY, retake_patch=True)))
+    track = _track(case, SearchPolicy())
+    assert min(np.hypot(*(np.asarray(c) - case.distractors[start])) for c in track.at_init) < 4.0
+    assert retaken.on_catheter >= 30 and (retaken.errors > 5).mean() > 0.4
+    assert track.on_catheter == 0 and (track.errors > 5).mean() < 0.05

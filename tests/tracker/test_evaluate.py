@@ -93,13 +93,12 @@ def test_the_command_measures_the_coil_walk_against_the_same_weights_without_it(
 
 
 def test_the_command_measures_the_distractors_against_the_same_weights_without_them(tmp_path, one_network):
-    # 10047: with the default search policy the distractors change one network's track here (6.53 px
-    # mean error, 6.91 px without them, 20.5 % failed frames either way); on most runs they change nothing
-    against = _run(tmp_path, "--weights", one_network, "--seeds", "10047",
-                   "--baseline-without-distractors")["against_baseline"]
+    # 30082, shipped weights: without the distractors the lost tip is found again on the catheter's
+    # tip, 100 px away, for the rest of the run (test_distractors.py); on most runs they change nothing
+    against = _run(tmp_path, "--seeds", "30082", "--baseline-without-distractors")["against_baseline"]
     assert against["baseline"].endswith(" without the distractors") and against["runs"] == 1
     change = against["mean_center_error_px"]
-    assert change["change"] != 0.0 and change["runs_better"] + change["runs_worse"] == 1  # another tracker ran
+    assert change["change"] < -10.0 and change["runs_better"] == 1
 
 
 def test_the_command_measures_the_working_scale_on_1024_px_runs(tmp_path):
@@ -123,20 +122,21 @@ def test_the_command_measures_the_motion_context_against_the_velocity_prediction
 
 
 def test_the_command_measures_the_carried_position_against_a_position_held_still(tmp_path, one_network):
-    # 11003: frames 38-40 hide the tip; held still, with a reach grown by 15 px a lost frame, one
-    # network's track takes a look-alike 47 px away at frame 40 and stays 25 px off (51 % failed
-    # frames); carried, with a reach growing by 5 px, it takes the tip back at frame 41 (2 %)
-    against = _run(tmp_path, "--weights", one_network, "--seeds", "11003",
+    # 11002: held still, with a reach grown by 15 px a lost frame, one network's track fails 40 % of
+    # the frames; carried, with a reach growing by 5 px, 1.5 %. (11003, chosen before, shows it no
+    # more since the distractors keep their patches of init: one network fails 51 % of it either way)
+    against = _run(tmp_path, "--weights", one_network, "--seeds", "11002",
                    "--baseline-without-carried-position")["against_baseline"]
     assert against["baseline"].endswith(" without the carried position") and against["runs"] == 1
     assert against["failure_rate"]["change"] < -0.3 and against["failure_rate"]["runs_better"] == 1
 
 
 def test_the_command_measures_the_weak_peak_check_against_taking_every_peak_within_reach(tmp_path, one_network):
-    # 11046: a weak peak 12 px beside the hidden tip, taken, leads one network's track off it for
-    # the rest of the run (49 % failed frames); not taken, 4 % (test_runtime.py)
+    # 11046: a weak peak 12 px beside the hidden tip, taken, leads one network's track off it
+    # (16 % failed frames; 49 % while the distractors took their patches again); not taken, 4 %
+    # (test_runtime.py)
     against = _run(tmp_path, "--weights", one_network, "--seeds", "11046",
                    "--baseline-without-weak-peak-check")["against_baseline"]
     assert against["baseline"].endswith(" without the weak peak check") and against["runs"] == 1
-    assert against["failure_rate"]["change"] < -0.3 and against["failure_rate"]["runs_better"] == 1
+    assert against["failure_rate"]["change"] < -0.1 and against["failure_rate"]["runs_better"] == 1
     assert against["mean_center_error_px"]["change"] < 0

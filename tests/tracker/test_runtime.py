@@ -238,9 +238,10 @@ def test_a_1024_px_run_is_tracked_at_the_working_scale_and_answered_in_its_own_p
 def test_a_hidden_tip_is_not_drifted_onto_a_weak_peak_beside_it(one_network):
     """11046 (held out): frames 35-42 hide the tip. At frame 40 one network's (conftest) peak scores
     0.46 and lies 12 px from the tip; taken, it puts the track 12-21 px off by frame 43, then on the coil's
-    other end and on a look-alike 80 px away for the rest of the run. A weak peak that far from
-    where the surroundings moved is not taken: the answer follows the surroundings there, and the
-    track stays on the tip. (The shipped network, trained on 128 runs, fails 5 % of this run with
+    other end and on a look-alike 80 px away for the rest of the run while the distractors took
+    their patches again (38 % failed frames; 16 % since they keep their patches of init). A weak
+    peak that far from where the surroundings moved is not taken: the answer follows the
+    surroundings there, and the track stays on the tip. (The shipped network, trained on 128 runs, fails 5 % of this run with
     the check or without it; the pair released before it 51 % with it and 38 % without.)"""
     case = generate_case(11046, frames=90, size=512)
     visible = list(case.visible)
@@ -252,7 +253,7 @@ def test_a_hidden_tip_is_not_drifted_onto_a_weak_peak_beside_it(one_network):
     unchecked_errors, _ = _errors(unchecked, case.frames, case.boxes, visible)
     assert unchecked.followed_surroundings == 0
     assert (errors > 5).mean() < 0.05
-    assert (unchecked_errors > 5).mean() > 0.3
+    assert (unchecked_errors > 5).mean() > 0.1
 
 
 def test_a_fast_tip_is_followed_where_its_surroundings_moved(one_network):
