@@ -50,7 +50,7 @@ class DistractorPolicy:
     # tip (before stop 21); False: the patch taken at init follows the distractor through the run.
     # Taken again, it drifted (30082 and 30076: the catheter's tip, 13-18 px from its patch, was
     # taken 100 px from the lost tip). On 599 fresh runs (seeds 60000-60599, README) the patch of
-    # init changed one run, by one frame fewer failed; a 16 px mask instead was worse on 1000
+    # init changed one run, by one frame fewer failed; a 16 px mask instead was worse on 1000 runs
 
 
 @dataclass
@@ -88,14 +88,13 @@ class Distractors:
         (``retake_patch``: taken again from ``frame``, but only while it does not hold the
         ``tip``: a patch that holds it would slide onto the tip, and the mask would then hide it)."""
         kept = []
-        clear = self.policy.min_separation_px
         for item in self._items:
             match = None
             if float(item.matcher.template.std()) >= 2.0:  # a flat patch matches anything
                 match = item.matcher.match(frame, item.center, self.policy.reach_px)
             if match is not None and match.score >= self.policy.min_match:
-                far = math.hypot(match.center[0] - tip[0], match.center[1] - tip[1]) > clear
-                retake = self.policy.retake_patch and far
+                retake = (self.policy.retake_patch and math.hypot(match.center[0] - tip[0], match.center[1] - tip[1])
+                          > self.policy.min_separation_px)
                 kept.append(_Distractor(match.center, self._patch(frame, match.center) if retake else item.matcher))
             elif item.misses + 1 < self.policy.max_misses:
                 kept.append(_Distractor(item.center, item.matcher, item.misses + 1))

@@ -64,16 +64,11 @@ def training_command(run: Path, history: dict) -> str:
     train = config["train"]
     flagged = {"synthetic_cases", "epochs", "seed"}
     defaults = Config().to_dict()
-    overrides = [f" --config {section}.{key}={_config_value(value)}"
+    overrides = [f" --config {section}.{key}={value}"  # str(True) reads back as a bool too
                  for section in ("model", "train") for key, value in config.get(section, {}).items()
                  if not (section == "train" and key in flagged) and defaults[section].get(key) != value]
     return (f"tiptrack train --out {run} --synthetic {train['synthetic_cases']} --epochs {train['epochs']} "
             f"--seed {train['seed']}" + "".join(overrides))
-
-
-def _config_value(value) -> str:
-    """A config value as ``--config`` reads it back."""
-    return str(value).lower() if isinstance(value, bool) else str(value)
 
 
 def release(runs: list[Path], out: Path, command: str, frames: int = 90,
