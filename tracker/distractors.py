@@ -7,11 +7,11 @@ contrast injection, a dark frame) the re-detection takes the strongest peak arou
 the catheter's tip, and stays there with a high score for the rest of the run.
 
 KeepTrack's lesson (Mayer et al., ICCV 2021) is to know what not to track. At ``init`` the
-runtime scans the re-detection region with the network and hands the strong peaks away
-from the confirmed tip to ``Distractors``. Each is followed frame to frame by normalised
-cross-correlation of the patch around it (a catheter's end is a large, contrasted
-structure, easier to follow by its surroundings than the 12 px tip), with the patch taken
-at init (``retake_patch``: taken again at each good match, as before stop 21; such a patch
+runtime scans the re-detection region (or a wider one, ``scan_tiles``) with the network and
+hands the strong peaks away from the confirmed tip to ``Distractors``. Each is followed frame
+to frame by normalised cross-correlation of the patch around it (a catheter's end is a
+large, contrasted structure, easier to follow by its surroundings than the 12 px tip), with
+the patch taken at init (``retake_patch``: taken again at each good match, as before stop 21; such a patch
 slides along the catheter, 13-18 px off its tip within 20-38 frames, or onto the tip) and
 the position held over weak matches (the frames of an injection). While the tip is lost,
 every search of the network ignores the cells whose regressed centre lies within
@@ -41,6 +41,13 @@ class DistractorPolicy:
     min_separation_px: float = 30.0  # ... when it lies this far from the confirmed tip (its
     # patch must not hold the tip: half the patch and half a tip box)
     max_count: int = 4  # the strongest this many are followed
+    scan_tiles: int = 3  # odd: the scan at init is scan_tiles x scan_tiles search crops spaced as the
+    # re-detection's 3 x 3 tiles (3: the +-128 px re-detection region; 5: +-208 px). A lost tip's
+    # held position moves with its surroundings, so the re-detection may reach a look-alike that lay
+    # beyond +-128 px at init (50756: the catheter's tip, 175 px away at init, 118 px from the held
+    # position when it took the track; with 5 x 5 it is known and the run is kept). Not the
+    # default: on 1000 fresh runs (seeds 70000-70999) 5 x 5 changed no run's failed frames (one
+    # run's mean error 116 -> 76 px), and it costs 16 more network calls at each init
     patch_px: int = 48  # the surroundings matched by normalised cross-correlation
     reach_px: int = 32  # how far a distractor may move in one frame (the heart: <= ~22 px)
     min_match: float = 0.5  # a weaker match holds the position and keeps the old patch

@@ -505,17 +505,20 @@ class SiameseTracker(Tracker):
         size_estimate = (float((cells["w"][rows, cols] * weights).sum()), float((cells["h"][rows, cols] * weights).sum()))
         return _Peak((cx, cy), float(score[row, col]), size_estimate)
 
-    def _tile_centers(self, center: tuple[float, float]) -> list[tuple[float, float]]:
-        """A 3 x 3 scan of search-size crops spanning ``redetect_size`` around ``center``."""
+    def _tile_centers(self, center: tuple[float, float], per_side: int = 3) -> list[tuple[float, float]]:
+        """A ``per_side`` x ``per_side`` scan of search-size crops around ``center``, spaced so
+        that 3 x 3 span ``redetect_size`` (5 x 5 reach 80 px further each way)."""
         spacing = max(1.0, (self.policy.redetect_size - self.search_size) / 2)
-        return [(center[0] + dx, center[1] + dy) for dy in (-spacing, 0.0, spacing) for dx in (-spacing, 0.0, spacing)]
+        offsets = [k * spacing for k in range(-(per_side // 2), per_side // 2 + 1)]
+        return [(center[0] + dx, center[1] + dy) for dy in offsets for dx in offsets]
 
     def _look_alikes(self, frame: np.ndarray, tip: tuple[float, float]) -> list[tuple[float, float]]:
-        """The network's local maxima over the re-detection region that score like a tip but
-        lie away from the confirmed ``tip``, strongest first, one per look-alike."""
+        """The network's local maxima over the scan at init (``scan_tiles``, wider than the
+        re-detection region) that score like a tip but lie away from the confirmed ``tip``,
+        strongest first, one per look-alike."""
         policy = self.policy.distractors
         found = []
-        for center in self._tile_centers(tip):
+        for center in self._tile_centers(tip, policy.scan_tiles):
             cells = self._cells(frame, center, self.search_size)
             score = cells["score"]
             peaks = (score >= cv2.dilate(score, np.ones((3, 3), np.uint8))) & (score >= policy.min_score)
