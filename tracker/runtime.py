@@ -99,7 +99,12 @@ class SearchPolicy:
     redetect_after: int = 2  # frames lost before the wider scan (a brief occlusion is held)
     redetect_mode: str = "tiles"  # "tiles": a 3x3 scan of search-size crops; "wide": one larger crop
     redetect_size: int = 256  # px, the wide crop, or the span the tiles cover
-    redetect_accept: float = 0.5  # a re-detection is taken when its peak score reaches this
+    redetect_accept: float = 0.6  # a lost tip's re-acquisition (the first search or the re-detection)
+    # needs this score. 0.5 before stop 22: on 960 seen runs the re-acquisitions that took a
+    # look-alike scored a median 0.81 (0.53-0.68 for a quarter of them), the right ones 0.90 (10 %
+    # under 0.77); on 1000 fresh runs (seeds 70000-70999, declared before they were made) 0.6 failed
+    # 2699 frames against 2777, 9 runs better and 5 worse. 0.4 and a 0.6 tried with earlier networks
+    # were worse or mixed (README)
     neighbourhood: int = 1  # cells around the peak averaged for the sub-pixel centre
     context_size: int | None = 64  # px around the held position that carry it along while the
     # target is lost; None: hold it still. 64 px of surroundings predict the tip's next position

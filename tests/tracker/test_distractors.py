@@ -106,7 +106,8 @@ VELOCITY_AND_HELD = dict(HELD, motion_context_size=None)
 
 class _Track(NamedTuple):
     errors: np.ndarray  # centre error in the frames where the tip is visible
-    on_catheter: int  # visible frames whose box lies within 8 px of the catheter's tip
+    on_catheter: int  # visible frames tracked (not lost) whose box lies within 8 px of the catheter's tip:
+    # a lost tip's held position may pass near it without the track being taken there
     closest_px: float  # how near any followed distractor came to the tip
     at_init: list  # the distractors found at init
     tracker: SiameseTracker
@@ -125,7 +126,7 @@ def _track(case, policy=None, weights=None) -> _Track:
             closest = min([closest] + [float(np.hypot(*(np.asarray(c) - tip))) for c in tracker.distractors.centers])
         if case.visible[index]:
             errors.append(box.center_distance(case.boxes[index]))
-            on_catheter += np.hypot(*(np.asarray(box.center) - case.distractors[index])) < 8
+            on_catheter += not tracker.lost and np.hypot(*(np.asarray(box.center) - case.distractors[index])) < 8
     return _Track(np.asarray(errors), on_catheter, closest, at_init, tracker)
 
 

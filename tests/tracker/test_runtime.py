@@ -241,19 +241,26 @@ def test_a_hidden_tip_is_not_drifted_onto_a_weak_peak_beside_it(one_network):
     other end and on a look-alike 80 px away for the rest of the run while the distractors took
     their patches again (38 % failed frames; 16 % since they keep their patches of init). A weak
     peak that far from where the surroundings moved is not taken: the answer follows the
-    surroundings there, and the track stays on the tip. (The shipped network, trained on 128 runs, fails 5 % of this run with
-    the check or without it; the pair released before it 51 % with it and 38 % without.)"""
+    surroundings there, and the track stays on the tip through the frames after the hidden ones
+    (43-52; unchecked, 9 of them fail). Later, at frames 64-68, this network loses the tip again
+    whether checked or not: since stop 22 (``redetect_accept`` 0.6) it scores the refound tip
+    0.5-0.6 at frames 66-67 and is not taken back until 69 (9 % failed frames in all; 4 % at 0.5).
+    (The shipped network, trained on 128 runs, fails 5 % of this run with the check or without it;
+    the pair released before it 51 % with it and 38 % without.)"""
     case = generate_case(11046, frames=90, size=512)
     visible = list(case.visible)
     assert not any(visible[35:43])
+    scored = [index for index, seen in enumerate(visible) if seen][1:]  # the frames _errors scores
+    after_hidden = [k for k, index in enumerate(scored) if 43 <= index <= 52]
     checked = SiameseTracker(one_network, num_threads=1)
     errors, _ = _errors(checked, case.frames, case.boxes, visible)
     assert checked.followed_surroundings >= 1
     unchecked = SiameseTracker(one_network, num_threads=1, policy=SearchPolicy(weak_score=None))
     unchecked_errors, _ = _errors(unchecked, case.frames, case.boxes, visible)
     assert unchecked.followed_surroundings == 0
-    assert (errors > 5).mean() < 0.05
-    assert (unchecked_errors > 5).mean() > 0.1
+    assert not (errors[after_hidden] > 5).any()
+    assert (unchecked_errors[after_hidden] > 5).sum() >= 5
+    assert (errors > 5).mean() < 0.12 and (unchecked_errors > 5).mean() > 0.2
 
 
 def test_a_fast_tip_is_followed_where_its_surroundings_moved(one_network):
