@@ -59,6 +59,10 @@ class DistractorPolicy:
     # taken 100 px from the lost tip). On 599 fresh runs (seeds 60000-60599, README) the patch of
     # init changed one run, by one frame fewer failed; a 16 px mask instead was worse on 1000 runs
 
+    def __post_init__(self) -> None:
+        if self.scan_tiles < 1 or self.scan_tiles % 2 == 0:
+            raise ValueError(f"scan_tiles must be odd and positive (a scan centred on the tip), got {self.scan_tiles}")
+
 
 @dataclass
 class _Distractor:

@@ -92,6 +92,22 @@ def test_the_mask_covers_the_look_alikes_only():
     assert np.array_equal(hidden, near < POLICY.mask_px) and hidden.any()
 
 
+@pytest.mark.parametrize("tiles", [0, 2, 4])
+def test_a_scan_at_init_must_be_centred_on_the_tip(tiles):
+    with pytest.raises(ValueError, match="scan_tiles must be odd"):
+        DistractorPolicy(scan_tiles=tiles)
+
+
+@pytest.mark.skipif(not DEFAULT_WEIGHTS.is_file(), reason="no shipped weights")
+def test_the_wider_scan_keeps_the_re_detection_tiles_and_reaches_80_px_further():
+    tracker = SiameseTracker(num_threads=1)
+    narrow, wide = tracker._tile_centers((200.0, 300.0), 3), tracker._tile_centers((200.0, 300.0), 5)
+    assert len(narrow) == 9 and len(wide) == 25 and set(narrow) <= set(wide)
+    spacing = (tracker.policy.redetect_size - tracker.search_size) / 2  # 80 px
+    assert {x for x, _ in wide} == {200.0 + k * spacing for k in (-2, -1, 0, 1, 2)}
+    assert {y for _, y in wide} == {300.0 + k * spacing for k in (-2, -1, 0, 1, 2)}
+
+
 def test_at_most_max_count_look_alikes_are_followed():
     centers = [(100.0 + 30 * i, 100.0) for i in range(POLICY.max_count + 2)]
     assert len(Distractors(_frame((0, 0), 0), centers, POLICY)) == POLICY.max_count

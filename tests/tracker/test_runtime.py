@@ -242,7 +242,7 @@ def test_a_hidden_tip_is_not_drifted_onto_a_weak_peak_beside_it(one_network):
     their patches again (38 % failed frames; 16 % since they keep their patches of init). A weak
     peak that far from where the surroundings moved is not taken: the answer follows the
     surroundings there, and the track stays on the tip through the frames after the hidden ones
-    (43-52; unchecked, 9 of them fail). Later, at frames 64-68, this network loses the tip again
+    (43-52; unchecked, 8 of them fail). Later, at frames 64-68, this network loses the tip again
     whether checked or not: since stop 22 (``redetect_accept`` 0.6) it scores the refound tip
     0.5-0.6 at frames 66-67 and is not taken back until 69 (9 % failed frames in all; 4 % at 0.5).
     (The shipped network, trained on 128 runs, fails 5 % of this run with the check or without it;
