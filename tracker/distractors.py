@@ -11,9 +11,9 @@ runtime scans the re-detection region (or a wider one, ``scan_tiles``) with the 
 hands the strong peaks away from the confirmed tip to ``Distractors``. Each is followed frame
 to frame by normalised cross-correlation of the patch around it (a catheter's end is a
 large, contrasted structure, easier to follow by its surroundings than the 12 px tip), with
-the patch taken at init (``retake_patch``: taken again at each good match, as before stop 21; such a patch
-slides along the catheter, 13-18 px off its tip within 20-38 frames, or onto the tip) and
-the position held over weak matches (the frames of an injection). While the tip is lost,
+the patch taken at init (``retake_patch``: taken again at each good match, as before stop 21;
+such a patch slides along the catheter, 13-18 px off its tip within 20-38 frames, or onto
+the tip) and the position held over weak matches (the frames of an injection). While the tip is lost,
 every search of the network ignores the cells whose regressed centre lies within
 ``mask_px`` of a distractor.
 

@@ -518,9 +518,9 @@ class SiameseTracker(Tracker):
         return [(center[0] + dx, center[1] + dy) for dy in offsets for dx in offsets]
 
     def _look_alikes(self, frame: np.ndarray, tip: tuple[float, float]) -> list[tuple[float, float]]:
-        """The network's local maxima over the scan at init (``scan_tiles``, wider than the
-        re-detection region) that score like a tip but lie away from the confirmed ``tip``,
-        strongest first, one per look-alike."""
+        """The network's local maxima over the scan at init (``scan_tiles``: the re-detection
+        region by default, or wider) that score like a tip but lie away from the confirmed
+        ``tip``, strongest first, one per look-alike."""
         policy = self.policy.distractors
         found = []
         for center in self._tile_centers(tip, policy.scan_tiles):
