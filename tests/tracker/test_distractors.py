@@ -146,6 +146,11 @@ def _track(case, policy=None, weights=None) -> _Track:
     return _Track(np.asarray(errors), on_catheter, closest, at_init, tracker)
 
 
+def _catheter_known_px(track: _Track, case, start: int) -> float:
+    """How near the nearest look-alike found at init lies to the catheter's tip (inf: none found)."""
+    return min((float(np.hypot(*(np.asarray(c) - case.distractors[start]))) for c in track.at_init), default=np.inf)
+
+
 @pytest.mark.skipif(not DEFAULT_WEIGHTS.is_file(), reason="no shipped weights")
 def test_a_run_the_network_alone_loses_to_the_catheters_tip_is_kept(one_network):
     # 11141 (held out from training): with the velocity prediction and a lost position held still,
@@ -162,7 +167,7 @@ def test_a_run_the_network_alone_loses_to_the_catheters_tip_is_kept(one_network)
     assert (track.errors > 5).mean() < 0.2 and track.on_catheter == 0
     # the catheter's tip was one of the look-alikes found at init
     start = case.visible.index(True)
-    assert min(np.hypot(*(np.asarray(c) - case.distractors[start])) for c in track.at_init) < 4.0
+    assert _catheter_known_px(track, case, start) < 4.0
 
 
 @pytest.mark.skipif(not DEFAULT_WEIGHTS.is_file(), reason="no shipped weights")
@@ -204,7 +209,7 @@ def test_a_catheter_tip_followed_by_its_patch_of_init_does_not_take_a_lost_tip()
     start = case.visible.index(True)
     retaken = _track(case, SearchPolicy(distractors=replace(POLICY, retake_patch=True)))
     track = _track(case, SearchPolicy())
-    assert min(np.hypot(*(np.asarray(c) - case.distractors[start])) for c in track.at_init) < 4.0
+    assert _catheter_known_px(track, case, start) < 4.0
     assert retaken.on_catheter >= 30 and (retaken.errors > 5).mean() > 0.4
     assert track.on_catheter == 0 and (track.errors > 5).mean() < 0.05
 
@@ -221,8 +226,5 @@ def test_a_catheter_tip_beyond_the_re_detection_region_at_init_is_known_from_the
     narrow = _track(case, SearchPolicy(distractors=replace(POLICY, scan_tiles=3)))
     wide = _track(case, SearchPolicy(distractors=replace(POLICY, scan_tiles=5)))
 
-    def known_px(track: _Track) -> float:
-        return min((float(np.hypot(*(np.asarray(c) - case.distractors[start]))) for c in track.at_init), default=np.inf)
-
-    assert known_px(narrow) > 100.0 and narrow.on_catheter >= 40 and (narrow.errors > 5).mean() > 0.8
-    assert known_px(wide) < 4.0 and wide.on_catheter == 0 and (wide.errors > 5).mean() < 0.25
+    assert _catheter_known_px(narrow, case, start) > 100.0 and narrow.on_catheter >= 40 and (narrow.errors > 5).mean() > 0.8
+    assert _catheter_known_px(wide, case, start) < 4.0 and wide.on_catheter == 0 and (wide.errors > 5).mean() < 0.25
