@@ -614,9 +614,11 @@ def test_stream_and_listen(cases):
 
 # --- serve / demo ---------------------------------------------------------------------
 def _serve_until_interrupted(args: list[str]) -> tuple[int, str, str]:
-    """Start a serving command, wait for its printed URL, fetch the page, interrupt it (Ctrl-C)."""
-    process = subprocess.Popen([sys.executable, "-u", "-m", "app", *args], cwd=REPO, stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True, encoding="utf-8")
+    """Start a serving command, wait for its printed URL, fetch the page, interrupt it (Ctrl-C).
+    Still serving a minute after Ctrl-C, it is aborted and the test fails with every thread's stack
+    (``-X faulthandler`` writes them on SIGABRT): what the shutdown waited on."""
+    process = subprocess.Popen([sys.executable, "-X", "faulthandler", "-u", "-m", "app", *args], cwd=REPO,
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, encoding="utf-8")
     lines = []
     try:
         deadline = time.monotonic() + 120
@@ -634,7 +636,12 @@ def _serve_until_interrupted(args: list[str]) -> tuple[int, str, str]:
             assert response.status == 200
             assert b"<html" in response.read().lower()
         process.send_signal(signal.SIGINT)
-        out, err = process.communicate(timeout=60)
+        try:
+            out, err = process.communicate(timeout=60)
+        except subprocess.TimeoutExpired:
+            process.send_signal(signal.SIGABRT)
+            _, err = process.communicate(timeout=30)
+            pytest.fail(f"still serving 60 s after Ctrl-C; its threads when aborted:\n{err[-8000:]}")
     finally:
         if process.poll() is None:
             process.kill()
