@@ -156,7 +156,13 @@ class CoilWalkPolicy:
     # (the wire's shaft beyond the coil is about 40 % as dense and half as wide)
     ambiguous_share: float = 0.6  # the ridge beyond the tip this dark, relative to the coil's:
     # the walk cannot tell them apart, so it is off for the run
-    path_share: float = 0.6  # a walk along a ridge less dark than this share of the coil is not the coil
+    path_share: float = 0.75  # a walk along a ridge less dark than this share of the coil is not the coil.
+    # 0.6 before stop 23: a vessel or the catheter lying over the tip is a band 60-75 % as dark as the
+    # coil that can run the coil's length from the tip, and the walk took right tracks off the tip along
+    # it (the worst run of 70000-70999, 70775: 87 of 89 frames failed). At 0.75, 1000 fresh runs
+    # (80000-80999) failed 2171 frames against 2365, 13 runs better and 5 worse; the 960 seen runs
+    # 1705 against 1684 (9 and 9: walks from the coil's proximal end that were that faint are refused
+    # too); a second fresh set decided (90000-90799: 1878 against 1999, 10 better and 4 worse; README)
     min_walk_px: float = 8.0  # shorter walks leave the network's peak alone
     length_tolerance: float = 0.25  # share of the coil's length the two walks may miss it by
     min_length_tolerance_px: float = 8.0

@@ -158,3 +158,51 @@ def test_the_tip_is_not_moved_to_the_proximal_end_even_when_held_there():
     assert other_end(CoilImage(frame), tuple(TIP), tuple(COIL_END), coil, POLICY) is None
     near = tuple(COIL_END + 0.3 * (TIP - COIL_END))  # held less than half a coil away
     assert other_end(CoilImage(frame), tuple(COIL_END), near, coil, POLICY) is None
+
+
+def _band_frame(darkness: float, seed: int = 0) -> np.ndarray:
+    """The coil hidden and a ridge of ``darkness`` (the coil's is 60) running on from the tip,
+    as far as the coil is long: a contrast-filled vessel, or the catheter, lying over the tip."""
+    image = np.full((320, 480), 140.0, np.float32)
+    band = np.zeros_like(image)
+    cv2.line(band, tuple(int(v) for v in TIP), tuple(int(v) for v in TIP + (TIP - COIL_END)), 1.0, 2, cv2.LINE_AA)
+    image -= cv2.GaussianBlur(band * darkness, (0, 0), 0.8)
+    image += np.random.default_rng(seed).normal(0.0, 4.0, image.shape)
+    return np.clip(image, 0, 255).astype(np.uint8)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_ridge_fainter_than_three_quarters_of_the_coil_does_not_take_the_tip_away(seed):
+    """From the tip, a band two thirds as dark as the coil runs the coil's length: the lengths add
+    up as they do from the coil's proximal end, and at a share of 0.6 the walk took the track off
+    the tip along it. A band as dark as the coil is still walked."""
+    coil = measure(CoilImage(_frame(seed=seed)), tuple(TIP), POLICY)
+    faint = _band_frame(40.0, seed)
+    assert distal_end(CoilImage(faint), tuple(TIP), coil, replace(POLICY, path_share=0.6)) is not None
+    assert distal_end(CoilImage(faint), tuple(TIP), coil, POLICY) is None
+    end = distal_end(CoilImage(_band_frame(60.0, seed)), tuple(TIP), coil, POLICY)
+    assert end is not None and np.linalg.norm(np.asarray(end) - (2 * TIP - COIL_END)) < 6.0
+
+
+@pytest.mark.skipif(not DEFAULT_WEIGHTS.is_file(), reason="no shipped weights")
+def test_a_tip_lying_on_the_catheter_is_not_walked_off_along_it():
+    """70775 (fresh at stop 22, the worst of 70000-70999): from frame 3 the tip lies on the guiding
+    catheter, a dark band wider than the coil. At a share of 0.6 the walk followed the band 57 px
+    from the right track and the run never came back (87 of 89 frames failed); at 0.75 the band
+    is not taken for the coil."""
+    case = generate_case(70775, frames=90)
+    visible = [i for i, seen in enumerate(case.visible) if seen]
+
+    def failed(policy: SearchPolicy) -> tuple[int, SiameseTracker]:
+        tracker = SiameseTracker(num_threads=1, policy=policy)
+        tracker.init(case.frames[visible[0]], case.boxes[visible[0]])
+        count = 0
+        for index in range(visible[0] + 1, len(case.frames)):
+            box, _ = tracker.update(case.frames[index])
+            count += bool(case.visible[index] and box.center_distance(case.boxes[index]) > 5)
+        return count, tracker
+
+    before, walked = failed(SearchPolicy(coil_walk=replace(POLICY, path_share=0.6)))
+    after, _ = failed(SearchPolicy())
+    assert walked.coil is not None and walked.coil.usable and walked.coil_moves >= 1
+    assert before > 40 and after <= 3
