@@ -11,6 +11,7 @@ import pytest
 
 from annotations.synthetic import generate_case
 from tracker.coil import CoilImage, CoilWalkPolicy, distal_end, follow, measure, other_end, proximal_end
+from tracker.evaluate import track_case
 from tracker.models.weights import DEFAULT_WEIGHTS
 from tracker.runtime import SearchPolicy, SiameseTracker
 
@@ -20,19 +21,22 @@ COIL_END = np.array([210.0, 170.0])  # 67 px from the tip
 SHAFT_END = np.array([400.0, 60.0])
 
 
-def _frame(beyond_darkness: float = 0.0, seed: int = 0) -> np.ndarray:
-    """A noisy grey background; a dark 2 px coil from TIP to COIL_END, a faint 1 px shaft on
-    to SHAFT_END, and optionally a ridge of ``beyond_darkness`` continuing past the tip."""
+def _frame(beyond_darkness: float = 0.0, seed: int = 0, coil_darkness: float = 60.0,
+           beyond_share: float = 1.5) -> np.ndarray:
+    """A noisy grey background; a dark 2 px coil from TIP to COIL_END (``coil_darkness``; 0:
+    hidden), a faint 1 px shaft on to SHAFT_END, and optionally a ridge of ``beyond_darkness``
+    continuing past the tip for ``beyond_share`` of the coil's length."""
     image = np.full((320, 480), 140.0, np.float32)
     lines = np.zeros_like(image)
     def draw(a, b, width, darkness):
         layer = np.zeros_like(image)
         cv2.line(layer, tuple(int(v) for v in a), tuple(int(v) for v in b), 1.0, width, cv2.LINE_AA)
         np.maximum(lines, layer * darkness, out=lines)
-    draw(TIP, COIL_END, 2, 60.0)
+    if coil_darkness:
+        draw(TIP, COIL_END, 2, coil_darkness)
     draw(COIL_END, SHAFT_END, 1, 20.0)
     if beyond_darkness:
-        draw(TIP, TIP + (TIP - COIL_END) * 1.5, 2, beyond_darkness)
+        draw(TIP, TIP + (TIP - COIL_END) * beyond_share, 2, beyond_darkness)
     image -= cv2.GaussianBlur(lines, (0, 0), 0.8)
     image += np.random.default_rng(seed).normal(0.0, 4.0, image.shape)
     return np.clip(image, 0, 255).astype(np.uint8)
@@ -163,12 +167,7 @@ def test_the_tip_is_not_moved_to_the_proximal_end_even_when_held_there():
 def _band_frame(darkness: float, seed: int = 0) -> np.ndarray:
     """The coil hidden and a ridge of ``darkness`` (the coil's is 60) running on from the tip,
     as far as the coil is long: a contrast-filled vessel, or the catheter, lying over the tip."""
-    image = np.full((320, 480), 140.0, np.float32)
-    band = np.zeros_like(image)
-    cv2.line(band, tuple(int(v) for v in TIP), tuple(int(v) for v in TIP + (TIP - COIL_END)), 1.0, 2, cv2.LINE_AA)
-    image -= cv2.GaussianBlur(band * darkness, (0, 0), 0.8)
-    image += np.random.default_rng(seed).normal(0.0, 4.0, image.shape)
-    return np.clip(image, 0, 255).astype(np.uint8)
+    return _frame(beyond_darkness=darkness, seed=seed, coil_darkness=0.0, beyond_share=1.0)
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
@@ -191,16 +190,10 @@ def test_a_tip_lying_on_the_catheter_is_not_walked_off_along_it():
     from the right track and the run never came back (87 of 89 frames failed); at 0.75 the band
     is not taken for the coil."""
     case = generate_case(70775, frames=90)
-    visible = [i for i, seen in enumerate(case.visible) if seen]
 
     def failed(policy: SearchPolicy) -> tuple[int, SiameseTracker]:
         tracker = SiameseTracker(num_threads=1, policy=policy)
-        tracker.init(case.frames[visible[0]], case.boxes[visible[0]])
-        count = 0
-        for index in range(visible[0] + 1, len(case.frames)):
-            box, _ = tracker.update(case.frames[index])
-            count += bool(case.visible[index] and box.center_distance(case.boxes[index]) > 5)
-        return count, tracker
+        return int((np.asarray(track_case(tracker, case)["error"]) > 5).sum()), tracker
 
     before, walked = failed(SearchPolicy(coil_walk=replace(POLICY, path_share=0.6)))
     after, _ = failed(SearchPolicy())
