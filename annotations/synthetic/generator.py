@@ -41,6 +41,9 @@ class SyntheticCase:
     acquisition: dict[str, float] = field(default_factory=dict)
     distractors: np.ndarray | None = None  # (N, 2) catheter tip: where a wrong box may land
     coil_ends: np.ndarray | None = None  # (N, 2) the radiopaque coil's proximal end
+    tip_cover: np.ndarray | None = None  # (N,) how dense what lies over the tip is (a filled vessel,
+    # the catheter), as a share of the coil's own density: 0 on clear background; a visible tip
+    # under a band of 0.3 or more is where a track slides along the band
 
     @property
     def size(self) -> int:
@@ -76,7 +79,7 @@ def generate_case(seed: int, frames: int = 90, size: int = 512, look: str | None
     images = np.empty((frames, size, size), np.uint8)
     tips = np.empty((frames, 2), np.float32)
     catheter_tips = np.empty((frames, 2), np.float32)
-    visible, reasons = [], []
+    visible, reasons, cover = [], [], []
     for f in range(frames):
         maps = motion.inverse_maps(f, grid)
         vessel_layer[on_tree] = tree_thickness * bolus.concentration(f, tree_distance) * mu
@@ -102,10 +105,11 @@ def generate_case(seed: int, frames: int = 90, size: int = 512, look: str | None
         images[f] = expose(scene.noise_rng, exposure, f, attenuation, mask, fov.vignette, fov.mask)
         tips[f] = moved_wire[-1]
         catheter_tips[f] = moved_catheter[0]
-        seen, why = _tip_visibility(scene, exposure, f, images[f], tips[f], reference_wire[-1], vessel_layer,
-                                    catheter_layer, attenuation)
+        seen, why, over = _tip_visibility(scene, exposure, f, images[f], tips[f], reference_wire[-1], vessel_layer,
+                                          catheter_layer, attenuation)
         visible.append(seen)
         reasons.append(why)
+        cover.append(over)
 
     return SyntheticCase(
         name=f"synthetic-{seed}", seed=int(seed), look=scene.look, frames=images, boxes=tip_boxes(scene, tips),
@@ -113,6 +117,7 @@ def generate_case(seed: int, frames: int = 90, size: int = 512, look: str | None
         patient=scene.patient, tip_points=tips, hidden_reasons=reasons, acquisition=scene.acquisition,
         distractors=catheter_tips,
         coil_ends=np.stack([scene.coil_end(f) for f in range(frames)]),
+        tip_cover=np.asarray(cover, np.float32),
     )
 
 
@@ -130,14 +135,15 @@ def tip_boxes(scene: Scene, tips: np.ndarray) -> list[Box]:
 
 def _tip_visibility(scene: Scene, exposure: Exposure, frame: int, image: np.ndarray, tip: np.ndarray, reference_tip: np.ndarray,
                     vessel_layer: np.ndarray, catheter_layer: np.ndarray,
-                    attenuation: np.ndarray) -> tuple[bool, str | None]:
-    """Would a reader see the tip? Contrast-to-noise of the coil against what lies over it."""
+                    attenuation: np.ndarray) -> tuple[bool, str | None, float]:
+    """Would a reader see the tip? Contrast-to-noise of the coil against what lies over it.
+    Also how dense that cover is, as a share of the coil's density (``SyntheticCase.tip_cover``)."""
     wire = scene.wire
     size = scene.size
     col, row = (int(np.clip(v, 0, size - 1)) for v in tip)
     rcol, rrow = (int(np.clip(v, 0, size - 1)) for v in reference_tip)
     if scene.field_of_view.mask[row, col] < 0.5:
-        return False, "outside_field"
+        return False, "outside_field", 0.0
     window = (slice(max(row - 2, 0), row + 3), slice(max(col - 2, 0), col + 3))
     reference_window = (slice(max(rrow - 2, 0), rrow + 3), slice(max(rcol - 2, 0), rcol + 3))
     # The coil's peak survives blur in proportion to its width against the blur's.
@@ -147,13 +153,14 @@ def _tip_visibility(scene: Scene, exposure: Exposure, frame: int, image: np.ndar
     noise = exposure.noise_grey_levels(frame, float(attenuation[row, col]))
     cnr = exposure.gain * coil / max(noise, 1e-6)
     surround = image[max(row - 7, 0):row + 8, max(col - 7, 0):col + 8]
+    cover = max(contrast_over, catheter_over) / max(coil, 1e-6)
     # Inside or behind a filled vessel of similar density the coil loses its edge.
     if contrast_over > 1.0 * coil or (contrast_over > 0.6 * coil and cnr < 8.0):
-        return False, "dense_contrast"
+        return False, "dense_contrast", cover
     if catheter_over > 1.2 * coil:
-        return False, "behind_catheter"
+        return False, "behind_catheter", cover
     if float(np.median(surround)) < 15:
-        return False, "too_dark"
+        return False, "too_dark", cover
     if cnr < 4.0:
-        return False, "low_dose" if frame in exposure.low_dose_frames else "noise"
-    return True, None
+        return False, "low_dose" if frame in exposure.low_dose_frames else "noise", cover
+    return True, None, cover

@@ -144,6 +144,25 @@ def test_some_frames_are_hard_to_see_and_say_why():
     assert hidden > 0 and reasons
 
 
+def test_the_cover_over_the_tip_is_what_hides_it():
+    """``tip_cover`` is the density over the tip as a share of the coil's: the thresholds that
+    hide the tip (a vessel at least as dense as the coil, the catheter 1.2 times) bound it where
+    the tip is seen, and a tip hidden by dense contrast lies under a dense band."""
+    covered_and_seen = 0
+    for seed in (10003, 10013, 10021):
+        case = generate_case(seed, frames=30, size=512)
+        assert case.tip_cover.shape == (30,) and (case.tip_cover >= 0).all()
+        for seen, reason, cover in zip(case.visible, case.hidden_reasons, case.tip_cover):
+            if seen:
+                assert cover <= 1.2 + 1e-6
+                covered_and_seen += cover >= 0.5
+            elif reason == "dense_contrast":
+                assert cover > 0.6
+            elif reason == "outside_field":
+                assert cover == 0.0
+    assert covered_and_seen > 0  # visible tips under a band exist: what training may draw more of
+
+
 def test_annotators_jitter_miss_and_err_as_recorded(small_case):
     readings, events = simulate_annotators(small_case, seed=1, miss_rate=0.2, gross_rate=0.2)
     assert set(readings) == {"a", "b"}

@@ -370,6 +370,32 @@ def test_hidden_pairs_crop_where_the_tip_is_covered_and_label_no_target():
     assert plain.search_box is not None
 
 
+def test_covered_pairs_search_where_the_tip_lies_under_a_band():
+    from tracker.training.data import TrackingSequence
+    from tracker.training.sampler import PairSampler
+
+    frame, box, _ = _two_tips_frame(20)
+    frames = np.stack([frame] * 6)
+    frames[:, 0, 0] = np.arange(6)  # to tell the frames apart
+    cover = np.array([0.0, 0.1, 0.7, 0.2, 0.5, 0.0], np.float32)  # frames 2 and 4 lie under a band
+    sequence = TrackingSequence("banded", frames, (box,) * 6, None, None, cover)
+    assert sequence.covered(0.5) == [2, 4]
+    config = tiny_config().merge({"train.covered_fraction": 1.0, "train.negative_fraction": 0.0,
+                                  "train.distractor_fraction": 0.0})
+    pairs = [PairSampler([sequence], config.train).sample(np.random.default_rng(seed)) for seed in range(40)]
+    searched = {int(pair.search_frame[0, 0]) for pair in pairs}
+    templates = {int(pair.template_frame[0, 0]) for pair in pairs}
+    assert searched == {2, 4} and len(templates) >= 4  # the template may be any frame
+    assert all(pair.search_box == box for pair in pairs)
+    # share 0 (the default) draws exactly the pairs it drew before the option existed
+    config.train.covered_fraction = 0.0
+    plain = [PairSampler([sequence], config.train).sample(np.random.default_rng(seed)) for seed in range(40)]
+    bare = TrackingSequence("banded", frames, (box,) * 6)
+    before = [PairSampler([bare], config.train).sample(np.random.default_rng(seed)) for seed in range(40)]
+    assert [int(p.search_frame[0, 0]) for p in plain] == [int(p.search_frame[0, 0]) for p in before]
+    assert {int(p.search_frame[0, 0]) for p in plain} - {2, 4}
+
+
 def test_synthetic_sequences_know_where_the_hidden_tip_is():
     from annotations.synthetic import generate_case
     from tracker.training.data import synthetic_sequences

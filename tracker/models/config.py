@@ -49,6 +49,13 @@ class TrainConfig:
     # "no target": a covered tip must not hand its score to the look-alikes around it. At 0.15,
     # over three training seeds on seeds 9700-9747, it moved the failure rates from 3.8 / 7.2 / 10.3 %
     # to 4.3 / 6.8 / 13.4 % (README, model card), so it is off
+    covered_fraction: float = 0.0  # share of pairs whose search frame is one where the tip lies under
+    # a band at least ``covered_min`` as dense as the coil (a filled vessel, the catheter; synthetic
+    # runs know it): where tracks begin to fail on fresh runs (57 % of the onsets on 100 lost runs of
+    # 100000-100999, 23 % of all visible frames). At 0.3, training seeds 2, 3, 5 and 6 failed
+    # 266 / 454 / 475 / 468 -> 296 / 427 / 524 / 363 frames of 240 seen runs, and fine-tuning the
+    # shipped network with it 266 -> 437 (README, model card), so it is off
+    covered_min: float = 0.5
     search_size: int = 96  # px, search crops in training (0: the model's); the network is
     # convolutional, and smaller crops train faster per sample than the runtime's 128 px
     search_shift_sigma: float = 12.0  # px: how far from the crop centre the target is put (motion)

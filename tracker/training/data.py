@@ -26,12 +26,21 @@ class TrackingSequence:
     # the catheter tip and the coil's proximal end), used as search-crop centres in training
     hidden: tuple[tuple[float, float] | None, ...] | None = None  # per frame, where the target is
     # while it cannot be seen (synthetic runs know it); None where it is visible or not known
+    cover: np.ndarray | None = None  # (N,) per frame, how dense what lies over the tip is, as a share
+    # of the coil's density (synthetic runs: ``SyntheticCase.tip_cover``); None where not known
 
     def __len__(self) -> int:
         return len(self.frames)
 
     def labelled(self) -> list[int]:
         return [i for i, box in enumerate(self.boxes) if box is not None]
+
+    def covered(self, min_cover: float) -> list[int]:
+        """Labelled frames whose tip lies under a band (a filled vessel, the catheter) at least
+        ``min_cover`` as dense as the coil."""
+        if self.cover is None:
+            return []
+        return [i for i in self.labelled() if self.cover[i] >= min_cover]
 
     def hidden_frames(self) -> list[int]:
         return [] if self.hidden is None else [i for i, where in enumerate(self.hidden) if where is not None]
@@ -47,7 +56,7 @@ def synthetic_sequences(count: int, frames: int, size: int, seed: int) -> list[T
         boxes = tuple(box if visible else None for box, visible in zip(case.boxes, case.visible))
         hidden = tuple(None if visible else box.center for box, visible in zip(case.boxes, case.visible))
         sequences.append(TrackingSequence(f"synthetic_{seed + index}", np.asarray(case.frames, np.uint8), boxes,
-                                          case.look_alikes, hidden))
+                                          case.look_alikes, hidden, case.tip_cover))
     return sequences
 
 

@@ -51,6 +51,11 @@ class PairSampler:
             hidden = [i for i in sequence.hidden_frames() if abs(i - template_index) <= self.config.max_gap]
             if hidden:
                 return self._hidden(rng, sequence, template, hidden[rng.integers(len(hidden))])
+        if self.config.covered_fraction > 0 and rng.random() < self.config.covered_fraction:
+            covered = [i for i in sequence.covered(self.config.covered_min)
+                       if 0 < abs(i - template_index) <= self.config.max_gap]
+            if covered:
+                search_index = covered[rng.integers(len(covered))]
         search = (sequence.frames[search_index], sequence.boxes[search_index])
         if self.config.look_alike_target_fraction > 0 and rng.random() < self.config.look_alike_target_fraction:
             swapped = look_alike_target(sequence, template_index, search_index, self.config.distractor_min_px, rng)
