@@ -57,7 +57,7 @@ def select_runs(runs: list[Path], count: int, seeds: list[int], frames: int,
 def training_command(run: Path, history: dict) -> str:
     """The ``tiptrack train`` line that reproduces ``run``: its flags, and a ``--config`` for every
     value of the run's config that differs from the recipe's defaults (a card that dropped one,
-    e.g. the runs' length, would name a different network)."""
+    e.g. the runs' length, would name a different network), and ``--init`` for a fine-tune."""
     from tracker.models.config import Config
 
     config = history["config"]
@@ -67,8 +67,10 @@ def training_command(run: Path, history: dict) -> str:
     overrides = [f" --config {section}.{key}={value}"  # str(True) reads back as a bool too
                  for section in ("model", "train") for key, value in config.get(section, {}).items()
                  if not (section == "train" and key in flagged) and defaults[section].get(key) != value]
-    return (f"tiptrack train --out {run} --synthetic {train['synthetic_cases']} --epochs {train['epochs']} "
-            f"--seed {train['seed']}" + "".join(overrides))
+    start = history.get("initialised_from")  # a fine-tune: the weights it started from
+    return (f"tiptrack train --out {run}" + (f" --init {start['weights']}" if start else "")
+            + f" --synthetic {train['synthetic_cases']} --epochs {train['epochs']} --seed {train['seed']}"
+            + "".join(overrides))
 
 
 def release(runs: list[Path], out: Path, command: str, frames: int = 90,
@@ -111,8 +113,10 @@ def release(runs: list[Path], out: Path, command: str, frames: int = 90,
 def _member(run: Path, history: dict) -> dict:
     """One network's training, for the card."""
     train = history["config"]["train"]
+    start = history.get("initialised_from")
     return {
         "training_command": training_command(run, history),
+        "initialised_from": start and {**start, **_parent_training(Path(start["weights"]))},
         "seed": train["seed"],
         "config": history["config"],
         "parameters": history["parameters"],
@@ -125,6 +129,16 @@ def _member(run: Path, history: dict) -> dict:
         "training_seconds": round(sum(h["epoch_seconds"] for h in history["history"]), 1),
         "history": history["history"],
     }
+
+
+def _parent_training(weights: Path) -> dict:
+    """How the weights a fine-tune started from were trained, where their run folder still has
+    its history (the card then names both commands that make the network)."""
+    path = weights.parent / "history.json"
+    if not path.is_file():
+        return {}
+    history = json.loads(path.read_text())
+    return {"training_command": training_command(weights.parent, history)}
 
 
 def _synthetic_seeds(history: dict) -> str:

@@ -207,7 +207,11 @@ def test_the_cards_training_command_names_every_value_that_differs_from_the_reci
     rebuilt.train.synthetic_cases = args.synthetic
     assert rebuilt.to_dict() == config.to_dict()
     plain = training_command("runs/n128-s2", {"config": Config().to_dict()})
-    assert "--config" not in plain
+    assert "--config" not in plain and "--init" not in plain
+    # a fine-tune names the weights it started from
+    tuned = training_command("runs/ft-s9", {"config": Config().to_dict(),
+                                            "initialised_from": {"weights": "runs/n128-s2/model.pt", "sha256": "0"}})
+    assert build_parser().parse_args(shlex.split(tuned)[1:]).init == "runs/n128-s2/model.pt"
 
 
 def test_a_1024_px_run_is_tracked_at_the_working_scale_and_answered_in_its_own_pixels():

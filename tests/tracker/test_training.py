@@ -164,6 +164,32 @@ def test_resume_continues_exactly_as_an_uninterrupted_run(tmp_path):
     assert [h["train_loss"] for h in whole.history] == [h["train_loss"] for h in resumed.history]
 
 
+def test_a_fine_tune_records_the_weights_it_started_from_and_keeps_them_on_resume(tmp_path):
+    import hashlib
+    import json
+
+    sequences = _toy_sequences()
+    base = Trainer(tiny_config(**{"train.epochs": 1}), tmp_path / "base", sequences, progress=False,
+                   log=lambda *a: None)
+    base.fit()
+    assert json.loads((tmp_path / "base" / "history.json").read_text())["initialised_from"] is None
+    start = tmp_path / "base" / "model.pt"
+    tuned = Trainer(tiny_config(**{"train.epochs": 2}), tmp_path / "tuned", sequences, progress=False,
+                    log=lambda *a: None)
+    tuned.initialise_from(start)
+    for key, value in base.evaluated.state_dict().items():  # the fine-tune starts from those weights
+        if value.is_floating_point():
+            assert torch.allclose(tuned.network.state_dict()[key], value, atol=1e-2, rtol=1e-2), key
+    tuned.fit(until_epoch=1)
+    expected = {"weights": str(start), "sha256": hashlib.sha256(start.read_bytes()).hexdigest()}
+    assert json.loads((tmp_path / "tuned" / "history.json").read_text())["initialised_from"] == expected
+    resumed = Trainer(tiny_config(**{"train.epochs": 2}), tmp_path / "tuned", sequences, progress=False,
+                      log=lambda *a: None)
+    resumed.resume(tmp_path / "tuned" / "checkpoint_last.pt")
+    resumed.fit()
+    assert json.loads((tmp_path / "tuned" / "history.json").read_text())["initialised_from"] == expected
+
+
 def test_moving_average_is_what_is_written_and_it_resumes_exactly(tmp_path):
     torch.set_num_threads(1)
     sequences = _toy_sequences()

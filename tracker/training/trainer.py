@@ -127,6 +127,7 @@ class Trainer:
                     if train.ema_decay > 0 else None)
         self.epoch = 0
         self.history: list[dict] = []
+        self.initialised_from: dict | None = None  # the weights a fine-tune started from
         self.started = time.time()
 
     # --- checkpoints ------------------------------------------------------------------
@@ -135,7 +136,8 @@ class Trainer:
                 "model": self.network.state_dict(), "optimizer": self.optimizer.state_dict(),
                 "scheduler": self.scheduler.state_dict(), "history": self.history,
                 "ema": self.ema.state_dict() if self.ema is not None else None,
-                "train_sequences": self.train_names, "validation_sequences": self.validation_names}
+                "train_sequences": self.train_names, "validation_sequences": self.validation_names,
+                "initialised_from": self.initialised_from}
 
     def save_checkpoint(self) -> None:
         if not self.distributed.is_main:
@@ -147,19 +149,22 @@ class Trainer:
         write_json_atomic(self.out_dir / "history.json", {
             "config": self.config.to_dict(), "epochs_done": self.epoch, "history": self.history,
             "weights_sha256": sha, "parameters": parameter_count(self.network),
-            "train_sequences": self.train_names, "validation_sequences": self.validation_names})
+            "train_sequences": self.train_names, "validation_sequences": self.validation_names,
+            "initialised_from": self.initialised_from})
 
     def initialise_from(self, path: str | Path) -> None:
         """Start from trained weights (a fine-tune): the optimiser and schedule start afresh."""
         state = _load_checkpoint(path, self.device)
         weights = state.get("state_dict", state.get("model"))
         self.network.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in weights.items()})
+        self.initialised_from = {"weights": str(path), "sha256": hashlib.sha256(Path(path).read_bytes()).hexdigest()}
 
     def resume(self, path: str | Path) -> None:
         state = _load_checkpoint(path, self.device)
         if state.get("format") != "tiptrack-checkpoint-1":
             raise ValueError(f"{path} is not a tiptrack training checkpoint")
         self.network.load_state_dict(state["model"])
+        self.initialised_from = state.get("initialised_from")
         self.optimizer.load_state_dict(state["optimizer"])
         self.scheduler.load_state_dict(state["scheduler"])
         if self.ema is not None:
