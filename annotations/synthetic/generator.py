@@ -42,8 +42,8 @@ class SyntheticCase:
     distractors: np.ndarray | None = None  # (N, 2) catheter tip: where a wrong box may land
     coil_ends: np.ndarray | None = None  # (N, 2) the radiopaque coil's proximal end
     tip_cover: np.ndarray | None = None  # (N,) how dense what lies over the tip is (a filled vessel,
-    # the catheter), as a share of the coil's own density: 0 on clear background; a visible tip
-    # under a band of 0.3 or more is where a track slides along the band
+    # the catheter), as a share of the coil's own density: 0 on clear background; above 1.2 the
+    # tip is never seen; training can draw more frames under a band (train.covered_fraction)
 
     @property
     def size(self) -> int:

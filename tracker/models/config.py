@@ -51,8 +51,9 @@ class TrainConfig:
     # to 4.3 / 6.8 / 13.4 % (README, model card), so it is off
     covered_fraction: float = 0.0  # share of pairs whose search frame is one where the tip lies under
     # a band at least ``covered_min`` as dense as the coil (a filled vessel, the catheter; synthetic
-    # runs know it): where tracks begin to fail on fresh runs (57 % of the onsets on 100 lost runs of
-    # 100000-100999, 23 % of all visible frames). At 0.3, training seeds 2, 3, 5 and 6 failed
+    # runs know it): where tracks begin to fail on fresh runs (on the 100 worst runs of 100000-100999,
+    # 57 % of the failure stretches began under a band of 0.5 or more, or in hidden frames just
+    # before; 23 % of the visible frames lie under one). At 0.3, training seeds 2, 3, 5 and 6 failed
     # 266 / 454 / 475 / 468 -> 296 / 427 / 524 / 363 frames of 240 seen runs, and fine-tuning the
     # shipped network with it 266 -> 437 (README, model card), so it is off
     covered_min: float = 0.5
