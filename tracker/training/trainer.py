@@ -154,10 +154,11 @@ class Trainer:
 
     def initialise_from(self, path: str | Path) -> None:
         """Start from trained weights (a fine-tune): the optimiser and schedule start afresh."""
-        state = _load_checkpoint(path, self.device)
+        data = Path(path).read_bytes()  # read once: loaded and hashed from the same bytes
+        state = _load_checkpoint(io.BytesIO(data), self.device)
         weights = state.get("state_dict", state.get("model"))
         self.network.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in weights.items()})
-        self.initialised_from = {"weights": str(path), "sha256": hashlib.sha256(Path(path).read_bytes()).hexdigest()}
+        self.initialised_from = {"weights": str(path), "sha256": hashlib.sha256(data).hexdigest()}
 
     def resume(self, path: str | Path) -> None:
         state = _load_checkpoint(path, self.device)
@@ -263,7 +264,7 @@ class Trainer:
         return {k: float(v) / self.distributed.world_size for k, v in zip(keys, values.tolist())}
 
 
-def _load_checkpoint(path: str | Path, device) -> dict:
+def _load_checkpoint(path: str | Path | io.BytesIO, device) -> dict:
     """A checkpoint holds tensors and plain values only: refuse anything else (no pickle code runs)."""
     try:
         state = torch.load(path, map_location=device, weights_only=True)
