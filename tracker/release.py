@@ -1,15 +1,18 @@
 """Turn training runs into the shipped weights: calibrate, evaluate, write the card data.
 
     python -m tracker.release --run runs/s5 --run runs/s2 [--members 2] [--out tracker/weights/default.pt]
+    python -m tracker.release --average --run runs/ft-s10 --run runs/ft-s11 ...
 
 Of several runs (the same recipe under different training seeds) the ``--members`` best
 ship (1 by default: one network; more: their ensemble, which averages their outputs,
 ``tracker.models.ensemble``; seeds of one recipe lose the tip on different runs, and two
 together lose it less often than either). With more runs than members, each run is
 tracked alone on the selection runs (``SELECTION_SEEDS``) and the ones with the fewest
-failures ship.
+failures ship. With ``--average`` the runs are fine-tunes of one network (``tiptrack train
+--init`` from the same weights) and ship as one network, the mean of their weights
+(``tracker.models.weights.save_average``): one network's cost a frame.
 
-Copies RUN/model.pt (fp16), or joins the members' into one file, fits the confidence
+Copies RUN/model.pt (fp16), joins the members' into one file or averages them, fits the confidence
 calibration on held-out synthetic runs (seeds ``CALIBRATION_SEEDS``), measures the figures
 on other held-out runs (``EVALUATION_SEEDS``; training uses seeds 10000 and up) and writes
 ``default.json`` next to the weights: config, the members' training commands, seeds,
@@ -29,7 +32,7 @@ import torch
 
 from annotations.atomic import write_json_atomic
 from tracker.evaluate import evaluate, fit_platt, store_calibration
-from tracker.models.weights import DEFAULT_WEIGHTS, save_ensemble
+from tracker.models.weights import DEFAULT_WEIGHTS, save_average, save_ensemble
 
 CALIBRATION_SEEDS = list(range(9000, 9008))
 # 48 runs: on 24-run sets one lost run moves the mean by 1-2 px. 9100-9111, 9200-9211, 9300-9323
@@ -74,13 +77,18 @@ def training_command(run: Path, history: dict) -> str:
 
 
 def release(runs: list[Path], out: Path, command: str, frames: int = 90,
-            selection: list[dict] | None = None) -> dict:
-    """Ship ``runs`` (one: its network; several: their ensemble) to ``out`` with its card."""
+            selection: list[dict] | None = None, average: bool = False) -> dict:
+    """Ship ``runs`` (one: its network; several: their ensemble, or with ``average`` the mean of
+    their weights) to ``out`` with its card."""
     from tracker.runtime import SiameseTracker
 
     histories = [json.loads((run / "history.json").read_text()) for run in runs]
+    # before ``out`` is written: a fine-tune's parent may be the file it replaces
+    members = [_member(run, history) for run, history in zip(runs, histories)]
     out.parent.mkdir(parents=True, exist_ok=True)
-    if len(runs) == 1:
+    if average:
+        save_average(out, [run / "model.pt" for run in runs])
+    elif len(runs) == 1:
         shutil.copyfile(runs[0] / "model.pt", out)
     else:
         save_ensemble(out, [run / "model.pt" for run in runs])
@@ -95,9 +103,11 @@ def release(runs: list[Path], out: Path, command: str, frames: int = 90,
         "model_version": tracker.model_version,
         "sha256": sha256,
         "config": histories[0]["config"]["model"],
-        "parameters": sum(history["parameters"] for history in histories),
+        "parameters": histories[0]["parameters"] if average else sum(h["parameters"] for h in histories),
         "release_command": command,
-        "members": [_member(run, history) for run, history in zip(runs, histories)],
+        "members_combined": "weights averaged: one network" if average else (
+            "outputs averaged: an ensemble" if len(runs) > 1 else "one network"),
+        "members": members,
         "selection": ({"seeds": SELECTION_SEEDS, "frames_per_case": frames, "candidates": selection}
                       if selection else None),
         "calibration": calibration,
@@ -116,7 +126,7 @@ def _member(run: Path, history: dict) -> dict:
     start = history.get("initialised_from")
     return {
         "training_command": training_command(run, history),
-        "initialised_from": start and {**start, **_parent_training(Path(start["weights"]))},
+        "initialised_from": start and {**start, **_parent_training(Path(start["weights"]), start["sha256"])},
         "seed": train["seed"],
         "config": history["config"],
         "parameters": history["parameters"],
@@ -131,14 +141,28 @@ def _member(run: Path, history: dict) -> dict:
     }
 
 
-def _parent_training(weights: Path) -> dict:
-    """How the weights a fine-tune started from were trained, where their run folder still has
-    its history (the card then names both commands that make the network)."""
+def _parent_training(weights: Path, sha256: str) -> dict:
+    """How the weights a fine-tune started from were made (the card then names every command
+    that makes the network): from their run folder's history, or from their own release card
+    (``default.json`` beside ``default.pt``) when it is the card of those very bytes."""
     path = weights.parent / "history.json"
-    if not path.is_file():
+    if path.is_file():
+        history = json.loads(path.read_text())
+        return {"training_command": training_command(weights.parent, history)}
+    card_path = weights.with_suffix(".json")
+    if not card_path.is_file():
         return {}
-    history = json.loads(path.read_text())
-    return {"training_command": training_command(weights.parent, history)}
+    card = json.loads(card_path.read_text())
+    if card.get("sha256") != sha256:
+        return {}
+    return {"model_version": card.get("model_version"), "release_command": card.get("release_command"),
+            "training_commands": [m.get("training_command") for m in card.get("members", [])]}
+
+
+def _initialised_from(run: Path) -> str | None:
+    """The sha256 of the weights a run was fine-tuned from (None: trained from scratch)."""
+    start = json.loads((run / "history.json").read_text()).get("initialised_from")
+    return start and start["sha256"]
 
 
 def _synthetic_seeds(history: dict) -> str:
@@ -155,6 +179,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--members", type=int, default=1, metavar="K",
                         help="ship the K runs that lose the tip least on the selection runs, as one ensemble "
                              "when K > 1 (default 1)")
+    parser.add_argument("--average", action="store_true",
+                        help="ship the mean of the runs' weights as one network; the runs must be fine-tunes "
+                             "of the same weights (tiptrack train --init)")
     parser.add_argument("--out", type=Path, default=DEFAULT_WEIGHTS, help="where the weights go")
     parser.add_argument("--frames", type=int, default=90, help="frames per held-out synthetic run")
     args = parser.parse_args(argv)
@@ -162,15 +189,27 @@ def main(argv: list[str] | None = None) -> int:
     if not 1 <= count <= len(args.run):
         parser.error(f"--members must be between 1 and the number of runs ({len(args.run)})")
     runs, selection = args.run, None
-    if count < len(args.run):
+    for run in args.run:
+        if not (run / "history.json").is_file() or not (run / "model.pt").is_file():
+            parser.error(f"not a training run: {run} has no history.json and model.pt")
+    if args.average:
+        if count != 1:
+            parser.error("--average ships one network: it takes no --members")
+        starts = {run: _initialised_from(run) for run in args.run}
+        if None in starts.values() or len(set(starts.values())) != 1:
+            named = ", ".join(f"{run}: {start or 'trained from scratch'}" for run, start in starts.items())
+            parser.error(f"--average needs fine-tunes of the same weights, and these started from different ones "
+                         f"({named})")
+    elif count < len(args.run):
         runs, selection = select_runs(args.run, count, SELECTION_SEEDS, args.frames)
         for candidate in selection:
             print(json.dumps(candidate))
         print("shipping " + ", ".join(str(run) for run in runs))
-    command = "python -m tracker.release " + " ".join(f"--run {run}" for run in args.run)
+    command = "python -m tracker.release " + ("--average " if args.average else "") + " ".join(
+        f"--run {run}" for run in args.run)
     if count != 1:
         command += f" --members {count}"
-    card = release(runs, args.out, command, args.frames, selection)
+    card = release(runs, args.out, command, args.frames, selection, average=args.average)
     print(json.dumps({"sha256": card["sha256"], "held_out": card["held_out"], "calibration": card["calibration"]},
                      indent=2))
     return 0

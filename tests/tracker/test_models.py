@@ -201,3 +201,38 @@ def test_a_member_is_written_back_out_alone_and_a_missing_one_is_refused(tmp_pat
     with pytest.raises(BadInputError, match="no member 0"):  # one network's file has no members
         save_member(tmp_path / "none.pt", paths[0], 0)
     assert not (tmp_path / "none.pt").exists()
+
+
+def test_an_average_of_networks_is_one_network_holding_the_mean_of_their_weights(tmp_path):
+    from annotations.errors import BadInputError
+    from tracker.models.siamese import SiameseNet
+    from tracker.models.weights import load_weights, save_average
+    from tracker.training.trainer import save_weights
+
+    members, paths = _ensemble_file(tmp_path, seed=5)
+    save_average(tmp_path / "mean.pt", paths)
+    loaded = load_weights(tmp_path / "mean.pt")
+    assert isinstance(loaded.network, SiameseNet)  # one network, not an ensemble
+    written = torch.load(tmp_path / "mean.pt", weights_only=True)["state_dict"]
+    first, second = (network.state_dict() for network in members)
+    for key, value in first.items():
+        if value.is_floating_point():
+            torch.testing.assert_close(written[key], (value + second[key]) / 2)
+        else:  # counters (BatchNorm's batches seen) are the first member's
+            assert torch.equal(written[key], value)
+    assert any(not torch.allclose(written[k], first[k]) for k in first if first[k].is_floating_point())
+    # fp16 members give an fp16 network, averaged in fp32
+    halves = []
+    for index, network in enumerate(members):
+        halves.append(tmp_path / f"h{index}.pt")
+        save_weights(halves[-1], network, Config(model=tiny_model_config()))
+    save_average(tmp_path / "half.pt", halves)
+    half = torch.load(tmp_path / "half.pt", weights_only=True)["state_dict"]
+    stored = [torch.load(p, weights_only=True)["state_dict"] for p in halves]
+    key = next(k for k, v in half.items() if v.is_floating_point())
+    assert half[key].dtype == torch.float16
+    torch.testing.assert_close(half[key], ((stored[0][key].float() + stored[1][key].float()) / 2).half())
+    other = tmp_path / "other.pt"
+    save_weights(other, build_model(tiny_model_config(head_channels=8)), Config(model=tiny_model_config(head_channels=8)))
+    with pytest.raises(BadInputError, match="configs differ"):
+        save_average(tmp_path / "mixed.pt", [paths[0], other])

@@ -435,3 +435,58 @@ def test_synthetic_sequences_know_where_the_hidden_tip_is():
     for index in hidden:
         assert sequence.boxes[index] is None
         assert sequence.hidden[index] == pytest.approx(case.boxes[index].center)
+
+
+def test_fine_tunes_of_one_network_release_as_the_mean_of_their_weights_and_others_are_refused(tmp_path):
+    """``tracker.release --average`` averages fine-tunes of the same weights; runs trained from
+    scratch, or fine-tuned from different weights, are refused before anything is written, and a
+    fine-tune's card names how the weights it started from were trained."""
+    import json
+
+    from tracker.release import _member, main
+
+    sequences = _toy_sequences()
+    quiet = dict(progress=False, log=lambda *a: None)
+    base = Trainer(tiny_config(**{"train.epochs": 1}), tmp_path / "base", sequences, **quiet)
+    base.fit()
+    tuned = []
+    for seed in (1, 2):
+        trainer = Trainer(tiny_config(**{"train.epochs": 1, "train.seed": seed}), tmp_path / f"ft{seed}", sequences,
+                          **quiet)
+        trainer.initialise_from(tmp_path / "base" / "model.pt")
+        trainer.fit()
+        tuned.append(tmp_path / f"ft{seed}")
+    other = Trainer(tiny_config(**{"train.epochs": 1}), tmp_path / "other", sequences, **quiet)
+    other.initialise_from(tuned[0] / "model.pt")  # a fine-tune of a fine-tune: a different start
+    other.fit()
+    out = tmp_path / "w.pt"
+    for refused in ([tuned[0], tmp_path / "base"],  # one trained from scratch
+                    [tuned[0], tmp_path / "other"],  # started from different weights
+                    [tuned[0], tmp_path / "missing"]):  # not a training run
+        with pytest.raises(SystemExit) as exit_:
+            main(["--average", *[a for run in refused for a in ("--run", str(run))], "--out", str(out)])
+        assert exit_.value.code == 2 and not out.exists()
+    with pytest.raises(SystemExit) as exit_:
+        main(["--average", "--members", "2", "--run", str(tuned[0]), "--run", str(tuned[1]), "--out", str(out)])
+    assert exit_.value.code == 2 and not out.exists()
+    member = _member(tuned[0], json.loads((tuned[0] / "history.json").read_text()))
+    assert f"--init {tmp_path / 'base' / 'model.pt'}" in member["training_command"]
+    parent = member["initialised_from"]
+    assert parent["training_command"].startswith(f"tiptrack train --out {tmp_path / 'base'} ")
+    assert "--init" not in parent["training_command"]
+    # weights released with their card beside them (default.pt, default.json): the card names the
+    # parent's training when it is the card of those very bytes, and nothing when it is not
+    released = tmp_path / "released"
+    released.mkdir()
+    (released / "default.pt").write_bytes((tmp_path / "base" / "model.pt").read_bytes())
+    history = json.loads((tuned[1] / "history.json").read_text())
+    history["initialised_from"] = {**history["initialised_from"], "weights": str(released / "default.pt")}
+    card = {"sha256": history["initialised_from"]["sha256"], "model_version": "siamese-tiny-0",
+            "release_command": "python -m tracker.release --run runs/base",
+            "members": [{"training_command": "tiptrack train --out runs/base --synthetic 4 --epochs 1 --seed 0"}]}
+    (released / "default.json").write_text(json.dumps(card))
+    parent = _member(tuned[1], history)["initialised_from"]
+    assert parent["release_command"] == card["release_command"]
+    assert parent["training_commands"] == [card["members"][0]["training_command"]]
+    (released / "default.json").write_text(json.dumps({**card, "sha256": "0" * 64}))
+    assert "training_commands" not in _member(tuned[1], history)["initialised_from"]

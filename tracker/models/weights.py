@@ -4,7 +4,8 @@ A weights file (``tracker/weights/default.pt``) is a torch-saved dict: ``format`
 ``config`` (Config.to_dict()), ``state_dict`` (fp16 or fp32) and optionally
 ``calibration`` (Platt parameters fitted on held-out data) and ``history``.
 An ensemble's file (``ENSEMBLE_FORMAT``) holds ``members``, one state dict per network of
-the one config, in place of ``state_dict``. Training checkpoints (``checkpoint_last.pt``)
+the one config, in place of ``state_dict``; an average of networks (``save_average``) is one
+network's file. Training checkpoints (``checkpoint_last.pt``)
 load too.
 """
 
@@ -80,6 +81,29 @@ def save_ensemble(path: str | Path, members: list[str | Path]) -> bytes:
         raise BadInputError("the members' model configs differ", ", ".join(str(m) for m in members))
     return _write(path, {"format": ENSEMBLE_FORMAT, "config": states[0]["config"],
                          "members": [state.get("state_dict", state.get("model")) for state in states]})
+
+
+def save_average(path: str | Path, members: list[str | Path]) -> bytes:
+    """One network whose every weight is the mean of ``members``' (weights files of one model
+    config); returns the file's bytes. Meant for fine-tunes of one network (a "weight soup"): they
+    stay near the weights they started from, so their mean is a network too, and it loses the
+    tip less often than each while costing one network a frame (an ensemble costs one per member).
+    The mean is taken in fp32 and stored like the members (fp16 as trained). BatchNorm's running
+    statistics are averaged like the weights; integer counters are the first member's."""
+    states = [torch.load(member, map_location="cpu", weights_only=True) for member in members]
+    configs = [Config.from_dict(state["config"]) for state in states]
+    if any(config.model != configs[0].model for config in configs[1:]):
+        raise BadInputError("the members' model configs differ", ", ".join(str(m) for m in members))
+    weights = [state.get("state_dict", state.get("model")) for state in states]
+    if any(w.keys() != weights[0].keys() for w in weights[1:]):
+        raise BadInputError("the members' networks differ in their layers", ", ".join(str(m) for m in members))
+    mean = {}
+    for name, first in weights[0].items():
+        if first.is_floating_point():
+            mean[name] = (sum(w[name].float() for w in weights) / len(weights)).to(first.dtype)
+        else:
+            mean[name] = first.clone()
+    return _write(path, {"format": FORMAT, "config": states[0]["config"], "state_dict": mean})
 
 
 def save_member(path: str | Path, ensemble: str | Path, index: int) -> bytes:
