@@ -7,6 +7,7 @@ from pathlib import Path
 import pytest
 
 ONE_NETWORK = Path(__file__).resolve().parent / "weights" / "seed5-32runs.pt"
+PREVIOUS_NETWORK = Path(__file__).resolve().parent / "weights" / "n128-s2.pt"
 
 
 @pytest.fixture(scope="session")
@@ -18,3 +19,13 @@ def one_network() -> str:
     mechanism; the shipped weights, trained on more runs, lose most of those runs far less
     often, and keep several of them without any mechanism."""
     return str(ONE_NETWORK)
+
+
+@pytest.fixture(scope="session")
+def previous_network() -> str:
+    """The network shipped before the average of its fine-tunes: training seed 2 on 128 synthetic
+    runs, the release ``siamese-light-37874ebf9add`` bit for bit (``make weights`` makes the same
+    state dict as ``runs/n128-s2/parent.pt``). The runs of the tests that show a mechanism with it
+    were chosen where it loses the tip without the mechanism; the shipped average of its
+    fine-tunes keeps most of them without any (its tests say where it still needs one)."""
+    return str(PREVIOUS_NETWORK)

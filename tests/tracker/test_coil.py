@@ -93,14 +93,16 @@ def test_the_direction_follows_a_turning_coil_and_holds_where_the_ridge_is_faint
 
 
 @pytest.mark.skipif(not DEFAULT_WEIGHTS.is_file(), reason="no shipped weights")
-@pytest.mark.parametrize("seed, network", [(9737, "one"), (9715, "shipped")])
-def test_the_walk_keeps_a_run_the_network_alone_loses_to_the_coils_other_end(seed, network, one_network):
+@pytest.mark.parametrize("seed, network", [(9737, "one"), (9715, "previous")])
+def test_the_walk_keeps_a_run_the_network_alone_loses_to_the_coils_other_end(seed, network, one_network,
+                                                                             previous_network):
     # held out from training (9700-9747 chose the training seeds). With a position held still,
-    # one network (conftest) fails 30 % of 9737 without the walk and 1 % with it; the shipped
-    # weights 93 % of 9715 without it (52 frames on the coil's other end) and none with it
+    # one network (conftest) fails 30 % of 9737 without the walk and 1 % with it; the network
+    # shipped before the average (conftest) 93 % of 9715 without it (52 frames on the coil's other
+    # end) and none with it. The shipped average keeps 9715 without the walk
     case = generate_case(seed, frames=90)
     visible = [i for i, seen in enumerate(case.visible) if seen]
-    weights = one_network if network == "one" else None
+    weights = one_network if network == "one" else previous_network
 
     def track(policy):
         tracker = SiameseTracker(weights, num_threads=1, policy=policy)

@@ -84,10 +84,12 @@ def test_the_command_compares_with_a_baseline_on_the_same_runs(tmp_path):
     assert against["mean_center_error_px"] == {"change": 0.0, "ci95": [0.0, 0.0], "runs_better": 0, "runs_worse": 0}
 
 
-def test_the_command_measures_the_coil_walk_against_the_same_weights_without_it(tmp_path):
-    # 9715: a run that the shipped tracker without the walk loses to the coil's other end for
-    # most of its frames (93 % failed, 52 frames there, against none with it)
-    against = _run(tmp_path, "--seeds", "9715", "--baseline-without-coil-walk")["against_baseline"]
+def test_the_command_measures_the_coil_walk_against_the_same_weights_without_it(tmp_path, previous_network):
+    # 9715: a run that the network shipped before the average (conftest) loses without the walk
+    # to the coil's other end for most of its frames (93 % failed, 52 frames there, against none
+    # with it)
+    against = _run(tmp_path, "--weights", previous_network, "--seeds", "9715",
+                   "--baseline-without-coil-walk")["against_baseline"]
     assert against["baseline"].endswith(" without the coil walk") and against["runs"] == 1
     assert against["failure_rate"]["change"] < -0.3 and against["failure_rate"]["runs_better"] == 1
 
