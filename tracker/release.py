@@ -191,15 +191,15 @@ def main(argv: list[str] | None = None) -> int:
     runs, selection = args.run, None
     for run in args.run:
         if not (run / "history.json").is_file() or not (run / "model.pt").is_file():
-            parser.error(f"not a training run: {run} has no history.json and model.pt")
+            parser.error(f"not a training run (no history.json or no model.pt): {run}")
     if args.average:
         if count != 1:
             parser.error("--average ships one network: it takes no --members")
         starts = {run: _initialised_from(run) for run in args.run}
         if None in starts.values() or len(set(starts.values())) != 1:
-            named = ", ".join(f"{run}: {start or 'trained from scratch'}" for run, start in starts.items())
-            parser.error(f"--average needs fine-tunes of the same weights, and these started from different ones "
-                         f"({named})")
+            named = ", ".join(f"{run} from {'sha256 ' + start[:12] if start else 'scratch'}"
+                              for run, start in starts.items())
+            parser.error(f"--average needs fine-tunes of the same weights ({named})")
     elif count < len(args.run):
         runs, selection = select_runs(args.run, count, SELECTION_SEEDS, args.frames)
         for candidate in selection:
