@@ -27,5 +27,5 @@ def previous_network() -> str:
     runs, the release ``siamese-light-37874ebf9add`` bit for bit (``make weights`` makes the same
     state dict as ``runs/n128-s2/parent.pt``). The runs of the tests that show a mechanism with it
     were chosen where it loses the tip without the mechanism; the shipped average of its
-    fine-tunes keeps most of them without any (its tests say where it still needs one)."""
+    fine-tunes does not lose them the same way (it keeps 9715 without the walk)."""
     return str(PREVIOUS_NETWORK)
