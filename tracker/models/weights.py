@@ -75,12 +75,8 @@ def _network(config: Config, weights: dict, path: Path) -> SiameseNet:
 def save_ensemble(path: str | Path, members: list[str | Path]) -> bytes:
     """One weights file holding the networks of ``members`` (weights files of one model
     config; fp16 as they are) as an ensemble; returns the file's bytes."""
-    states = [torch.load(member, map_location="cpu", weights_only=True) for member in members]
-    configs = [Config.from_dict(state["config"]) for state in states]
-    if any(config.model != configs[0].model for config in configs[1:]):
-        raise BadInputError("the members' model configs differ", ", ".join(str(m) for m in members))
-    return _write(path, {"format": ENSEMBLE_FORMAT, "config": states[0]["config"],
-                         "members": [state.get("state_dict", state.get("model")) for state in states]})
+    config, weights = _members(members)
+    return _write(path, {"format": ENSEMBLE_FORMAT, "config": config, "members": weights})
 
 
 def save_average(path: str | Path, members: list[str | Path]) -> bytes:
@@ -90,20 +86,20 @@ def save_average(path: str | Path, members: list[str | Path]) -> bytes:
     tip less often than each while costing one network a frame (an ensemble costs one per member).
     The mean is taken in fp32 and stored like the members (fp16 as trained). BatchNorm's running
     statistics are averaged like the weights; integer counters are the first member's."""
+    config, weights = _members(members)
+    mean = {name: (sum(w[name].float() for w in weights) / len(weights)).to(first.dtype)
+            if first.is_floating_point() else first
+            for name, first in weights[0].items()}
+    return _write(path, {"format": FORMAT, "config": config, "state_dict": mean})
+
+
+def _members(members: list[str | Path]) -> tuple[dict, list[dict]]:
+    """The config and the state dicts of weights files of one model config (refused otherwise)."""
     states = [torch.load(member, map_location="cpu", weights_only=True) for member in members]
     configs = [Config.from_dict(state["config"]) for state in states]
     if any(config.model != configs[0].model for config in configs[1:]):
         raise BadInputError("the members' model configs differ", ", ".join(str(m) for m in members))
-    weights = [state.get("state_dict", state.get("model")) for state in states]
-    if any(w.keys() != weights[0].keys() for w in weights[1:]):
-        raise BadInputError("the members' networks differ in their layers", ", ".join(str(m) for m in members))
-    mean = {}
-    for name, first in weights[0].items():
-        if first.is_floating_point():
-            mean[name] = (sum(w[name].float() for w in weights) / len(weights)).to(first.dtype)
-        else:
-            mean[name] = first.clone()
-    return _write(path, {"format": FORMAT, "config": states[0]["config"], "state_dict": mean})
+    return states[0]["config"], [state.get("state_dict", state.get("model")) for state in states]
 
 
 def save_member(path: str | Path, ensemble: str | Path, index: int) -> bytes:
