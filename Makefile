@@ -26,17 +26,16 @@ test: setup browser
 	$(PY) -m pytest -q
 
 # Reproduce the shipped weights (tracker/weights/default.pt): about 40 minutes on 2 CPU cores. They are
-# the mean of the weights of four fine-tunes (seeds 10-13, 128 new synthetic runs each, 5 epochs at a
+# the mean of the weights of eight fine-tunes (seeds 10-17, 128 new synthetic runs each, 5 epochs at a
 # tenth of the learning rate) of one network: training seed 2 on 128 synthetic runs, which the release
 # before chose among seeds 2, 3, 5 and 6 of that recipe (each alone, the fewest failures on seeds
-# 9700-9747), released on its own first (runs/n128-s2/parent.pt: the weights shipped before,
-# siamese-light-37874ebf9add, the same state dict).
-FINE_TUNES := 10 11 12 13
+# 9700-9747), released on its own first (runs/n128-s2/parent.pt: the weights shipped at stop 25,
+# siamese-light-37874ebf9add, the same state dict). Each fine-tune trains on one thread, so two run at
+# a time; each is deterministic, so the order does not matter.
+FINE_TUNES := 10 11 12 13 14 15 16 17
 weights: setup
 	$(PY) -m app train --out runs/n128-s2 --synthetic 128 --epochs 20 --seed 2 --no-progress
 	$(PY) -m tracker.release --run runs/n128-s2 --out runs/n128-s2/parent.pt
-	for n in $(FINE_TUNES); do \
-	  $(PY) -m app train --out runs/ft-s$$n --init runs/n128-s2/parent.pt --synthetic 128 --epochs 5 --seed $$n \
-	    --config train.lr=0.002 --no-progress || exit 1; \
-	done
+	printf '%s\n' $(FINE_TUNES) | xargs -P 2 -I '{}' $(PY) -m app train --out 'runs/ft-s{}' \
+	  --init runs/n128-s2/parent.pt --synthetic 128 --epochs 5 --seed '{}' --config train.lr=0.002 --no-progress
 	$(PY) -m tracker.release --average $(foreach n,$(FINE_TUNES),--run runs/ft-s$(n))
