@@ -25,14 +25,14 @@ demo: setup
 test: setup browser
 	$(PY) -m pytest -q
 
-# Reproduce the shipped weights (tracker/weights/default.pt): about 40 minutes on 2 CPU cores. They are
-# the mean of the weights of eight fine-tunes (seeds 10-17, 128 new synthetic runs each, 5 epochs at a
+# Reproduce the shipped weights (tracker/weights/default.pt): about 30 minutes on 2 CPU cores. They are
+# the mean of the weights of four fine-tunes (seeds 10-13, 128 new synthetic runs each, 5 epochs at a
 # tenth of the learning rate) of one network: training seed 2 on 128 synthetic runs, which the release
 # before chose among seeds 2, 3, 5 and 6 of that recipe (each alone, the fewest failures on seeds
 # 9700-9747), released on its own first (runs/n128-s2/parent.pt: the weights shipped at stop 25,
 # siamese-light-37874ebf9add, the same state dict). Each fine-tune trains on one thread, so two run at
 # a time; each is deterministic, so the order does not matter.
-FINE_TUNES := 10 11 12 13 14 15 16 17
+FINE_TUNES := 10 11 12 13
 weights: setup
 	$(PY) -m app train --out runs/n128-s2 --synthetic 128 --epochs 20 --seed 2 --no-progress
 	$(PY) -m tracker.release --run runs/n128-s2 --out runs/n128-s2/parent.pt
