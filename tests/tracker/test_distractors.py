@@ -217,10 +217,10 @@ def test_a_catheter_tip_followed_by_its_patch_of_init_does_not_take_a_lost_tip()
 @pytest.mark.skipif(not DEFAULT_WEIGHTS.is_file(), reason="no shipped weights")
 def test_a_catheter_tip_beyond_the_re_detection_region_at_init_is_known_from_the_wider_scan(previous_network):
     # 50756, the network shipped before the average (conftest): at init the catheter's tip lies
-    # 175 px from the tip, outside the re-detection region (3 x 3 crops, +-128 px). The tip is hidden at frame 8; at frame 9 the
-    # re-detection around the held position, 118 px from the catheter's tip by then, takes it
-    # (0.90) for the rest of the run. The scan of 5 x 5 crops at init (+-208 px) knows it, and the
-    # searches made while the tip is lost ignore it
+    # 175 px from the tip, outside the re-detection region (3 x 3 crops, +-128 px). The tip is
+    # hidden at frame 8; at frame 9 the re-detection around the held position, 118 px from the
+    # catheter's tip by then, takes it (0.90) for the rest of the run. The scan of 5 x 5 crops at
+    # init (+-208 px) knows it, and the searches made while the tip is lost ignore it
     case = generate_case(50756, frames=90)
     start = case.visible.index(True)
     narrow = _track(case, SearchPolicy(distractors=replace(POLICY, scan_tiles=3)), previous_network)

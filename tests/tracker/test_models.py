@@ -172,7 +172,8 @@ def test_an_ensemble_file_loads_as_its_members_and_refuses_mixed_configs(tmp_pat
         for network, member in zip(members, loaded.network.members):
             torch.testing.assert_close(member(z, x)["cls"], network(z, x)["cls"])
     other = tmp_path / "other.pt"
-    save_weights(other, build_model(tiny_model_config(head_channels=8)), Config(model=tiny_model_config(head_channels=8)))
+    narrow = tiny_model_config(head_channels=8)
+    save_weights(other, build_model(narrow), Config(model=narrow))
     with pytest.raises(BadInputError, match="configs differ"):
         save_ensemble(tmp_path / "mixed.pt", [paths[0], other])
     state = torch.load(tmp_path / "both.pt", weights_only=True)
@@ -233,6 +234,7 @@ def test_an_average_of_networks_is_one_network_holding_the_mean_of_their_weights
     assert half[key].dtype == torch.float16
     torch.testing.assert_close(half[key], ((stored[0][key].float() + stored[1][key].float()) / 2).half())
     other = tmp_path / "other.pt"
-    save_weights(other, build_model(tiny_model_config(head_channels=8)), Config(model=tiny_model_config(head_channels=8)))
+    narrow = tiny_model_config(head_channels=8)
+    save_weights(other, build_model(narrow), Config(model=narrow))
     with pytest.raises(BadInputError, match="configs differ"):
         save_average(tmp_path / "mixed.pt", [paths[0], other])

@@ -292,11 +292,12 @@ def test_a_fast_tip_is_followed_where_its_surroundings_moved(one_network):
 
 def test_a_lost_tip_that_moved_beyond_the_reach_is_found_again_by_a_strong_peak(previous_network):
     """10017 (held out), the network shipped before the average (conftest): from frame 40 the
-    track slides onto the coil's other end and is declared lost at frame 48; at frame 50 the tip has moved on 52 px from the held position,
-    beyond the reach, and the re-detection scores it 0.94. A peak that strong is taken while the
-    target is lost (``lost_jump_score``, 0.90) and the track stays on the tip to the run's end;
-    refused as before (0.97, the tracked frames' bar), a weak look-alike in reach takes it instead,
-    and the track comes back only at frame 56, walked from a refound coil's end (``refind_coil_end``)."""
+    track slides onto the coil's other end and is declared lost at frame 48; at frame 50 the tip
+    has moved on 52 px from the held position, beyond the reach, and the re-detection scores it
+    0.94. A peak that strong is taken while the target is lost (``lost_jump_score``, 0.90) and the
+    track stays on the tip to the run's end; refused as before (0.97, the tracked frames' bar), a
+    weak look-alike in reach takes it instead, and the track comes back only at frame 56, walked
+    from a refound coil's end (``refind_coil_end``)."""
     case = generate_case(10017, frames=90, size=512)
     visible = list(case.visible)
     scored = np.asarray([i for i in range(visible.index(True) + 1, len(visible)) if visible[i]])
@@ -344,7 +345,8 @@ def test_the_coils_proximal_end_does_not_take_a_tracked_tip():
 
 def test_a_lost_tip_refound_at_the_coils_proximal_end_is_moved_to_its_tip(previous_network):
     """9943 (held out), the network shipped before the average (conftest): the tip is lost at
-    frame 49 and the coil's proximal end, 76 px from the held position, scores 0.92 at frame 50, while the network scores the tip 0.2.
+    frame 49 and the coil's proximal end, 76 px from the held position, scores 0.92 at frame 50,
+    while the network scores the tip 0.2.
     Taken as it is, the track stays on that end to the run's end (42 of 85 frames off); the coil
     walked from there toward the held position ends at the tip, which takes the track."""
     case = generate_case(9943, frames=90, size=512)
