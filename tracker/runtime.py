@@ -21,6 +21,11 @@ network serves several policies:
   where the surroundings moved is not taken; the track follows the surroundings for that frame
   (and reports the weak score's confidence), so that a hidden tip's position does not drift onto
   whatever the network finds beside it before the loss is declared;
+- a rival scored at the centre (off by default, ``rival_score``): the network scores a tip away from
+  the search crop's centre lower than a look-alike at the centre, so a track that settled on a
+  look-alike while the tip was hidden can hold it after the tip is back in view; the strongest other
+  peak of the search is then searched again in a crop centred on it, and takes the track when it
+  scores clearly better there than the accepted peak does in a crop centred on it;
 - sub-pixel position: the score-weighted mean of the regressed centres of the peak cell
   and its eight neighbours; the box size stays the init box's (a 12 px tip's size is
   better known from the annotation than from a regression on one frame);
@@ -124,6 +129,19 @@ class SearchPolicy:
     # surroundings for that frame. None: any peak over lost_score within max_jump_px is taken.
     # Declaring such a frame lost instead was worse (the wider re-detection then found look-alikes)
     weak_reach_px: float = 8.0
+    rival_score: float | None = None  # None: off. On a tracked frame, the strongest other local maximum
+    # of the main search's score map (at least rival_min_score, more than rival_min_px from the accepted
+    # peak, not a known distractor) is searched again in a crop centred on it, and so is the accepted
+    # peak; the rival takes the track when its centred score reaches rival_score and beats the accepted
+    # peak's centred score by rival_margin. The network scores a tip away from the crop's centre lower
+    # than a look-alike at the centre: in 475 frames of stop 27's lost runs where the track held a
+    # look-alike and the tip was the other peak, the medians were 0.82 (look-alike) and 0.78 (tip) in the
+    # search crop, 0.88 and 0.92 each centred. Off: at 0.9, on 1000 fresh runs (150000-150999, declared
+    # beforehand) 1825 -> 2125 failed frames, 38 runs better, 66 worse; the look-alikes that score 0.9
+    # centred (the catheter's tip while the tip is hidden, a vessel's edge) take as many tracks as it gives back
+    rival_margin: float = 0.05
+    rival_min_score: float = 0.4
+    rival_min_px: float = 8.0
     coil_walk: CoilWalkPolicy | None = field(default_factory=CoilWalkPolicy)  # None: off. After
     # each accepted peak, walk along the coil to its distal end (tracker/coil.py): the peak
     # often lies on the coil's proximal end or along the coil
@@ -275,6 +293,8 @@ class SiameseTracker(Tracker):
         if self.coil is not None:
             self._measure_coil_end(frame, box.center)
         self.followed_surroundings = 0  # weak peaks astray not taken in this run
+        self.rivals_scored = 0  # rivals searched again in this run (rival_score)
+        self.rival_moves = 0  # ... and taken
         self.distractors: Distractors | None = None
         if self.policy.distractors is not None:
             self.distractors = Distractors(frame, self._look_alikes(frame, box.center), self.policy.distractors)
@@ -305,11 +325,14 @@ class SiameseTracker(Tracker):
             self._masked_end = (predicted[0] + self.coil_end_offset[0], predicted[1] + self.coil_end_offset[1])
         if self.distractors is not None:
             self.distractors.carry(frame, self.confident_center)
-        peak = self._search(frame, predicted, self.search_size, policy.window_influence)
+        cells = self._cells(frame, predicted, self.search_size)
+        peak = self._pick(cells, policy.window_influence)
         reach = policy.max_jump_px + policy.jump_growth_px * self.frames_lost
         if self._plausible(peak, predicted, reach):
             if moved is not None and self._astray(peak, moved):
                 return self._follow_surroundings(moved, peak, frame)
+            if policy.rival_score is not None and not self.frames_lost:
+                peak = self._rival(cells, peak, frame)
             return self._accept(peak, frame)
         self.frames_lost += 1
         if policy.context_size and not carried:  # lost from this frame on
@@ -330,6 +353,32 @@ class SiameseTracker(Tracker):
         hidden tip."""
         weak = self.policy.weak_score is not None and peak.score < self.policy.weak_score
         return weak and math.hypot(peak.center[0] - moved[0], peak.center[1] - moved[1]) > self.policy.weak_reach_px
+
+    def _rival(self, cells: dict[str, np.ndarray], peak: "_Peak", frame: np.ndarray) -> "_Peak":
+        """The strongest other local maximum of the main search (``cells``) instead of ``peak`` when,
+        each searched in a crop centred on it, the rival scores ``rival_score`` and beats ``peak`` by
+        ``rival_margin``: the network's centre bias, not the tip, may be what holds the track."""
+        policy = self.policy
+        score = cells["score"]
+        maxima = (score >= cv2.dilate(score, np.ones((3, 3), np.uint8))) & (score >= policy.rival_min_score)
+        for row, col in sorted(zip(*np.nonzero(maxima)), key=lambda rc: -score[rc]):
+            center = (float(cells["cx"][row, col]), float(cells["cy"][row, col]))
+            if math.hypot(center[0] - peak.center[0], center[1] - peak.center[1]) <= policy.rival_min_px:
+                continue
+            if self.distractors is not None and self.distractors.mask(np.array(center[0]), np.array(center[1])):
+                continue
+            break
+        else:
+            return peak
+        self.rivals_scored += 1
+        rival = self._search(frame, center, self.search_size, 0.0)
+        if rival.score < policy.rival_score:
+            return peak
+        away = math.hypot(rival.center[0] - peak.center[0], rival.center[1] - peak.center[1]) > policy.rival_min_px
+        if away and rival.score >= self._search(frame, peak.center, self.search_size, 0.0).score + policy.rival_margin:
+            self.rival_moves += 1
+            return rival
+        return peak
 
     def _follow_surroundings(self, moved: tuple[float, float], peak: "_Peak", frame: np.ndarray) -> tuple[Box, float]:
         """Answer where the surroundings moved instead of a weak peak astray; still tracked."""
@@ -487,7 +536,12 @@ class SiameseTracker(Tracker):
 
     def _search(self, frame: np.ndarray, center: tuple[float, float], size: int, window_influence: float,
                 template: torch.Tensor | None = None) -> _Peak:
-        cells = self._cells(frame, center, size, template)
+        return self._pick(self._cells(frame, center, size, template), window_influence, template)
+
+    def _pick(self, cells: dict[str, np.ndarray], window_influence: float,
+              template: torch.Tensor | None = None) -> _Peak:
+        """The peak of ``cells`` under the motion window (``window_influence``), with what the
+        state hides (known distractors while lost, the coil's proximal end while tracked) masked."""
         score = cells["score"]
         if self.frames_lost and self.distractors is not None and len(self.distractors):  # searching for a lost tip
             score = np.where(self.distractors.mask(cells["cx"], cells["cy"]), 0.0, score).astype(np.float32)

@@ -358,3 +358,25 @@ def test_a_lost_tip_refound_at_the_coils_proximal_end_is_moved_to_its_tip(previo
     plain = SiameseTracker(previous_network, num_threads=1, policy=SearchPolicy(refind_coil_end=False))
     plain_errors, _ = _errors(plain, case.frames, case.boxes, visible)
     assert (plain_errors > 5).mean() > 0.4
+
+
+def test_a_rival_scored_at_the_crops_centre_takes_back_a_track_held_by_a_look_alike():
+    """140020 (a fresh run of stop 27, not a training seed), shipped weights: the tip turns too dark
+    at frames 17-26 and the track settles on the edge of a contrast-filled vessel beside it, which
+    scores 0.6-0.8 at the centre of the search crop. The tip, back in view from frame 27, lies 25-35 px
+    away in the same crop and scores less there than the look-alike, but 0.85-0.9 in a crop centred on
+    it. Off (the default), the track stays off the tip to the end of the run (29-70 px by frame 45).
+    With ``rival_score`` the strongest other peak is searched again at the crop's centre, and at
+    frame 37 it takes the track back, which then stays within 5 px to the end."""
+    case = generate_case(140020, frames=90, size=512)
+    visible = list(case.visible)
+    scored = np.asarray([i for i in range(visible.index(True) + 1, len(visible)) if visible[i]])
+    after = scored >= 37
+    plain = SiameseTracker(num_threads=1)
+    plain_errors, _ = _errors(plain, case.frames, case.boxes, visible)
+    assert plain.rivals_scored == 0
+    assert (plain_errors[(scored >= 37) & (scored <= 45)] > 20).all()
+    rival = SiameseTracker(num_threads=1, policy=SearchPolicy(rival_score=0.9))
+    errors, _ = _errors(rival, case.frames, case.boxes, visible)
+    assert rival.rival_moves >= 1
+    assert (errors[after] < 5).all() and after.sum() >= 40
