@@ -359,14 +359,12 @@ class SiameseTracker(Tracker):
         each searched in a crop centred on it, the rival scores ``rival_score`` and beats ``peak`` by
         ``rival_margin``: the network's centre bias, not the tip, may be what holds the track."""
         policy = self.policy
-        score = cells["score"]
-        maxima = (score >= cv2.dilate(score, np.ones((3, 3), np.uint8))) & (score >= policy.rival_min_score)
-        for row, col in sorted(zip(*np.nonzero(maxima)), key=lambda rc: -score[rc]):
-            center = (float(cells["cx"][row, col]), float(cells["cy"][row, col]))
-            if math.hypot(center[0] - peak.center[0], center[1] - peak.center[1]) <= policy.rival_min_px:
+        for _, x, y in sorted(_local_maxima(cells, policy.rival_min_score), key=lambda found: -found[0]):
+            if math.hypot(x - peak.center[0], y - peak.center[1]) <= policy.rival_min_px:
                 continue
-            if self.distractors is not None and self.distractors.mask(np.array(center[0]), np.array(center[1])):
+            if self.distractors is not None and self.distractors.mask(np.array(x), np.array(y)):
                 continue
+            center = (x, y)
             break
         else:
             return peak
@@ -578,11 +576,7 @@ class SiameseTracker(Tracker):
         policy = self.policy.distractors
         found = []
         for center in self._tile_centers(tip, policy.scan_tiles):
-            cells = self._cells(frame, center, self.search_size)
-            score = cells["score"]
-            peaks = (score >= cv2.dilate(score, np.ones((3, 3), np.uint8))) & (score >= policy.min_score)
-            for row, col in zip(*np.nonzero(peaks)):
-                found.append((float(score[row, col]), float(cells["cx"][row, col]), float(cells["cy"][row, col])))
+            found += _local_maxima(self._cells(frame, center, self.search_size), policy.min_score)
         kept: list[tuple[float, float]] = []
         for _, x, y in sorted(found, reverse=True):
             if math.hypot(x - tip[0], y - tip[1]) <= policy.min_separation_px:
@@ -632,6 +626,15 @@ class SiameseTracker(Tracker):
                 blended, confidence = (box_start, 1.0) if index == start else (box_end, 1.0)
             estimates.append(FrameEstimate(index, fb, fc, bb, bc, fb.center_distance(bb), blended, confidence))
         return estimates
+
+
+def _local_maxima(cells: dict[str, np.ndarray], min_score: float) -> list[tuple[float, float, float]]:
+    """(score, x, y) of each cell of ``cells`` that scores at least ``min_score`` and no less than its
+    eight neighbours, in row-major order."""
+    score = cells["score"]
+    peaks = (score >= cv2.dilate(score, np.ones((3, 3), np.uint8))) & (score >= min_score)
+    return [(float(score[row, col]), float(cells["cx"][row, col]), float(cells["cy"][row, col]))
+            for row, col in zip(*np.nonzero(peaks))]
 
 
 def _check_frame(frame: np.ndarray) -> np.ndarray:
