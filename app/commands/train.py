@@ -90,6 +90,16 @@ def run(args: argparse.Namespace) -> int:
         print(f"generated {count} synthetic runs in {time.time() - started:.1f} s", file=sys.stderr)
     if not sequences:
         raise BadInputError("nothing to train on: give --data DIR or --synthetic N", "command line")
+    if config.train.captured_fraction > 0:
+        if not args.init or not Path(args.init).is_file():
+            raise BadInputError("train.captured_fraction needs --init: the weights whose track is mined",
+                                args.init or "--init")
+        from tracker.training.mining import mine_captures
+
+        started = time.time()
+        sequences, captured = mine_captures(sequences, args.init)
+        print(f"mined {captured} frames where {args.init}'s track missed the tip in "
+              f"{time.time() - started:.1f} s", file=sys.stderr)
     try:
         trainer = Trainer(config, args.out, sequences, device=args.device, progress=not args.no_progress,
                           log=lambda line: print(line, file=sys.stderr, flush=True))

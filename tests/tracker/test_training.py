@@ -490,3 +490,44 @@ def test_fine_tunes_of_one_network_release_as_the_mean_of_their_weights_and_othe
     assert parent["training_commands"] == [card["members"][0]["training_command"]]
     (released / "default.json").write_text(json.dumps({**card, "sha256": "0" * 64}))
     assert "training_commands" not in _member(tuned[1], history)["initialised_from"]
+
+
+def test_captured_pairs_centre_the_search_crop_where_the_track_stood():
+    from tracker.training.data import TrackingSequence
+    from tracker.training.sampler import PairSampler, make_sample
+
+    frame, box, twin = _two_tips_frame(20)
+    frames = np.stack([frame] * 4)
+    frames[:, 0, 0] = np.arange(4)  # to tell the frames apart
+    captures = (None, None, twin, None)  # frame 2: the track stood on the twin
+    sequence = TrackingSequence("captured", frames, (box,) * 4, captures=captures)
+    assert sequence.captured_frames() == [2]
+    config = tiny_config().merge({"train.captured_fraction": 1.0})
+    sampler = PairSampler([sequence], config.train)
+    pairs = [sampler.sample(np.random.default_rng(seed)) for seed in range(20)]
+    assert all(pair.search_frame[0, 0] == 2 and pair.search_center == twin and pair.search_box == box
+               and pair.template_frame[0, 0] != 2 for pair in pairs)
+    sample = make_sample(pairs[0], np.random.default_rng(1), config.train, config.model, augment=False)
+    rows, cols = np.nonzero(sample["cls"].numpy())  # the tip, left of the crop's centre, is the target
+    assert float(sample["has_target"]) == 1.0 and cols.mean() * config.model.fuse_stride < 32 - 10
+    # share 0 (the default) draws none: the crop follows the tip (no correlation look-alikes either here)
+    config.train.captured_fraction, config.train.distractor_fraction = 0.0, 0.0
+    assert all(PairSampler([sequence], config.train).sample(np.random.default_rng(seed)).search_center is None
+               for seed in range(20))
+
+
+def test_mining_keeps_the_frames_where_the_track_left_the_label():
+    from annotations.synthetic import generate_case
+    from tracker.training.data import TrackingSequence
+    from tracker.training.mining import mine_captures
+
+    case = generate_case(9000, frames=30, size=512)
+    assert all(case.visible)
+    truth = list(case.boxes)
+    moved = {12, 13, 14}  # labels 30 px off the tip: the track, on the tip, "misses" them
+    boxes = tuple(Box.from_center(b.center[0] + 30, b.center[1], b.width, b.height) if i in moved else b
+                  for i, b in enumerate(truth))
+    sequence = TrackingSequence("run", np.asarray(case.frames, np.uint8), boxes)
+    (mined,), count = mine_captures([sequence], "tracker/weights/default.pt")
+    assert count == 3 and mined.captured_frames() == sorted(moved)
+    assert all(math.dist(mined.captures[i], truth[i].center) <= 3.0 for i in moved)

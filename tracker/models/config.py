@@ -80,6 +80,9 @@ class TrainConfig:
     # training seeds 0-2 over six sets (189 runs), failures fell by 1.6 and 3.7 points for seeds 1
     # and 2 and rose by 0.2 for seed 0, the shipped seed then; on two of the three benchmarks it was
     # worse for all three seeds, so it stays off (README; the runs before the generator fix)
+    captured_fraction: float = 0.0  # share of pairs taken from the frames where the init network's own
+    # track missed the tip (a fine-tune only: ``--init``), the search crop centred where the track
+    # stood, the tip labelled where it lies in the crop (tracker/training/mining.py)
     hard_negatives: int = 8  # per pair, the highest-scoring negative cells ...
     hard_negative_weight: float = 0.0  # ... weigh this much more in BCE (distractors: the other
     # end of the radiopaque segment, catheter bends); 0 is plain balanced BCE. At 1 with a margin

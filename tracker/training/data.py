@@ -28,6 +28,8 @@ class TrackingSequence:
     # while it cannot be seen (synthetic runs know it); None where it is visible or not known
     cover: np.ndarray | None = None  # (N,) per frame, how dense what lies over the tip is, as a share
     # of the coil's density (synthetic runs: ``SyntheticCase.tip_cover``); None where not known
+    captures: tuple[tuple[float, float] | None, ...] | None = None  # per frame, where a network's track
+    # stood when it missed the tip (tracker/training/mining.py); None where it did not or not mined
 
     def __len__(self) -> int:
         return len(self.frames)
@@ -41,6 +43,9 @@ class TrackingSequence:
         if self.cover is None:
             return []
         return [i for i in self.labelled() if self.cover[i] >= min_cover]
+
+    def captured_frames(self) -> list[int]:
+        return [] if self.captures is None else [i for i, where in enumerate(self.captures) if where is not None]
 
     def hidden_frames(self) -> list[int]:
         return [] if self.hidden is None else [i for i, where in enumerate(self.hidden) if where is not None]

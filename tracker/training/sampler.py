@@ -37,8 +37,11 @@ class PairSampler:
         self.config = config
         weights = np.array([len(s.labelled()) for s in self.sequences], np.float64)
         self.weights = weights / weights.sum()
+        self.captured = [(s, i) for s in self.sequences for i in s.captured_frames()]
 
     def sample(self, rng: np.random.Generator) -> Pair:
+        if self.captured and self.config.captured_fraction > 0 and rng.random() < self.config.captured_fraction:
+            return self._captured(rng)
         sequence = self.sequences[rng.choice(len(self.sequences), p=self.weights)]
         labelled = sequence.labelled()
         template_index = labelled[rng.integers(len(labelled))]
@@ -71,6 +74,15 @@ class PairSampler:
             if peaks:
                 return Pair(*template, *search, search_center=peaks[rng.integers(len(peaks))])
         return Pair(*template, *search)
+
+    def _captured(self, rng: np.random.Generator) -> Pair:
+        """A frame where a network's track was captured, the crop centred where the track stood; the
+        template from a labelled frame within ``max_gap`` (the tracker's is from further back)."""
+        sequence, index = self.captured[rng.integers(len(self.captured))]
+        near = [i for i in sequence.labelled() if 0 < abs(i - index) <= self.config.max_gap] or [index]
+        template_index = near[rng.integers(len(near))]
+        return Pair(sequence.frames[template_index], sequence.boxes[template_index], sequence.frames[index],
+                    sequence.boxes[index], search_center=sequence.captures[index])
 
     def _hidden(self, rng: np.random.Generator, sequence: TrackingSequence, template, index: int) -> Pair:
         """A crop around where the tip is hidden in frame ``index``, shifted as the tracker's crop
