@@ -59,7 +59,10 @@ class TrainConfig:
     covered_min: float = 0.5
     search_size: int = 96  # px, search crops in training (0: the model's); the network is
     # convolutional, and smaller crops train faster per sample than the runtime's 128 px
-    search_shift_sigma: float = 12.0  # px: how far from the crop centre the target is put (motion)
+    search_shift_sigma: float = 12.0  # px: how far from the crop centre the target is put (motion).
+    # 18 (max 40) in the four fine-tunes, against a centre bias of the network's score: on 1000 fresh
+    # runs (161000-161999, declared beforehand) 1909 -> 2234 failed frames, 47 runs better, 58 worse,
+    # and the bias stayed (README, model card)
     search_shift_max: float = 30.0
     positive_radius: float = 2.0  # cells of the response map whose centre is within this many cells
     lambda_giou: float = 1.0  # lambda_1
@@ -82,7 +85,9 @@ class TrainConfig:
     # worse for all three seeds, so it stays off (README; the runs before the generator fix)
     captured_fraction: float = 0.0  # share of pairs taken from the frames where the init network's own
     # track missed the tip (a fine-tune only: ``--init``), the search crop centred where the track
-    # stood, the tip labelled where it lies in the crop (tracker/training/mining.py)
+    # stood, the tip labelled where it lies in the crop (tracker/training/mining.py). At 0.15 in the
+    # four fine-tunes, on 1000 fresh runs (161000-161999, declared beforehand) 1909 -> 2023 failed
+    # frames, 55 runs better, 68 worse (README, model card), so it is off
     hard_negatives: int = 8  # per pair, the highest-scoring negative cells ...
     hard_negative_weight: float = 0.0  # ... weigh this much more in BCE (distractors: the other
     # end of the radiopaque segment, catheter bends); 0 is plain balanced BCE. At 1 with a margin
