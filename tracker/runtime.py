@@ -127,7 +127,9 @@ class SearchPolicy:
     weak_score: float | None = 0.5  # a peak under this (a hidden tip's score, 0.2-0.6) lying more
     # than weak_reach_px from where the surroundings moved is not taken: the track follows the
     # surroundings for that frame. None: any peak over lost_score within max_jump_px is taken.
-    # Declaring such a frame lost instead was worse (the wider re-detection then found look-alikes)
+    # Declaring such a frame lost instead was worse (the wider re-detection then found look-alikes).
+    # 0.7 (against a drift onto look-alikes on peaks of 0.5-0.8 while the tip is too dark): on 1000
+    # fresh runs (162000-162999, declared beforehand) 2099 -> 2115 failed frames, 17 runs better, 15 worse
     weak_reach_px: float = 8.0
     rival_score: float | None = None  # None: off. On a tracked frame, the strongest other local maximum
     # of the main search's score map (at least rival_min_score, more than rival_min_px from the accepted
