@@ -175,3 +175,21 @@ def test_a_baseline_sees_a_1024_px_run_at_the_working_scale_and_answers_in_its_p
     small, small_truth = blob_sequence(frames=5)
     track(built, small, small_truth[0])
     assert built.scale == 1.0  # 128 px: as it is
+
+
+def test_the_particle_filter_repeats_its_track_whatever_numpys_global_state():
+    """filterpy's resampling draws from numpy's global state; the tracker seeds it for the call
+    and restores it, so the same seed and frames give the same track (the bench's rows repeat)
+    and the caller's random state is untouched."""
+    frames, truth = blob_sequence(frames=40, vanish_from=25)  # the vanish makes it resample
+    runs = []
+    for global_seed in (1, 2):
+        np.random.seed(global_seed)
+        before = np.random.get_state()[1].copy()
+        tracker = build_tracker("ncc+particle")
+        boxes, _ = track(tracker, frames, truth[0])
+        assert np.array_equal(np.random.get_state()[1], before)
+        again, _ = track(tracker, frames, truth[0])  # a second init of the same tracker, too
+        runs += [boxes, again]
+    centres = [[b.center for b in boxes] for boxes in runs]
+    assert all(c == centres[0] for c in centres[1:])

@@ -17,8 +17,10 @@ Motion models (time unit: one frame, distances in px):
   points instead of a Jacobian.
 - ``ncc+particle``: damped-velocity particles weighted by the NCC score at their
   position, systematic resampling when the effective sample size falls. filterpy's
-  ``systematic_resample`` draws from numpy's global random state, so this tracker's
-  results vary from run to run unless the caller seeds ``numpy.random``.
+  ``systematic_resample`` draws from numpy's global random state; the tracker seeds that
+  state from its own generator for the call and puts it back, so a run's track is a
+  function of the tracker's seed and the frames alone (the bench's rows repeat), and the
+  caller's random state is left as it was.
 """
 
 from __future__ import annotations
@@ -287,6 +289,7 @@ class ParticleNCCTracker(FilteredNCCTracker):
     def __init__(self, search_radius: int = DEFAULT_SEARCH_RADIUS, context: int = DEFAULT_CONTEXT,
                  weights: str | None = None, device: str = "cpu", seed: int = 0):
         super().__init__(search_radius, context)
+        self._seed = seed
         self._rng = np.random.default_rng(seed)
 
     def _radius_around(self, predicted: tuple[float, float]) -> int:
@@ -300,6 +303,10 @@ class ParticleNCCTracker(FilteredNCCTracker):
 
     def _score_of(self, match: Match, center: tuple[float, float]) -> float:
         return float(match.score_at(*center))
+
+    def init(self, frame: np.ndarray, box: Box) -> None:
+        self._rng = np.random.default_rng(self._seed)  # each init starts the same draws
+        super().init(frame, box)
 
     def _start(self, x: float, y: float) -> None:
         n = self.particles_count
@@ -326,7 +333,12 @@ class ParticleNCCTracker(FilteredNCCTracker):
         self._weights = weights / weights.sum()
         effective = 1.0 / np.sum(self._weights**2)
         if effective < self.particles_count / 2:
-            keep = systematic_resample(self._weights)
+            caller_state = np.random.get_state()
+            np.random.seed(int(self._rng.integers(2**32)))
+            try:
+                keep = systematic_resample(self._weights)
+            finally:
+                np.random.set_state(caller_state)
             self._particles = self._particles[keep]
             self._weights = np.full(self.particles_count, 1.0 / self.particles_count)
 
