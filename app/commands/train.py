@@ -90,14 +90,16 @@ def run(args: argparse.Namespace) -> int:
         print(f"generated {count} synthetic runs in {time.time() - started:.1f} s", file=sys.stderr)
     if not sequences:
         raise BadInputError("nothing to train on: give --data DIR or --synthetic N", "command line")
+    if args.init and not Path(args.init).is_file():
+        raise BadInputError("weights not found", args.init)
     if config.train.captured_fraction > 0:
-        if not args.init or not Path(args.init).is_file():
-            raise BadInputError("train.captured_fraction needs --init: the weights whose track is mined",
-                                args.init or "--init")
+        if not args.init:
+            raise BadInputError("train.captured_fraction needs --init: the weights whose track is mined", "--init")
         from tracker.training.mining import mine_captures
 
         started = time.time()
-        sequences, captured = mine_captures(sequences, args.init)
+        sequences = mine_captures(sequences, args.init)
+        captured = sum(len(s.captured_frames()) for s in sequences)
         print(f"mined {captured} frames where {args.init}'s track missed the tip in "
               f"{time.time() - started:.1f} s", file=sys.stderr)
     try:
@@ -106,8 +108,6 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:  # e.g. no sequence with two labelled frames
         raise BadInputError(str(exc), ", ".join(args.data) or "--synthetic") from None
     if args.init:
-        if not Path(args.init).is_file():
-            raise BadInputError("weights not found", args.init)
         trainer.initialise_from(args.init)
     if args.resume:
         try:

@@ -528,6 +528,6 @@ def test_mining_keeps_the_frames_where_the_track_left_the_label():
     boxes = tuple(Box.from_center(b.center[0] + 30, b.center[1], b.width, b.height) if i in moved else b
                   for i, b in enumerate(truth))
     sequence = TrackingSequence("run", np.asarray(case.frames, np.uint8), boxes)
-    (mined,), count = mine_captures([sequence], "tracker/weights/default.pt")
-    assert count == 3 and mined.captured_frames() == sorted(moved)
+    (mined,) = mine_captures([sequence], "tracker/weights/default.pt")
+    assert mined.captured_frames() == sorted(moved)
     assert all(math.dist(mined.captures[i], truth[i].center) <= 3.0 for i in moved)

@@ -16,25 +16,21 @@ import dataclasses
 from tracker.training.data import TrackingSequence
 
 
-def mine_captures(sequences: list[TrackingSequence], weights: str, min_px: float = 5.0
-                  ) -> tuple[list[TrackingSequence], int]:
-    """(sequences with ``captures`` set, how many frames were captured): tracked by the runtime
-    tracker with ``weights`` and its default search; deterministic on one thread."""
+def mine_captures(sequences: list[TrackingSequence], weights: str, min_px: float = 5.0) -> list[TrackingSequence]:
+    """``sequences`` with ``captures`` set, tracked by the runtime tracker with ``weights`` and its
+    default search (``track_range``); deterministic on one thread."""
     from tracker.runtime import SiameseTracker
 
     tracker = SiameseTracker(weights=weights, num_threads=1)
-    mined, total = [], 0
+    mined = []
     for sequence in sequences:
         labelled = sequence.labelled()
         captures: list[tuple[float, float] | None] = [None] * len(sequence)
         if len(labelled) >= 2:
             start = labelled[0]
-            tracker.init(sequence.frames[start], sequence.boxes[start])
-            for index in range(start + 1, len(sequence)):
-                box, _ = tracker.update(sequence.frames[index])
+            for index, box, _ in tracker.track_range(sequence.frames, start, sequence.boxes[start], len(sequence) - 1):
                 truth = sequence.boxes[index]
                 if truth is not None and box.center_distance(truth) > min_px:
                     captures[index] = box.center
-        total += sum(c is not None for c in captures)
         mined.append(dataclasses.replace(sequence, captures=tuple(captures)))
-    return mined, total
+    return mined
