@@ -25,7 +25,7 @@ demo: setup
 test: setup browser
 	$(PY) -m pytest -q
 
-# Reproduce the shipped weights (tracker/weights/default.pt): about 30 minutes on 2 CPU cores. They are
+# Reproduce the shipped weights (tracker/weights/default.pt): about 50 minutes on 2 CPU cores. They are
 # the mean of the weights of four fine-tunes (seeds 10-13, 128 new synthetic runs each, 5 epochs at a
 # tenth of the learning rate) of one network: training seed 2 on 128 synthetic runs, which the release
 # before chose among seeds 2, 3, 5 and 6 of that recipe (each alone, the fewest failures on seeds

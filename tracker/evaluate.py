@@ -91,6 +91,39 @@ def evaluate_trackers(trackers: list, seeds: list[int], frames: int, size: int =
     return [tally.figures(frames) for tally in tallies]
 
 
+def evaluate_weights(weights, seeds: list[int], frames: int, size: int = 512, workers: int = 1) -> dict:
+    """``evaluate`` of the default tracker of ``weights`` with the runs shared among ``workers``
+    processes of one thread each: the same tracks, scores and errors as one process (each run is
+    generated from its seed and tracked from a fresh ``init``), in about 1/workers of the time;
+    only the latencies differ. The release fits its calibration on 400 runs this way."""
+    from tracker.runtime import SiameseTracker
+
+    if workers <= 1:
+        return evaluate(SiameseTracker(weights=str(weights), num_threads=1), seeds, frames, size)
+    from concurrent.futures import ProcessPoolExecutor
+    from multiprocessing import get_context
+
+    jobs = [(str(weights), seeds[k::workers], frames, size) for k in range(workers)]
+    tracked: dict[int, dict] = {}
+    with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+        for part in pool.map(_track_runs, jobs):
+            tracked.update(part)
+    tally = _Tally()
+    for seed in seeds:
+        tally.add(seed, tracked[seed])
+    return tally.figures(frames)
+
+
+def _track_runs(job: tuple[str, list[int], int, int]) -> dict[int, dict]:
+    """One worker of ``evaluate_weights``: its share of the runs, tracked one after another."""
+    from annotations.synthetic import generate_case
+    from tracker.runtime import SiameseTracker
+
+    weights, seeds, frames, size = job
+    tracker = SiameseTracker(weights=weights, num_threads=1)
+    return {seed: track_case(tracker, generate_case(seed, frames=frames, size=size)) for seed in seeds}
+
+
 class _Tally:
     """One tracker's results, run by run, and the figures they pool to."""
 

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import shutil
 import time
@@ -31,14 +32,18 @@ from pathlib import Path
 import torch
 
 from annotations.atomic import write_json_atomic
-from tracker.evaluate import evaluate, fit_platt, store_calibration
+from tracker.evaluate import evaluate, evaluate_weights, fit_platt, store_calibration
 from tracker.models.weights import DEFAULT_WEIGHTS, save_average, save_ensemble
 
-CALIBRATION_SEEDS = list(range(9000, 9008))
+# 400 fresh runs (33,286 scored frames, 3.5 % of them more than 2 px off): the Platt fit needs the frames
+# that go wrong, and seeds 9000-9007 held six (a 5.28, b -5.92 on 693 frames). Fitted here, on 400 other
+# fresh runs (163400-163799) the Brier score fell from 0.0213 to 0.0197 and the ECE from 0.016 to 0.010
+CALIBRATION_SEEDS = list(range(163000, 163400))
 # 48 runs: on 24-run sets one lost run moves the mean by 1-2 px. 9100-9111, 9200-9211, 9300-9323
 # and 9400-9423 tuned the policy and the training, so they are not held out any more.
 EVALUATION_SEEDS = list(range(9600, 9648))
 SELECTION_SEEDS = list(range(9700, 9748))  # choosing among training seeds; used for nothing else
+WORKERS = min(2, os.cpu_count() or 1)  # processes that track the calibration runs
 
 
 def select_runs(runs: list[Path], count: int, seeds: list[int], frames: int,
@@ -92,13 +97,13 @@ def release(runs: list[Path], out: Path, command: str, frames: int = 90,
         shutil.copyfile(runs[0] / "model.pt", out)
     else:
         save_ensemble(out, [run / "model.pt" for run in runs])
-    tracker = SiameseTracker(weights=str(out), num_threads=1)  # one thread: steadier on shared cores
-    calibration_run = evaluate(tracker, CALIBRATION_SEEDS, frames)
+    # one thread a process: steadier on shared cores; the 400 calibration runs take about 9 min on 2
+    calibration_run = evaluate_weights(out, CALIBRATION_SEEDS, frames, workers=WORKERS)
     calibration = fit_platt(calibration_run["_scores"], [e <= 2.0 for e in calibration_run["_errors"]])
     calibration["seeds"] = CALIBRATION_SEEDS
     sha256 = store_calibration(out, calibration)
     tracker = SiameseTracker(weights=str(out), num_threads=1)
-    figures = evaluate(tracker, EVALUATION_SEEDS, frames)
+    figures = evaluate(tracker, EVALUATION_SEEDS, frames)  # one process: its latencies are reported
     card = {
         "model_version": tracker.model_version,
         "sha256": sha256,

@@ -142,3 +142,17 @@ def test_the_command_measures_the_weak_peak_check_against_taking_every_peak_with
     assert against["baseline"].endswith(" without the weak peak check") and against["runs"] == 1
     assert against["failure_rate"]["change"] < -0.1 and against["failure_rate"]["runs_better"] == 1
     assert against["mean_center_error_px"]["change"] < 0
+
+
+def test_runs_shared_among_processes_give_the_same_tracks_as_one_process():
+    """The release tracks its 400 calibration runs in two processes: the scores and errors it fits
+    on must be those of one process, run for run, in the seeds' order."""
+    from tracker.evaluate import evaluate_weights
+    from tracker.models.weights import DEFAULT_WEIGHTS
+
+    seeds = [9600, 9601, 9602]
+    one = evaluate_weights(DEFAULT_WEIGHTS, seeds, 20, workers=1)
+    two = evaluate_weights(DEFAULT_WEIGHTS, seeds, 20, workers=2)
+    assert one["frames_scored"] > 40 and two["seeds"] == seeds
+    assert two["_scores"] == one["_scores"] and two["_errors"] == one["_errors"]
+    assert two["per_case"] == one["per_case"]
