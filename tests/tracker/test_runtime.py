@@ -167,6 +167,25 @@ def test_version_builder_and_bad_use(tracker, tmp_path):
         SiameseTracker(weights=str(tmp_path / "junk.pt"))
 
 
+def test_the_shipped_confidence_is_fitted_on_the_releases_calibration_runs_and_its_card_agrees():
+    """The weights' Platt fit is the one ``tracker.release`` makes (``make weights`` must write the
+    same file), on runs that are neither training scenes (seeds 10000 + 1000 x S + i, S < 40) nor the
+    release's evaluation or selection runs, and the card beside the weights names the same fit."""
+    import json
+
+    from tracker.release import CALIBRATION_SEEDS, EVALUATION_SEEDS, SELECTION_SEEDS
+
+    tracker = SiameseTracker(num_threads=1)
+    calibration = tracker.calibration
+    assert calibration["seeds"] == CALIBRATION_SEEDS
+    assert not set(CALIBRATION_SEEDS) & set(EVALUATION_SEEDS + SELECTION_SEEDS)
+    assert all(not 10000 <= seed < 50000 for seed in CALIBRATION_SEEDS)
+    assert calibration["samples"] > 10000 and calibration["positive_rate"] < 0.99  # enough wrong answers to fit
+    card = json.loads(DEFAULT_WEIGHTS.with_suffix(".json").read_text())
+    assert card["calibration"] == calibration and tracker.model_version.endswith(card["sha256"][:12])
+    assert card["model_version"] == tracker.model_version
+
+
 def test_release_ships_the_runs_that_lose_the_tip_least(tmp_path):
     from tracker.release import main, select_runs
 
