@@ -97,7 +97,7 @@ def release(runs: list[Path], out: Path, command: str, frames: int = 90,
         shutil.copyfile(runs[0] / "model.pt", out)
     else:
         save_ensemble(out, [run / "model.pt" for run in runs])
-    # one thread a process: steadier on shared cores; the 400 calibration runs take about 9 min on 2
+    # one thread a process: steadier on shared cores; the 400 calibration runs take about 12 min on 2
     calibration_run = evaluate_weights(out, CALIBRATION_SEEDS, frames, workers=WORKERS)
     calibration = fit_platt(calibration_run["_scores"], [e <= 2.0 for e in calibration_run["_errors"]])
     calibration["seeds"] = CALIBRATION_SEEDS
