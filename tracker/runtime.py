@@ -77,6 +77,7 @@ from tracker.coil import (CoilImage, CoilShape, CoilWalkPolicy, distal_end, foll
                           other_end, proximal_end)
 from tracker.distractors import DistractorPolicy, Distractors
 from tracker.models.fuse import fuse_batchnorm
+from tracker.models.onnx_runtime import OnnxNetwork, exportable
 from tracker.models.siamese import decode, normalise_crop
 from tracker.models.weights import load_weights
 from tracker.training.processing import crop_transform, warp_crop
@@ -208,17 +209,32 @@ class SiameseTracker(Tracker):
     name = "siamese"
 
     def __init__(self, weights: str | None = None, device: str = "cpu", num_threads: int | None = 1,
-                 policy: SearchPolicy | None = None) -> None:
+                 policy: SearchPolicy | None = None, backend: str = "auto") -> None:
+        """``backend``: "onnxruntime" runs the search crops through onnxruntime (CPU only; about
+        four times faster a crop than PyTorch's eager mode, the same maps to 1e-5), "torch" through
+        PyTorch; "auto" takes onnxruntime on CPU for a network that exports, PyTorch otherwise."""
         if num_threads is not None and str(device).startswith("cpu"):
             torch.set_num_threads(num_threads)
         self.device = torch.device(device)
         loaded = load_weights(weights, self.device)
         self.network = fuse_batchnorm(loaded.network.eval())
+        if backend not in ("auto", "onnxruntime", "torch"):
+            raise ValueError(f"backend must be 'auto', 'onnxruntime' or 'torch', not {backend!r}")
+        if backend == "auto":
+            backend = "onnxruntime" if self.device.type == "cpu" and exportable(self.network) else "torch"
+        if backend == "onnxruntime" and self.device.type != "cpu":
+            raise ValueError(f"the onnxruntime backend runs on the CPU only, not on {device!r}")
+        self.backend = backend
+        # What the crops run through: the network itself, or its graph in onnxruntime.
+        self.inference = OnnxNetwork(self.network, loaded.sha256, num_threads) if backend == "onnxruntime" \
+            else self.network
         self.config = loaded.config
         self.calibration = loaded.calibration
         self.weights_path = loaded.path
         self._version = f"siamese-{loaded.config.model.name}-{loaded.sha256[:12]}"
         self.policy = policy or SearchPolicy()
+        if backend == "onnxruntime":
+            self.inference.prepare(self.search_size)  # the export (about a second) before the first init
         self.stride = self.config.model.fuse_stride
         self._windows: dict[int, np.ndarray] = {}
         self._template_features: torch.Tensor | None = None
@@ -507,7 +523,7 @@ class SiameseTracker(Tracker):
     def _template(self, frame: np.ndarray, center: tuple[float, float]) -> torch.Tensor:
         """The network's template features of the ``template_size`` crop around ``center``."""
         size = self.config.model.template_size
-        return self.network.template(self._tensor(warp_crop(frame, crop_transform(center, size), size)))
+        return self.inference.template(self._tensor(warp_crop(frame, crop_transform(center, size), size)))
 
     def _tensor(self, crop: np.ndarray) -> torch.Tensor:
         return normalise_crop(torch.from_numpy(crop).to(self.device)[None, None])
@@ -528,7 +544,7 @@ class SiameseTracker(Tracker):
         matrix = crop_transform(crop_center, size)
         crop = warp_crop(frame, matrix, size)
         template = self._template_features if template is None else template
-        outputs = self.network.track(template, self._tensor(crop))
+        outputs = self.inference.track(template, self._tensor(crop))
         cells = {key: value[0].float().cpu().numpy() for key, value in decode(outputs, self.stride).items()}
         cells["cx"] = cells["cx"] - matrix[0, 2]
         cells["cy"] = cells["cy"] - matrix[1, 2]

@@ -149,6 +149,31 @@ def test_forward_backward_between_two_confirmed_frames(case, tracker):
     assert all(0.0 <= e.confidence <= 1.0 for e in estimates)
 
 
+def test_onnxruntime_runs_the_crops_on_cpu_and_answers_as_pytorch_does(case, tracker):
+    assert tracker.backend == "onnxruntime"  # the CPU default
+    eager = SiameseTracker(num_threads=1, backend="torch")
+    assert eager.backend == "torch" and eager.model_version == tracker.model_version
+    start = list(case.visible).index(True)
+    for each in (tracker, eager):
+        each.init(case.frames[start], case.boxes[start])
+    for frame in case.frames[start + 1:]:
+        (box, confidence), (expected, expected_confidence) = tracker.update(frame), eager.update(frame)
+        assert box.center_distance(expected) < 1e-3 and abs(confidence - expected_confidence) < 1e-4
+        assert tracker.lost == eager.lost
+
+
+def test_a_network_without_an_onnx_form_runs_in_pytorch(tmp_path):
+    config = Config()
+    config.model.correlation = "fft"  # torch.fft: no ONNX form
+    weights = tmp_path / "fft.pt"
+    save_weights(weights, build_model(config.model), config)
+    assert SiameseTracker(str(weights), num_threads=1).backend == "torch"
+    with pytest.raises(ValueError, match="dft"):
+        SiameseTracker(str(weights), num_threads=1, backend="onnxruntime")
+    with pytest.raises(ValueError, match="backend"):
+        SiameseTracker(num_threads=1, backend="tensorrt")
+
+
 def test_version_builder_and_bad_use(tracker, tmp_path):
     assert re.fullmatch(r"siamese-light-[0-9a-f]{12}", tracker.model_version)
     assert tracker.calibration and tracker.calibration["method"] == "platt"

@@ -13,6 +13,7 @@ onnxruntime with PyTorch on random crops: absolute difference at most ``TOLERANC
 
 from __future__ import annotations
 
+import io
 import warnings
 from pathlib import Path
 
@@ -23,6 +24,7 @@ from torch import nn
 from tracker.models.siamese import SiameseNet
 
 TOLERANCE = 1e-3  # max |onnxruntime - torch| over all output maps, float32
+OUTPUTS = ("cls", "ctr", "offset", "size")  # the tracking graph's outputs, as SiameseNet.track names them
 
 
 class _Template(nn.Module):
@@ -53,24 +55,36 @@ def export_onnx(network: SiameseNet, path: str | Path, opset: int = 17, search_s
                 ) -> tuple[Path, Path]:
     """``search_size`` None: the model config's (the runtime tracker's crop is given by its policy)."""
     network = network.eval()
-    if network.config.correlation != "dft":
-        raise ValueError("only the 'dft' correlation exports to ONNX (torch.fft has no ONNX form)")
     config = network.config
     template = torch.zeros(1, 1, config.template_size, config.template_size)
-    search_size = search_size or config.search_size
-    search = torch.zeros(1, 1, search_size, search_size)
     path = Path(path)
+    track_graph(network, search_size or config.search_size, path, opset)
     with torch.no_grad(), warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        features = network.template(template)
         # Wrappers in eval mode: export restores the wrapper's mode afterwards, recursively.
         torch.onnx.export(_Template(network).eval(), (template,), str(template_path(path)), dynamo=False,
                           input_names=["template"], output_names=["template_features"], opset_version=opset)
-        torch.onnx.export(_Track(network).eval(), (features, search), str(path), dynamo=False,
-                          input_names=["template_features", "search"],
-                          output_names=["cls", "ctr", "offset", "size"], opset_version=opset)
     network.eval()
     return template_path(path), path
+
+
+def track_graph(network, search_size: int, target: str | Path | io.BytesIO, opset: int = 17) -> None:
+    """The tracking graph of ``network`` (a ``SiameseNet`` or an ensemble of them) for
+    ``search_size`` px crops, written to ``target`` (a path, or a buffer: the runtime tracker
+    builds its graphs in memory, ``tracker/models/onnx_runtime.py``)."""
+    if network.config.correlation != "dft":
+        raise ValueError("only the 'dft' correlation exports to ONNX (torch.fft has no ONNX form)")
+    network = network.eval()
+    config = network.config
+    template = torch.zeros(1, 1, config.template_size, config.template_size)
+    search = torch.zeros(1, 1, search_size, search_size)
+    with torch.no_grad(), warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        features = network.template(template)
+        torch.onnx.export(_Track(network).eval(), (features, search), target if isinstance(target, io.BytesIO)
+                          else str(target), dynamo=False, input_names=["template_features", "search"],
+                          output_names=list(OUTPUTS), opset_version=opset)
+    network.eval()
 
 
 def verify(network: SiameseNet, path: str | Path, trials: int = 3, seed: int = 0) -> float:
@@ -95,6 +109,6 @@ def verify(network: SiameseNet, path: str | Path, trials: int = 3, seed: int = 0
         onnx_features = template_session.run(None, {"template": template})[0]
         worst = max(worst, float(np.abs(onnx_features - features.numpy()).max()))
         outputs = track_session.run(None, {"template_features": onnx_features, "search": search})
-        for name, value in zip(("cls", "ctr", "offset", "size"), outputs):
+        for name, value in zip(OUTPUTS, outputs):
             worst = max(worst, float(np.abs(value - expected[name].numpy()).max()))
     return worst

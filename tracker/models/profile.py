@@ -1,9 +1,10 @@
 """Per-frame cost of the network configurations on this machine's CPU: a table.
 
     python -m tracker.models.profile [--threads 2] [--frames 200] [--configs light,resnet18,resnet50]
+                                     [--backends auto,onnxruntime,torch]
 
 For each configuration: parameters, template time (once per init), network time per
-search crop (``track``) and the whole tracker's ``update`` in the tracking state
+search crop (``track``, by PyTorch or onnxruntime: ``--backends``) and the whole tracker's ``update`` in the tracking state
 (crop, network, decoding, window, sub-pixel peak; no re-detection) on a synthetic frame, as mean ms and frames per second, and p95.
 Untrained weights are used for configurations other than the shipped one: cost does not
 depend on the values. BatchNorm is folded as the runtime does.
@@ -37,7 +38,7 @@ def _time(function, repeats: int) -> np.ndarray:
     return np.asarray(times)
 
 
-def profile(backbone: str, threads: int, frames: int, device: str = "cpu") -> dict:
+def profile(backbone: str, threads: int, frames: int, device: str = "cpu", backend: str = "auto") -> dict:
     from tracker.runtime import SearchPolicy, SiameseTracker
     from tracker.training.trainer import save_weights
 
@@ -51,8 +52,8 @@ def profile(backbone: str, threads: int, frames: int, device: str = "cpu") -> di
         else:
             weights = str(Path(folder) / "untrained.pt")
             save_weights(Path(weights), build_model(config.model), config, half=False)
-        tracker = SiameseTracker(weights=weights, device=device, num_threads=threads)
-    network = tracker.network
+        tracker = SiameseTracker(weights=weights, device=device, num_threads=threads, backend=backend)
+    network = tracker.inference  # the network, or its graph in onnxruntime
     model = tracker.config.model
     z = normalise_crop(torch.rand(1, 1, model.template_size, model.template_size, device=device) * 255)
     size = tracker.search_size
@@ -69,26 +70,29 @@ def profile(backbone: str, threads: int, frames: int, device: str = "cpu") -> di
     tracker.policy = SearchPolicy(lost_score=0.0, max_jump_px=1e9, redetect_after=10**9)
     tracker.init(frame, Box(250.0, 250.0, 262.0, 262.0))
     update_ms = _time(lambda: tracker.update(frame), frames)
-    members = len(getattr(network, "members", [network]))  # the shipped weights are an ensemble
+    members = len(getattr(tracker.network, "members", [tracker.network]))  # the shipped weights are an ensemble
     return {"config": backbone if members == 1 else f"{backbone} x{members}",
             "parameters": members * parameter_count(build_model(config.model)),
             "template_ms": float(template_ms.mean()), "track_ms": float(track_ms.mean()),
             "update_ms": float(update_ms.mean()), "update_p95_ms": float(np.percentile(update_ms, 95)),
-            "fps": float(1000.0 / update_ms.mean()), "threads": threads}
+            "fps": float(1000.0 / update_ms.mean()), "threads": threads, "backend": tracker.backend}
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description="per-frame cost of the Siamese tracker's configurations")
-    parser.add_argument("--threads", type=int, default=2, help="torch threads (default 2)")
+    parser.add_argument("--threads", type=int, default=2, help="threads per network call, torch or onnxruntime (default 2)")
     parser.add_argument("--frames", type=int, default=200, help="timed frames per configuration")
     parser.add_argument("--configs", default="light,resnet18,resnet50", help="backbones, comma-separated")
     parser.add_argument("--device", default="cpu", help="cpu or cuda")
+    parser.add_argument("--backends", default="auto",
+                        help="what runs the search crops: auto, onnxruntime, torch, comma-separated (default auto)")
     args = parser.parse_args(argv)
-    rows = [profile(name, args.threads, args.frames, args.device) for name in args.configs.split(",")]
-    print(f"| config | parameters | template ms | network ms/frame | update ms/frame | update p95 ms | frames/s |")
-    print("|---|---:|---:|---:|---:|---:|---:|")
+    rows = [profile(name, args.threads, args.frames, args.device, backend)
+            for name in args.configs.split(",") for backend in args.backends.split(",")]
+    print(f"| config | backend | parameters | template ms | network ms/frame | update ms/frame | update p95 ms | frames/s |")
+    print("|---|---|---:|---:|---:|---:|---:|---:|")
     for row in rows:
-        print(f"| {row['config']} | {row['parameters']:,} | {row['template_ms']:.2f} | {row['track_ms']:.2f} | "
+        print(f"| {row['config']} | {row['backend']} | {row['parameters']:,} | {row['template_ms']:.2f} | {row['track_ms']:.2f} | "
               f"{row['update_ms']:.2f} | {row['update_p95_ms']:.2f} | {row['fps']:.1f} |")
     from tracker.runtime import SearchPolicy
     print(f"({args.threads} threads, {args.device}, search crop {SearchPolicy().search_size} px)")
