@@ -77,6 +77,7 @@ from tracker.coil import (CoilImage, CoilShape, CoilWalkPolicy, distal_end, foll
                           other_end, proximal_end)
 from tracker.distractors import DistractorPolicy, Distractors
 from tracker.models.fuse import fuse_batchnorm
+from tracker.models.mirror import MirrorAverage
 from tracker.models.onnx_runtime import OnnxNetwork, exportable
 from tracker.models.siamese import decode, normalise_crop
 from tracker.models.weights import load_weights
@@ -145,6 +146,9 @@ class SearchPolicy:
     rival_margin: float = 0.05
     rival_min_score: float = 0.4
     rival_min_px: float = 8.0
+    mirror_average: bool = False  # each crop tracked as it is and mirrored left-right, the raw maps
+    # averaged (tracker/models/mirror.py): a look-alike that outscores the tip in a crop often does not in
+    # its mirror image. Twice the network's cost a crop
     coil_walk: CoilWalkPolicy | None = field(default_factory=CoilWalkPolicy)  # None: off. After
     # each accepted peak, walk along the coil to its distal end (tracker/coil.py): the peak
     # often lies on the coil's proximal end or along the coil
@@ -225,13 +229,13 @@ class SiameseTracker(Tracker):
         if backend == "onnxruntime" and self.device.type != "cpu":
             raise ValueError(f"the onnxruntime backend runs on the CPU only, not on {device!r}")
         self.backend = backend
-        # What the crops run through: the network itself, or its graph in onnxruntime.
-        self.inference = OnnxNetwork(self.network, loaded.sha256, num_threads) if backend == "onnxruntime" \
-            else self.network
+        self._threads = num_threads
+        self._inferences: dict[bool, object] = {}  # mirror_average -> what the crops run through
         self.config = loaded.config
         self.calibration = loaded.calibration
         self.weights_path = loaded.path
         self._version = f"siamese-{loaded.config.model.name}-{loaded.sha256[:12]}"
+        self._sha256 = loaded.sha256
         self.policy = policy or SearchPolicy()
         if backend == "onnxruntime":
             self.inference.prepare(self.search_size)  # the export (about a second) before the first init
@@ -245,6 +249,17 @@ class SiameseTracker(Tracker):
         self.box_offset = (0.0, 0.0)  # working px added to each answer (set at init)
         self._native_template: torch.Tensor | None = None  # for the refinement of shrunk frames
         self.refined = 0  # answers moved by the refinement in this run
+
+    @property
+    def inference(self):
+        """What the crops run through under the current policy: the network, or the mean of it and
+        its mirror image (``mirror_average``), in PyTorch or as its graph in onnxruntime."""
+        mirror = bool(self.policy.mirror_average)
+        if mirror not in self._inferences:
+            network = MirrorAverage(self.network) if mirror else self.network
+            self._inferences[mirror] = (OnnxNetwork(network, self._sha256 + (":mirror" if mirror else ""), self._threads)
+                                        if self.backend == "onnxruntime" else network)
+        return self._inferences[mirror]
 
     @property
     def search_size(self) -> int:
