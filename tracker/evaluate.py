@@ -208,6 +208,14 @@ def store_calibration(path, calibration: dict) -> str:
     return hashlib.sha256(buffer.getvalue()).hexdigest()
 
 
+def seed_span(seeds: list[int]) -> str:
+    """``seeds`` as ``--seeds`` takes them: FIRST:LAST (exclusive) when they run without a gap, else a,b,c."""
+    seeds = list(seeds)
+    if len(seeds) > 2 and seeds == list(range(seeds[0], seeds[-1] + 1)):
+        return f"{seeds[0]}:{seeds[-1] + 1}"
+    return ",".join(str(seed) for seed in seeds)
+
+
 def _seeds(text: str) -> list[int]:
     if ":" in text:
         first, last = text.split(":")
@@ -252,7 +260,7 @@ def main(argv: list[str] | None = None) -> int:
     figures["frame_size_px"] = args.size
     if args.fit_calibration:
         calibration = fit_platt(figures["_scores"], [e <= 2.0 for e in figures["_errors"]])
-        calibration["seeds"] = figures["seeds"]
+        calibration["seeds"] = seed_span(figures["seeds"])
         figures["calibration"] = calibration
         figures["weights_sha256"] = store_calibration(tracker.weights_path, calibration)
     figures = {k: v for k, v in figures.items() if not k.startswith("_")}

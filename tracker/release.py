@@ -32,7 +32,7 @@ from pathlib import Path
 import torch
 
 from annotations.atomic import write_json_atomic
-from tracker.evaluate import evaluate, evaluate_weights, fit_platt, store_calibration
+from tracker.evaluate import evaluate, evaluate_weights, fit_platt, seed_span, store_calibration
 from tracker.models.weights import DEFAULT_WEIGHTS, save_average, save_ensemble
 
 # 400 fresh runs (33,286 scored frames, 3.5 % of them more than 2 px off): the Platt fit needs the frames
@@ -85,8 +85,6 @@ def release(runs: list[Path], out: Path, command: str, frames: int = 90,
             selection: list[dict] | None = None, average: bool = False) -> dict:
     """Ship ``runs`` (one: its network; several: their ensemble, or with ``average`` the mean of
     their weights) to ``out`` with its card."""
-    from tracker.runtime import SiameseTracker
-
     histories = [json.loads((run / "history.json").read_text()) for run in runs]
     # before ``out`` is written: a fine-tune's parent may be the file it replaces
     members = [_member(run, history) for run, history in zip(runs, histories)]
@@ -97,15 +95,9 @@ def release(runs: list[Path], out: Path, command: str, frames: int = 90,
         shutil.copyfile(runs[0] / "model.pt", out)
     else:
         save_ensemble(out, [run / "model.pt" for run in runs])
-    # one thread a process: steadier on shared cores; the 400 calibration runs take about 12 min on 2
-    calibration_run = evaluate_weights(out, CALIBRATION_SEEDS, frames, workers=WORKERS)
-    calibration = fit_platt(calibration_run["_scores"], [e <= 2.0 for e in calibration_run["_errors"]])
-    calibration["seeds"] = CALIBRATION_SEEDS
-    sha256 = store_calibration(out, calibration)
-    tracker = SiameseTracker(weights=str(out), num_threads=1)
-    figures = evaluate(tracker, EVALUATION_SEEDS, frames)  # one process: its latencies are reported
+    calibration, sha256, version, figures = _calibrate(out, frames)
     card = {
-        "model_version": tracker.model_version,
+        "model_version": version,
         "sha256": sha256,
         "config": histories[0]["config"]["model"],
         "parameters": histories[0]["parameters"] if average else sum(h["parameters"] for h in histories),
@@ -116,13 +108,47 @@ def release(runs: list[Path], out: Path, command: str, frames: int = 90,
         "selection": ({"seeds": SELECTION_SEEDS, "frames_per_case": frames, "candidates": selection}
                       if selection else None),
         "calibration": calibration,
-        "held_out": {k: v for k, v in figures.items() if not k.startswith("_")},
+        "held_out": figures,
         "released": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "machine": f"{platform.machine()} {platform.processor() or ''}".strip(),
         "torch": torch.__version__,
     }
     write_json_atomic(out.with_suffix(".json"), card)
     return card
+
+
+def recalibrate(out: Path, frames: int = 90, seeds: list[int] | None = None,
+                evaluation_seeds: list[int] | None = None) -> dict:
+    """Fit the confidence of the shipped weights ``out`` again for the runtime tracker as it is now
+    (its default search and backend: a change there changes the scores the fit maps), and measure
+    the held-out figures again; the rest of the card beside ``out`` is kept, the recalibration added."""
+    card_path = out.with_suffix(".json")
+    card = json.loads(card_path.read_text())
+    calibration, sha256, version, figures = _calibrate(out, frames, seeds, evaluation_seeds)
+    card.update({"model_version": version, "sha256": sha256, "calibration": calibration, "held_out": figures,
+                 "recalibrated": {"command": f"python -m tracker.release --recalibrate {out}",
+                                  "when": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+                                  "machine": f"{platform.machine()} {platform.processor() or ''}".strip(),
+                                  "torch": torch.__version__}})
+    write_json_atomic(card_path, card)
+    return card
+
+
+def _calibrate(out: Path, frames: int, seeds: list[int] | None = None,
+               evaluation_seeds: list[int] | None = None) -> tuple[dict, str, str, dict]:
+    """The Platt fit of ``out``'s default tracker on the calibration runs, stored in ``out``; its
+    sha256, model version and figures on the evaluation runs."""
+    from tracker.runtime import SiameseTracker
+
+    seeds = CALIBRATION_SEEDS if seeds is None else seeds
+    # one thread a process: steadier on shared cores; the 400 calibration runs take about 12 min on 2
+    calibration_run = evaluate_weights(out, seeds, frames, workers=WORKERS)
+    calibration = fit_platt(calibration_run["_scores"], [e <= 2.0 for e in calibration_run["_errors"]])
+    calibration["seeds"] = seed_span(seeds)
+    sha256 = store_calibration(out, calibration)
+    tracker = SiameseTracker(weights=str(out), num_threads=1)
+    figures = evaluate(tracker, EVALUATION_SEEDS if evaluation_seeds is None else evaluation_seeds, frames)
+    return calibration, sha256, tracker.model_version, {k: v for k, v in figures.items() if not k.startswith("_")}
 
 
 def _member(run: Path, history: dict) -> dict:
@@ -179,8 +205,11 @@ def _synthetic_seeds(history: dict) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description="calibrate and evaluate training runs and ship their weights")
-    parser.add_argument("--run", required=True, type=Path, action="append",
+    parser.add_argument("--run", type=Path, action="append",
                         help="training output folder (with model.pt, history.json); repeat for an ensemble")
+    parser.add_argument("--recalibrate", type=Path, metavar="WEIGHTS",
+                        help="instead of a release: fit the confidence of these shipped weights again (and their "
+                             "held-out figures) for the runtime tracker as it is now; their card is kept and updated")
     parser.add_argument("--members", type=int, default=1, metavar="K",
                         help="ship the K runs that lose the tip least on the selection runs, as one ensemble "
                              "when K > 1 (default 1)")
@@ -190,6 +219,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=DEFAULT_WEIGHTS, help="where the weights go")
     parser.add_argument("--frames", type=int, default=90, help="frames per held-out synthetic run")
     args = parser.parse_args(argv)
+    if args.recalibrate:
+        if args.run:
+            parser.error("--recalibrate takes no --run")
+        if not args.recalibrate.is_file() or not args.recalibrate.with_suffix(".json").is_file():
+            parser.error(f"no weights with a card beside them: {args.recalibrate}")
+        card = recalibrate(args.recalibrate, args.frames)
+        print(json.dumps({"sha256": card["sha256"], "held_out": card["held_out"], "calibration": card["calibration"]},
+                         indent=2))
+        return 0
+    if not args.run:
+        parser.error("give --run (a release) or --recalibrate")
     count = args.members
     if not 1 <= count <= len(args.run):
         parser.error(f"--members must be between 1 and the number of runs ({len(args.run)})")

@@ -211,6 +211,30 @@ def test_the_shipped_confidence_is_fitted_on_the_releases_calibration_runs_and_i
     assert card["model_version"] == tracker.model_version
 
 
+def test_a_recalibration_refits_the_shipped_confidence_and_keeps_the_rest_of_the_card(tmp_path):
+    import json
+
+    from tracker.release import main, recalibrate
+
+    weights = tmp_path / "default.pt"
+    weights.write_bytes(DEFAULT_WEIGHTS.read_bytes())
+    before = json.loads(DEFAULT_WEIGHTS.with_suffix(".json").read_text())
+    weights.with_suffix(".json").write_text(json.dumps(before))
+    card = recalibrate(weights, frames=20, seeds=[SEED, SEED + 1, SEED + 2], evaluation_seeds=[SEED + 3])
+    tracker = SiameseTracker(str(weights), num_threads=1)
+    assert tracker.calibration == card["calibration"] and card["calibration"]["seeds"] == f"{SEED}:{SEED + 3}"
+    assert card["model_version"] == tracker.model_version != before["model_version"]
+    assert card["held_out"]["seeds"] == [SEED + 3]
+    assert json.loads(weights.with_suffix(".json").read_text()) == card
+    assert card["members"] == before["members"] and card["release_command"] == before["release_command"]
+    assert card["recalibrated"]["command"] == f"python -m tracker.release --recalibrate {weights}"
+    for argv in (["--recalibrate", str(weights), "--run", str(tmp_path)],  # one or the other
+                 ["--recalibrate", str(tmp_path / "missing.pt")], []):
+        with pytest.raises(SystemExit) as refused:
+            main(argv)
+        assert refused.value.code == 2
+
+
 def test_release_ships_the_runs_that_lose_the_tip_least(tmp_path):
     from tracker.release import main, select_runs
 
