@@ -148,7 +148,10 @@ class SearchPolicy:
     rival_min_px: float = 8.0
     mirror_average: bool = False  # each crop tracked as it is and mirrored left-right, the raw maps
     # averaged (tracker/models/mirror.py): a look-alike that outscores the tip in a crop often does not in
-    # its mirror image. Twice the network's cost a crop
+    # its mirror image. Twice the network's cost a crop. On 1000 fresh runs (165200-166199, declared
+    # beforehand) 1932 -> 1404 failed frames, 99 runs better, 53 worse; off because on the clinical run p1
+    # its held box lies half a box beyond the catheter's end where the shipped one stays on it (README,
+    # stop 31). Turned on, the confidence must be refitted: python -m tracker.release --recalibrate
     coil_walk: CoilWalkPolicy | None = field(default_factory=CoilWalkPolicy)  # None: off. After
     # each accepted peak, walk along the coil to its distal end (tracker/coil.py): the peak
     # often lies on the coil's proximal end or along the coil
