@@ -58,7 +58,10 @@ network serves several policies:
   surroundings, and the searches made while the tip is lost ignore them, so that a lost tip
   is not re-detected on the catheter's tip (tracker/distractors.py);
 - ``forward_backward`` tracks between two confirmed frames in both directions and
-  reports per frame both estimates, their disagreement and a blended box.
+  reports per frame both estimates, their disagreement and a blended box;
+- what runs the crops (``backend``): on the CPU, the network's graph in onnxruntime
+  (tracker/models/onnx_runtime.py; a quarter of PyTorch's eager time for this small network),
+  else PyTorch; with ``mirror_average`` (off), the mean of the network and its mirror image.
 """
 
 from __future__ import annotations
