@@ -198,11 +198,13 @@ def test_the_shipped_confidence_is_fitted_on_the_releases_calibration_runs_and_i
     release's evaluation or selection runs, and the card beside the weights names the same fit."""
     import json
 
+    from tracker.evaluate import seed_span
     from tracker.release import CALIBRATION_SEEDS, EVALUATION_SEEDS, SELECTION_SEEDS
 
     tracker = SiameseTracker(num_threads=1)
     calibration = tracker.calibration
-    assert calibration["seeds"] == CALIBRATION_SEEDS
+    # The file shipped at stop 30 lists the seeds; a release or recalibration since stop 31 writes FIRST:LAST.
+    assert calibration["seeds"] in (CALIBRATION_SEEDS, seed_span(CALIBRATION_SEEDS))
     assert not set(CALIBRATION_SEEDS) & set(EVALUATION_SEEDS + SELECTION_SEEDS)
     assert all(not 10000 <= seed < 50000 for seed in CALIBRATION_SEEDS)
     assert calibration["samples"] > 10000 and calibration["positive_rate"] < 0.99  # enough wrong answers to fit
