@@ -109,9 +109,8 @@ def release(runs: list[Path], out: Path, command: str, frames: int = 90,
                       if selection else None),
         "calibration": calibration,
         "held_out": figures,
-        "released": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-        "machine": f"{platform.machine()} {platform.processor() or ''}".strip(),
-        "torch": torch.__version__,
+        "released": _now(),
+        **_machine(),
     }
     write_json_atomic(out.with_suffix(".json"), card)
     return card
@@ -126,10 +125,8 @@ def recalibrate(out: Path, frames: int = 90, seeds: list[int] | None = None,
     card = json.loads(card_path.read_text())
     calibration, sha256, version, figures = _calibrate(out, frames, seeds, evaluation_seeds)
     card.update({"model_version": version, "sha256": sha256, "calibration": calibration, "held_out": figures,
-                 "recalibrated": {"command": f"python -m tracker.release --recalibrate {out}",
-                                  "when": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-                                  "machine": f"{platform.machine()} {platform.processor() or ''}".strip(),
-                                  "torch": torch.__version__}})
+                 "recalibrated": {"command": f"python -m tracker.release --recalibrate {out}", "when": _now(),
+                                  **_machine()}})
     write_json_atomic(card_path, card)
     return card
 
@@ -149,6 +146,15 @@ def _calibrate(out: Path, frames: int, seeds: list[int] | None = None,
     tracker = SiameseTracker(weights=str(out), num_threads=1)
     figures = evaluate(tracker, EVALUATION_SEEDS if evaluation_seeds is None else evaluation_seeds, frames)
     return calibration, sha256, tracker.model_version, {k: v for k, v in figures.items() if not k.startswith("_")}
+
+
+def _now() -> str:
+    return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+
+
+def _machine() -> dict:
+    """Where the card's figures were measured."""
+    return {"machine": f"{platform.machine()} {platform.processor() or ''}".strip(), "torch": torch.__version__}
 
 
 def _member(run: Path, history: dict) -> dict:
@@ -224,10 +230,7 @@ def main(argv: list[str] | None = None) -> int:
             parser.error("--recalibrate takes no --run")
         if not args.recalibrate.is_file() or not args.recalibrate.with_suffix(".json").is_file():
             parser.error(f"no weights with a card beside them: {args.recalibrate}")
-        card = recalibrate(args.recalibrate, args.frames)
-        print(json.dumps({"sha256": card["sha256"], "held_out": card["held_out"], "calibration": card["calibration"]},
-                         indent=2))
-        return 0
+        return _report(recalibrate(args.recalibrate, args.frames))
     if not args.run:
         parser.error("give --run (a release) or --recalibrate")
     count = args.members
@@ -254,7 +257,10 @@ def main(argv: list[str] | None = None) -> int:
         f"--run {run}" for run in args.run)
     if count != 1:
         command += f" --members {count}"
-    card = release(runs, args.out, command, args.frames, selection, average=args.average)
+    return _report(release(runs, args.out, command, args.frames, selection, average=args.average))
+
+
+def _report(card: dict) -> int:
     print(json.dumps({"sha256": card["sha256"], "held_out": card["held_out"], "calibration": card["calibration"]},
                      indent=2))
     return 0
