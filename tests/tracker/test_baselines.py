@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import ctypes
+
 import numpy as np
 import pytest
 
@@ -12,6 +14,7 @@ from tracker.baselines.filtered import (
     coordinated_turn_jacobian,
 )
 from tracker.baselines.ncc import NCCTracker, TemplateMatcher
+from tracker.baselines.opencv import MILTracker
 from tracker.base import AtWorkingScale
 from tracker.builder import TRACKER_NAMES, build_tracker
 from tracking_sequences import blob_sequence, center_errors, track
@@ -20,11 +23,9 @@ BASELINES = [name for name in TRACKER_NAMES if name != "siamese"]
 NCC_FAMILY = [name for name in BASELINES if name.startswith("ncc")]
 
 # Mean centre error (px) each must stay under on a slow, clean blob (a box left where it
-# started would be 34 px off on average). MIL's boosting over coarse patches wanders by a
-# few pixels even here, and draws its samples from a process-wide RNG that cv2.setRNGSeed
-# does not reach, so its error depends on how many MIL trackers ran before in the process
-# (means of 2.7-8.9 px and maxima up to 13 px over twelve successive runs); it still never
-# loses the blob.
+# started would be 34 px off on average). MIL's boosting over coarse random Haar features
+# wanders by a few pixels even here: over its seeds 1-12, means of 2.0-5.6 px and maxima up
+# to 13.7 px; it still never loses the blob.
 EASY_MEAN_ERROR = {"csrt": 2.0, "kcf": 2.0, "mil": 10.0, "ncc+particle": 1.0}
 EASY_MAX_ERROR = {"mil": 16.0}
 
@@ -44,8 +45,8 @@ def test_each_baseline_follows_a_slow_blob(name, slow_blob):
     assert errors.max() < EASY_MAX_ERROR.get(name, 12.0)  # never (much) further than one box from the target
     assert all(0.0 <= c <= 1.0 for c in confidences)
     # Confidence is the template's match where the box is. MIL's offset of a few pixels varies
-    # from run to run (mean confidence 0.07-0.34 over ten successive runs), but its confidence
-    # always falls as its box leaves the blob (correlation with the error -0.78 to -0.99).
+    # with its seed, but its confidence always falls as its box leaves the blob (correlation
+    # with the error -0.82 to -0.99 over seeds 1-12).
     if name == "mil":
         assert np.corrcoef(errors, confidences)[0, 1] < -0.5
     else:
@@ -65,24 +66,39 @@ def test_confidence_drops_when_the_target_vanishes(name):
 
 
 def test_mil_confidence_is_high_on_the_blob_and_drops_when_it_vanishes():
-    """MIL's box wanders by a few px from run to run (see EASY_MEAN_ERROR) and its confidence is
+    """MIL's box wanders by a few px with its seed (see EASY_MEAN_ERROR) and its confidence is
     the template's match where that box is, so it is judged on the visible frames where the box
-    is on the blob. In about one run in four MIL stays 2.5-6 px off the whole time (30 successive
-    runs: on-blob confidence 0.66-0.89, after the vanish 0.005-0.077); such a run says nothing
-    about the confidence, so MIL gets up to five runs to come onto the blob at least once."""
+    is on the blob. With three of the seeds 1-12 MIL stays 2.5-8 px off the whole time (the
+    others: on-blob confidence 0.69-0.91, after the vanish 0.008-0.069); such a run says nothing
+    about the confidence, so MIL gets up to five seeds to come onto the blob at least once."""
     frames, truth = blob_sequence(frames=40, vanish_from=25)
-    for _ in range(5):
-        boxes, confidences = track(build_tracker("mil"), frames, truth[0])
+    for seed in range(1, 6):
+        boxes, confidences = track(MILTracker(seed=seed), frames, truth[0])
         confidences = np.asarray(confidences)
         on_blob = center_errors(boxes[:23], truth[1:24]) < 2.5  # updates 1..23 see the blob
         if on_blob.any():
             break
     else:
-        pytest.fail("MIL's box never came within 2.5 px of the blob in five runs")
+        pytest.fail("MIL's box never came within 2.5 px of the blob with seeds 1-5")
     on_blob_confidence = np.mean(confidences[:23][on_blob])
     gone = np.mean(confidences[25:])  # updates 26.. see only noise
     assert on_blob_confidence > 0.5, on_blob_confidence
     assert gone < 0.3 * on_blob_confidence, (on_blob_confidence, gone)
+
+
+def test_mil_repeats_whatever_ran_before_it(slow_blob):
+    """OpenCV's MIL draws its Haar features with the C library's rand(), shared by the whole
+    process: a run must not depend on what called rand() before it (an earlier MIL run,
+    onnxruntime). The second run here follows the first and a hundred draws from rand()."""
+    frames, truth = slow_blob
+    first, _ = track(build_tracker("mil"), frames, truth[0])
+    libc = ctypes.CDLL(None)
+    for _ in range(100):
+        libc.rand()
+    second, _ = track(build_tracker("mil"), frames, truth[0])
+    assert [box.as_list() for box in second] == [box.as_list() for box in first]
+    other_seed, _ = track(MILTracker(seed=2), frames, truth[0])  # the seed is what decides
+    assert [box.as_list() for box in other_seed] != [box.as_list() for box in first]
 
 
 def test_ncc_peak_is_refined_below_a_pixel(slow_blob):

@@ -16,10 +16,17 @@ Two adaptations for guidewire tips:
 
 Frames are given to OpenCV as 3-channel uint8 images and boxes as integer rects,
 as these trackers require.
+
+MIL draws its random Haar features with the C library's ``rand()`` (OpenCV's
+``CvHaarEvaluator::FeatureHaar``), whose state belongs to the whole process and which
+``cv2.setRNGSeed`` does not reach: unseeded, a MIL run's answer depends on how many calls to
+``rand()`` anything in the process made before it (earlier MIL runs, onnxruntime). Each
+``MILTracker.init`` therefore seeds ``rand()`` with its ``seed``, so that a run repeats.
 """
 
 from __future__ import annotations
 
+import ctypes
 import math
 
 import cv2
@@ -30,6 +37,17 @@ from tracker.base import Tracker
 from tracker.baselines.ncc import TemplateMatcher, confidence_from_score
 
 WORKING_BOX_MIN = 32
+
+
+def _c_srand():
+    """The C library's ``srand``, as the process's OpenCV sees it, or None where it cannot be found."""
+    try:
+        return ctypes.CDLL(None).srand
+    except (OSError, AttributeError, TypeError):  # no dlopen(NULL) on Windows
+        return None
+
+
+_SRAND = _c_srand()
 
 
 def _bgr(frame: np.ndarray) -> np.ndarray:
@@ -116,3 +134,15 @@ class KCFTracker(OpenCVTracker):
 class MILTracker(OpenCVTracker):
     name = "mil"
     opencv_name = "MIL"
+    seed = 1  # the C library's own initial seed: the first MIL run of a process is as it was unseeded
+
+    def __init__(self, working_box_min: int | None = None, weights: str | None = None, device: str = "cpu",
+                 seed: int | None = None):
+        super().__init__(working_box_min, weights, device)
+        if seed is not None:
+            self.seed = seed
+
+    def init(self, frame: np.ndarray, box: Box) -> None:
+        if _SRAND is not None:
+            _SRAND(ctypes.c_uint(self.seed))  # the Haar features are drawn when OpenCV's tracker is initialised
+        super().init(frame, box)
