@@ -162,7 +162,8 @@ class CoilWalkPolicy:
     # it (the worst run of 70000-70999, 70775: 87 of 89 frames failed). At 0.75, 1000 fresh runs
     # (80000-80999) failed 2171 frames against 2365, 13 runs better and 5 worse; the 960 seen runs
     # 1705 against 1684 (9 and 9: walks from the coil's proximal end that were that faint are refused
-    # too); a second fresh set decided (90000-90799: 1878 against 1999, 10 better and 4 worse; README)
+    # too); a second fresh set decided (90000-90799: 1878 against 1999, 10 better and 4 worse;
+    # tracker/weights/HISTORY.md)
     min_walk_px: float = 8.0  # shorter walks leave the network's peak alone
     length_tolerance: float = 0.25  # share of the coil's length the two walks may miss it by
     min_length_tolerance_px: float = 8.0

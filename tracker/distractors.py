@@ -56,8 +56,9 @@ class DistractorPolicy:
     retake_patch: bool = False  # True: the patch is taken again at each good match far from the
     # tip (before stop 21); False: the patch taken at init follows the distractor through the run.
     # Taken again, it drifted (30082 and 30076: the catheter's tip, 13-18 px from its patch, was
-    # taken 100 px from the lost tip). On 599 fresh runs (seeds 60000-60599, README) the patch of
-    # init changed one run, by one frame fewer failed; a 16 px mask instead was worse on 1000 runs
+    # taken 100 px from the lost tip). On 599 fresh runs (seeds 60000-60599, tracker/weights/HISTORY.md)
+    # the patch of init changed one run, by one frame fewer failed; a 16 px mask instead was worse on
+    # 1000 runs
 
     def __post_init__(self) -> None:
         if self.scan_tiles < 1 or self.scan_tiles % 2 == 0:

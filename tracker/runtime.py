@@ -114,7 +114,7 @@ class SearchPolicy:
     # look-alike scored a median 0.81 (0.53-0.68 for a quarter of them), the right ones 0.90 (10 %
     # under 0.77); on 1000 fresh runs (seeds 70000-70999, declared before they were made) 0.6 failed
     # 2699 frames against 2777, 9 runs better and 5 worse. 0.4 and a 0.6 tried with earlier networks
-    # were worse or mixed (README)
+    # were worse or mixed (tracker/weights/HISTORY.md)
     neighbourhood: int = 1  # cells around the peak averaged for the sub-pixel centre
     context_size: int | None = 64  # px around the held position that carry it along while the
     # target is lost; None: hold it still. 64 px of surroundings predict the tip's next position
@@ -153,8 +153,9 @@ class SearchPolicy:
     # averaged (tracker/models/mirror.py): a look-alike that outscores the tip in a crop often does not in
     # its mirror image. Twice the network's cost a crop. On 1000 fresh runs (165200-166199, declared
     # beforehand) 1932 -> 1404 failed frames, 99 runs better, 53 worse; off because on the clinical run p1
-    # its held box lies half a box beyond the catheter's end where the shipped one stays on it (README,
-    # stop 31). Turned on, the confidence must be refitted: python -m tracker.release --recalibrate
+    # its held box lies half a box beyond the catheter's end where the shipped one stays on it, and on 200
+    # more (166200-166399) it failed 422 frames against 409 (tracker/weights/HISTORY.md, stops 31-32).
+    # Turned on, the confidence must be refitted: python -m tracker.release --recalibrate
     coil_walk: CoilWalkPolicy | None = field(default_factory=CoilWalkPolicy)  # None: off. After
     # each accepted peak, walk along the coil to its distal end (tracker/coil.py): the peak
     # often lies on the coil's proximal end or along the coil

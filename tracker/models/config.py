@@ -48,21 +48,21 @@ class TrainConfig:
     # (synthetic runs know where: under a contrast-filled vessel, outside the field), labelled
     # "no target": a covered tip must not hand its score to the look-alikes around it. At 0.15,
     # over three training seeds on seeds 9700-9747, it moved the failure rates from 3.8 / 7.2 / 10.3 %
-    # to 4.3 / 6.8 / 13.4 % (README, model card), so it is off
+    # to 4.3 / 6.8 / 13.4 % (tracker/weights/HISTORY.md), so it is off
     covered_fraction: float = 0.0  # share of pairs whose search frame is one where the tip lies under
     # a band at least ``covered_min`` as dense as the coil (a filled vessel, the catheter; synthetic
     # runs know it): where tracks begin to fail on fresh runs (on the 100 worst runs of 100000-100999,
     # 57 % of the failure stretches began under a band of 0.5 or more, or in hidden frames just
     # before; 23 % of the visible frames lie under one). At 0.3, training seeds 2, 3, 5 and 6 failed
     # 266 / 454 / 475 / 468 -> 296 / 427 / 524 / 363 frames of 240 seen runs, and fine-tuning the
-    # shipped network with it 266 -> 437 (README, model card), so it is off
+    # shipped network with it 266 -> 437 (tracker/weights/HISTORY.md), so it is off
     covered_min: float = 0.5
     search_size: int = 96  # px, search crops in training (0: the model's); the network is
     # convolutional, and smaller crops train faster per sample than the runtime's 128 px
     search_shift_sigma: float = 12.0  # px: how far from the crop centre the target is put (motion).
     # 18 (max 40) in the four fine-tunes, against a centre bias of the network's score: on 1000 fresh
     # runs (161000-161999, declared beforehand) 1909 -> 2234 failed frames, 47 runs better, 58 worse,
-    # and the bias stayed (README, model card)
+    # and the bias stayed (tracker/weights/HISTORY.md)
     search_shift_max: float = 30.0
     positive_radius: float = 2.0  # cells of the response map whose centre is within this many cells
     lambda_giou: float = 1.0  # lambda_1
@@ -82,16 +82,16 @@ class TrainConfig:
     # (trained without them, the twin's template scores the tip higher than the twin). At 0.25, on
     # training seeds 0-2 over six sets (189 runs), failures fell by 1.6 and 3.7 points for seeds 1
     # and 2 and rose by 0.2 for seed 0, the shipped seed then; on two of the three benchmarks it was
-    # worse for all three seeds, so it stays off (README; the runs before the generator fix)
+    # worse for all three seeds, so it stays off (tracker/weights/HISTORY.md; the runs before the generator fix)
     captured_fraction: float = 0.0  # share of pairs taken from the frames where the init network's own
     # track missed the tip (a fine-tune only: ``--init``), the search crop centred where the track
     # stood, the tip labelled where it lies in the crop (tracker/training/mining.py). At 0.15 in the
     # four fine-tunes, on 1000 fresh runs (161000-161999, declared beforehand) 1909 -> 2023 failed
-    # frames, 55 runs better, 68 worse (README, model card), so it is off
+    # frames, 55 runs better, 68 worse (tracker/weights/HISTORY.md), so it is off
     hard_negatives: int = 8  # per pair, the highest-scoring negative cells ...
     hard_negative_weight: float = 0.0  # ... weigh this much more in BCE (distractors: the other
     # end of the radiopaque segment, catheter bends); 0 is plain balanced BCE. At 1 with a margin
-    # of 2 it raised the failures on both training seeds (README, model card), so it is off
+    # of 2 it raised the failures on both training seeds (tracker/weights/HISTORY.md), so it is off
     hard_negative_margin: int = 0  # cells around the positives left out of the hard negatives:
     # without it the strongest "negatives" are the flanks of the target's own peak
     rotation_deg: float = 30.0  # template and search turned together (the projection)
@@ -103,7 +103,7 @@ class TrainConfig:
     blur_sigma: float = 1.2  # upper bound of the per-sample Gaussian blur
     synthetic_cases: int = 128  # the generator's scenes are what the network generalises from:
     # seeds 5 and 2 on 32 runs failed 3.73 / 4.35 % of 384 held-out runs' frames, on 128 runs
-    # 2.77 / 1.60 %, on 384 runs 2.42 / 1.85 % (README, model card); 40,960 pairs in all either way
+    # 2.77 / 1.60 %, on 384 runs 2.42 / 1.85 % (tracker/weights/HISTORY.md); 40,960 pairs in all either way
     synthetic_frames: int = 60
     synthetic_size: int = 512
     validation_fraction: float = 0.125

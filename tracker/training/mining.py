@@ -6,7 +6,7 @@ kept, with where the track stood. ``train.captured_fraction`` of the pairs then 
 crop there, the tip labelled where it lies in the crop: the pair the tracker got wrong, made a
 lesson. The correlation peaks of ``distractor_fraction`` are a guess at such places; on the runs the
 shipped network loses, the init patch's correlation ranks the tip below the look-alike the track took
-(0.44 against 0.63, README), so the guess misses the ones that count.
+(0.44 against 0.63, tracker/weights/HISTORY.md), so the guess misses the ones that count.
 """
 
 from __future__ import annotations
