@@ -134,13 +134,11 @@ class KCFTracker(OpenCVTracker):
 class MILTracker(OpenCVTracker):
     name = "mil"
     opencv_name = "MIL"
-    seed = 1  # the C library's own initial seed: the first MIL run of a process is as it was unseeded
 
     def __init__(self, working_box_min: int | None = None, weights: str | None = None, device: str = "cpu",
-                 seed: int | None = None):
+                 seed: int = 1):
         super().__init__(working_box_min, weights, device)
-        if seed is not None:
-            self.seed = seed
+        self.seed = seed  # 1, the C library's own initial seed: a process's first MIL run is as it was unseeded
 
     def init(self, frame: np.ndarray, box: Box) -> None:
         if _SRAND is not None:
