@@ -20,7 +20,8 @@ network serves several policies:
   scores 0.2-0.6 where a seen tip scores 0.8-0.95) that lies more than ``weak_reach_px`` from
   where the surroundings moved is not taken; the track follows the surroundings for that frame
   (and reports the weak score's confidence), so that a hidden tip's position does not drift onto
-  whatever the network finds beside it before the loss is declared;
+  whatever the network finds beside it before the loss is declared (where the surroundings give no
+  match, the peak goes unchecked; ``weak_reach_without_match``, off, holds it to the prediction);
 - a rival scored at the centre (off by default, ``rival_score``): the network scores a tip away from
   the search crop's centre lower than a look-alike at the centre, so a track that settled on a
   look-alike while the tip was hidden can hold it after the tip is back in view; the strongest other
@@ -136,6 +137,12 @@ class SearchPolicy:
     # 0.7 (against a drift onto look-alikes on peaks of 0.5-0.8 while the tip is too dark): on 1000
     # fresh runs (162000-162999, declared beforehand) 2099 -> 2115 failed frames, 17 runs better, 15 worse
     weak_reach_px: float = 8.0
+    weak_reach_without_match: bool = False  # where the surroundings give no match (a flat, dark patch: a
+    # tip too dark to see; a weak match), a weak peak is held to weak_reach_px of the prediction instead;
+    # off, such a peak goes unchecked (166239: two too-dark frames, 25 px a frame on peaks of 0.42-0.53,
+    # then a look-alike 63 px off for 28 frames; held, no failed frame). Off: on 1000 fresh runs
+    # (167060-168059, declared beforehand) 2082 -> 2131 failed frames, 6 runs better, 9 worse, one of
+    # them 2 -> 67 (tracker/weights/HISTORY.md, stop 33)
     rival_score: float | None = None  # None: off. On a tracked frame, the strongest other local maximum
     # of the main search's score map (at least rival_min_score, more than rival_min_px from the accepted
     # peak, not a known distractor) is searched again in a crop centred on it, and so is the accepted
@@ -369,8 +376,10 @@ class SiameseTracker(Tracker):
         peak = self._pick(cells, policy.window_influence)
         reach = policy.max_jump_px + policy.jump_growth_px * self.frames_lost
         if self._plausible(peak, predicted, reach):
-            if moved is not None and self._astray(peak, moved):
-                return self._follow_surroundings(moved, peak, frame)
+            unmatched = moved is None and policy.motion_context_size and not self.frames_lost  # no match this frame
+            anchor = predicted if unmatched and policy.weak_reach_without_match else moved
+            if anchor is not None and self._astray(peak, anchor):
+                return self._follow_surroundings(anchor, peak, frame)
             if policy.rival_score is not None and not self.frames_lost:
                 peak = self._rival(cells, peak, frame)
             return self._accept(peak, frame)

@@ -339,6 +339,26 @@ def test_a_hidden_tip_is_not_drifted_onto_a_weak_peak_beside_it(one_network):
     assert (errors > 5).mean() < 0.12 and (unchecked_errors > 5).mean() > 0.2
 
 
+def test_a_weak_peak_where_the_surroundings_give_no_match_is_held_to_the_prediction():
+    """166239 (of stop 32's screen), shipped weights: frames 6 and 7 are too dark to show the tip, and the
+    64 px around the track give no match there, so the weak-peak check had nothing to hold a peak to.
+    Unchecked, the track moves onto peaks of 0.42 and 0.53, 10 and 31 px off, is declared lost at frame 8
+    and re-detected at frame 9 on a look-alike 63 px away (0.91), where it stays for 28 frames. Held to the
+    prediction at frame 6 (``weak_reach_without_match``), it is back on the tip at frame 8 and fails no
+    frame of the run. (Off by default: on 1000 fresh runs it failed more frames; tracker/weights/HISTORY.md.)"""
+    case = generate_case(166239, frames=90, size=512)
+    visible = list(case.visible)
+    assert visible[:8] == [True] * 6 + [False] * 2
+    held = SiameseTracker(num_threads=1, policy=SearchPolicy(weak_reach_without_match=True))
+    errors, _ = _errors(held, case.frames, case.boxes, visible)
+    assert held.followed_surroundings >= 1
+    unheld = SiameseTracker(num_threads=1, policy=SearchPolicy(weak_reach_without_match=False))
+    unheld_errors, _ = _errors(unheld, case.frames, case.boxes, visible)
+    assert unheld.followed_surroundings == 0
+    assert (errors > 5).sum() == 0
+    assert (unheld_errors > 5).sum() >= 20
+
+
 def test_a_fast_tip_is_followed_where_its_surroundings_moved(one_network):
     """9731 (held out): at frames 9-11 the heartbeat moves the tip 12, 21 and 19 px. A window
     centred on the constant-velocity prediction lies behind it, and one network's (conftest) track goes to the coil's
