@@ -3,6 +3,7 @@
     python -m tracker.evaluate [--weights W] [--seeds 9000:9012] [--frames 90]
                                [--fit-calibration]   # store Platt parameters in W
                                [--baseline W0]       # and W's gain over W0, paired by run
+                               [--policy FIELD=VALUE]  # a SearchPolicy field, for every tracker
 
 Each run is tracked from its first frame with a visible tip to its end without
 re-initialisation; centre error, IoU and failures (centre error > 5 px) count the frames
@@ -16,6 +17,7 @@ neither training nor the benchmark uses.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import io
 import json
 import math
@@ -48,6 +50,9 @@ WITHOUT: dict[str, tuple[str, str, dict]] = {
                          "the baseline holds a lost tip's position still, with a reach that grows by 15 px a "
                          "lost frame; with --baseline-without-motion-context, the search policy before both",
                          dict(context_size=None, jump_growth_px=15.0)),
+    "mirror average": ("--baseline-without-mirror-average",
+                       "track the baseline with the network alone, without averaging it with its mirror image",
+                       dict(mirror_average=False)),
     "weak peak check": ("--baseline-without-weak-peak-check",
                         "the baseline takes a weak peak wherever it lies within reach, instead of following the "
                         "surroundings when a peak under weak_score lies away from where they moved",
@@ -223,6 +228,26 @@ def _seeds(text: str) -> list[int]:
     return [int(s) for s in text.split(",")]
 
 
+def search_policy(items: list[str]):
+    """The default SearchPolicy with ``FIELD=VALUE`` items set. Only numbers and flags can be set, and
+    ``none`` where the field may be None (a rule turned off)."""
+    from tracker.models.config import convert_value, parse_overrides
+    from tracker.runtime import SearchPolicy
+
+    policy = SearchPolicy()
+    fields = {f.name: str(f.type) for f in dataclasses.fields(SearchPolicy)}
+    for name, value in parse_overrides(items).items():
+        if name not in fields:
+            raise KeyError(f"SearchPolicy has no field {name!r}")
+        kinds = [part.strip() for part in fields[name].split("|")]
+        kind = {"bool": bool, "int": int, "float": float}.get(kinds[0])
+        if kind is None:
+            raise ValueError(f"SearchPolicy.{name} is not a number or a flag")
+        optional = "None" in kinds and value.lower() == "none"
+        setattr(policy, name, None if optional else convert_value(value, kind, name))
+    return policy
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--weights", default=None, help="weights file (default: the shipped weights)")
@@ -234,19 +259,26 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--baseline", default=None,
                         help="weights to compare with on the same runs (paired by run; 'shipped' for the default); "
                              "with only --baseline-without-* flags, the baseline is --weights itself")
+    parser.add_argument("--policy", action="append", default=[], metavar="FIELD=VALUE",
+                        help="set a number or flag of SearchPolicy for every tracker of the run, e.g. "
+                             "mirror_average=false (repeatable)")
     dests = {}  # part -> the attribute argparse gives its flag
     for part, (flag, text, fields) in WITHOUT.items():
-        policy = ", ".join(f"{name}={value}" for name, value in fields.items())
+        setting = ", ".join(f"{name}={value}" for name, value in fields.items())
         dests[part] = parser.add_argument(
-            flag, action="store_true", help=f"{text} (SearchPolicy({policy})); may be given with the others").dest
+            flag, action="store_true", help=f"{text} (SearchPolicy({setting})); may be given with the others").dest
     args = parser.parse_args(argv)
-    from tracker.runtime import SearchPolicy, SiameseTracker
+    from tracker.runtime import SiameseTracker
 
-    tracker = SiameseTracker(weights=args.weights)
+    try:
+        policy = search_policy(args.policy)
+    except (KeyError, ValueError) as exc:
+        parser.error(f"--policy: {exc.args[0]}")
+    tracker = SiameseTracker(weights=args.weights, policy=policy)
     left_out = [part for part, dest in dests.items() if getattr(args, dest)]
     if args.baseline or left_out:
         weights = args.weights if not args.baseline else None if args.baseline == "shipped" else args.baseline
-        policy = SearchPolicy()
+        policy = dataclasses.replace(policy)
         for part in left_out:
             for name, value in WITHOUT[part][2].items():
                 setattr(policy, name, value)

@@ -144,6 +144,20 @@ def test_the_command_measures_the_weak_peak_check_against_taking_every_peak_with
     assert against["mean_center_error_px"]["change"] < 0
 
 
+def test_a_policy_field_is_set_for_every_tracker_and_a_wrong_one_is_refused(capsys):
+    from tracker.evaluate import main, search_policy
+
+    policy = search_policy(["mirror_average=false", "weak_score=none", "max_jump_px=35", "rival_score=0.9"])
+    assert (policy.mirror_average, policy.weak_score, policy.max_jump_px, policy.rival_score) == (False, None, 35.0, 0.9)
+    for wrong, said in [("no_such_field=1", "has no field 'no_such_field'"),
+                        ("coil_walk=1", "not a number or a flag"), ("mirror_average=maybe", "expects bool"),
+                        ("max_jump_px=none", "expects float"),
+                        ("mirror_average", "expected KEY=VALUE")]:
+        with pytest.raises(SystemExit) as exit_info:
+            main(["--seeds", "9600", "--policy", wrong])
+        assert exit_info.value.code == 2 and said in capsys.readouterr().err
+
+
 def test_runs_shared_among_processes_give_the_same_tracks_as_one_process():
     """The release tracks its 400 calibration runs in two processes: the scores and errors it fits
     on must be those of one process, run for run, in the seeds' order."""

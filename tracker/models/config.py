@@ -138,7 +138,7 @@ class Config:
             section_name, key = _resolve(dotted)
             section = getattr(self, section_name)
             current = getattr(section, key)
-            setattr(section, key, _convert(value, type(current), dotted))
+            setattr(section, key, convert_value(value, type(current), dotted))
         return self
 
 
@@ -158,7 +158,8 @@ def _resolve(dotted: str) -> tuple[str, str]:
     return owners[0], dotted
 
 
-def _convert(value: Any, kind: type, key: str) -> Any:
+def convert_value(value: Any, kind: type, key: str) -> Any:
+    """``value`` (a command-line string, or a value of its own) as ``kind``; ``key`` names it in the error."""
     if not isinstance(value, str) or kind is str:
         if kind is float and isinstance(value, int) and not isinstance(value, bool):
             return float(value)
