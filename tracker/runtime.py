@@ -62,7 +62,7 @@ network serves several policies:
   reports per frame both estimates, their disagreement and a blended box;
 - what runs the crops (``backend``): on the CPU, the network's graph in onnxruntime
   (tracker/models/onnx_runtime.py; a quarter of PyTorch's eager time for this small network),
-  else PyTorch; with ``mirror_average`` (off), the mean of the network and its mirror image.
+  else PyTorch; with ``mirror_average`` (on), the mean of the network and its mirror image.
 """
 
 from __future__ import annotations
@@ -156,13 +156,13 @@ class SearchPolicy:
     rival_margin: float = 0.05
     rival_min_score: float = 0.4
     rival_min_px: float = 8.0
-    mirror_average: bool = False  # each crop tracked as it is and mirrored left-right, the raw maps
+    mirror_average: bool = True  # each crop tracked as it is and mirrored left-right, the raw maps
     # averaged (tracker/models/mirror.py): a look-alike that outscores the tip in a crop often does not in
-    # its mirror image. Twice the network's cost a crop. On 1000 fresh runs (165200-166199, declared
-    # beforehand) 1932 -> 1404 failed frames, 99 runs better, 53 worse; off because on the clinical run p1
-    # its held box lies half a box beyond the catheter's end where the shipped one stays on it, and on 200
-    # more (166200-166399) it failed 422 frames against 409 (tracker/weights/HISTORY.md, stops 31-32).
-    # Turned on, the confidence must be refitted: python -m tracker.release --recalibrate
+    # its mirror image. Twice the network's cost a crop. Declared and checked twice on 1000 fresh runs:
+    # 165200-166199, 1932 -> 1404 failed frames (99 runs better, 53 worse), and 168060-169059, 1869 -> 1464
+    # (84 better, 61 worse); on 200 more (166200-166399) 409 -> 422 (tracker/weights/HISTORY.md, stops 31,
+    # 32 and 35). The confidence is fitted with it on; turned off, refit it: python -m tracker.release
+    # --recalibrate
     coil_walk: CoilWalkPolicy | None = field(default_factory=CoilWalkPolicy)  # None: off. After
     # each accepted peak, walk along the coil to its distal end (tracker/coil.py): the peak
     # often lies on the coil's proximal end or along the coil

@@ -63,6 +63,11 @@ def test_paired_difference_uses_only_shared_runs_and_refuses_none():
         paired_difference(one, [{"seed": 7, "mean_center_error_px": 1.0, "failure_rate": 0.0}])
 
 
+# The network alone, without its mirror image, for the runs chosen before the mirror average was on (as in
+# test_runtime.py's ALONE)
+ALONE = ("--policy", "mirror_average=false")
+
+
 def _run(tmp_path, *args: str) -> dict:
     """``python -m tracker.evaluate ARGS --json OUT``: exit 0, and the figures it wrote."""
     import json
@@ -127,7 +132,7 @@ def test_the_command_measures_the_carried_position_against_a_position_held_still
     # 11002: held still, with a reach grown by 15 px a lost frame, one network's track fails 40 % of
     # the frames; carried, with a reach growing by 5 px, 1.5 %. (11003, chosen before, shows it no
     # more since the distractors keep their patches of init: one network fails 51 % of it either way)
-    against = _run(tmp_path, "--weights", one_network, "--seeds", "11002",
+    against = _run(tmp_path, "--weights", one_network, "--seeds", "11002", *ALONE,
                    "--baseline-without-carried-position")["against_baseline"]
     assert against["baseline"].endswith(" without the carried position") and against["runs"] == 1
     assert against["failure_rate"]["change"] < -0.3 and against["failure_rate"]["runs_better"] == 1
@@ -137,11 +142,19 @@ def test_the_command_measures_the_weak_peak_check_against_taking_every_peak_with
     # 11046: a weak peak 12 px beside the hidden tip, taken, leads one network's track off it
     # (16 % failed frames; 49 % while the distractors took their patches again); not taken, 4 %
     # (test_runtime.py)
-    against = _run(tmp_path, "--weights", one_network, "--seeds", "11046",
+    against = _run(tmp_path, "--weights", one_network, "--seeds", "11046", *ALONE,
                    "--baseline-without-weak-peak-check")["against_baseline"]
     assert against["baseline"].endswith(" without the weak peak check") and against["runs"] == 1
     assert against["failure_rate"]["change"] < -0.1 and against["failure_rate"]["runs_better"] == 1
     assert against["mean_center_error_px"]["change"] < 0
+
+
+def test_the_command_measures_the_mirror_average_against_the_network_alone(tmp_path):
+    # 166239 (test_runtime.py): the network alone loses the tip at frame 9 to a look-alike 63 px away and
+    # stays there for 28 frames; averaged with its mirror image it fails no frame of the run
+    against = _run(tmp_path, "--seeds", "166239", "--baseline-without-mirror-average")["against_baseline"]
+    assert against["baseline"].endswith(" without the mirror average") and against["runs"] == 1
+    assert against["failure_rate"]["change"] < -0.2 and against["failure_rate"]["runs_better"] == 1
 
 
 def test_a_policy_field_is_set_for_every_tracker_and_a_wrong_one_is_refused(capsys):

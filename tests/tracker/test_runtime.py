@@ -22,6 +22,11 @@ from tracker.training.trainer import save_weights
 pytestmark = pytest.mark.skipif(not DEFAULT_WEIGHTS.is_file(), reason="no shipped weights")
 
 SEED = 8800  # not a training seed (those are 10000 and up)
+# The network alone, without its mirror image. The runs of the mechanism tests below were chosen where
+# the search of their time, which had no mirror average (on since stop 35), loses the tip without the
+# mechanism; with the mirror average most of them are no longer lost either way, so those tests pin it
+# off on both sides (tracker/weights/HISTORY.md, stop 35).
+ALONE = dict(mirror_average=False)
 
 
 @pytest.fixture(scope="module")
@@ -66,11 +71,12 @@ def test_the_answers_can_keep_where_the_reader_put_the_box_on_the_tip(case, trac
     (the network answers "a tip" more than "this template") and keeps it in every answer."""
     shifted = [Box(b.x1 + 3.0, b.y1, b.x2 + 3.0, b.y2) for b in case.boxes]
     visible = list(case.visible)
-    keeping = SiameseTracker(num_threads=1, policy=SearchPolicy(box_offset_max_px=4.0))
+    keeping = SiameseTracker(num_threads=1, policy=SearchPolicy(**ALONE, box_offset_max_px=4.0))
     kept, _ = _errors(keeping, case.frames, shifted, visible)
     assert 1.0 < keeping.box_offset[0] < 3.5 and abs(keeping.box_offset[1]) < 1.0
-    ignored, _ = _errors(tracker, case.frames, shifted, visible)  # the default: off
-    assert tracker.box_offset == (0.0, 0.0)
+    ignoring = SiameseTracker(num_threads=1, policy=SearchPolicy(**ALONE))  # the default: off
+    ignored, _ = _errors(ignoring, case.frames, shifted, visible)
+    assert ignoring.box_offset == (0.0, 0.0)
     # medians kept / ignored: 0.41 / 1.15 px with the shipped weights; the network before them needed
     # a bar of 1.2 px on the ignored median, which the kept offset must now halve
     assert np.median(kept) < 0.8 and np.median(ignored) > max(1.0, 2 * np.median(kept))
@@ -328,10 +334,10 @@ def test_a_hidden_tip_is_not_drifted_onto_a_weak_peak_beside_it(one_network):
     assert not any(visible[35:43])
     scored = [index for index, seen in enumerate(visible) if seen][1:]  # the frames _errors scores
     after_hidden = [k for k, index in enumerate(scored) if 43 <= index <= 52]
-    checked = SiameseTracker(one_network, num_threads=1)
+    checked = SiameseTracker(one_network, num_threads=1, policy=SearchPolicy(**ALONE))
     errors, _ = _errors(checked, case.frames, case.boxes, visible)
     assert checked.followed_surroundings >= 1
-    unchecked = SiameseTracker(one_network, num_threads=1, policy=SearchPolicy(weak_score=None))
+    unchecked = SiameseTracker(one_network, num_threads=1, policy=SearchPolicy(**ALONE, weak_score=None))
     unchecked_errors, _ = _errors(unchecked, case.frames, case.boxes, visible)
     assert unchecked.followed_surroundings == 0
     assert not (errors[after_hidden] > 5).any()
@@ -349,10 +355,10 @@ def test_a_weak_peak_where_the_surroundings_give_no_match_is_held_to_the_predict
     case = generate_case(166239, frames=90, size=512)
     visible = list(case.visible)
     assert visible[:8] == [True] * 6 + [False] * 2
-    held = SiameseTracker(num_threads=1, policy=SearchPolicy(weak_reach_without_match=True))
+    held = SiameseTracker(num_threads=1, policy=SearchPolicy(**ALONE, weak_reach_without_match=True))
     errors, _ = _errors(held, case.frames, case.boxes, visible)
     assert held.followed_surroundings >= 1
-    unheld = SiameseTracker(num_threads=1, policy=SearchPolicy(weak_reach_without_match=False))
+    unheld = SiameseTracker(num_threads=1, policy=SearchPolicy(**ALONE, weak_reach_without_match=False))
     unheld_errors, _ = _errors(unheld, case.frames, case.boxes, visible)
     assert unheld.followed_surroundings == 0
     assert (errors > 5).sum() == 0
@@ -392,9 +398,9 @@ def test_a_lost_tip_that_moved_beyond_the_reach_is_found_again_by_a_strong_peak(
     visible = list(case.visible)
     scored = np.asarray([i for i in range(visible.index(True) + 1, len(visible)) if visible[i]])
     after = (scored >= 50) & (scored <= 60)
-    tracker = SiameseTracker(previous_network, num_threads=1)
+    tracker = SiameseTracker(previous_network, num_threads=1, policy=SearchPolicy(**ALONE))
     errors, _ = _errors(tracker, case.frames, case.boxes, visible)
-    strict = SiameseTracker(previous_network, num_threads=1, policy=SearchPolicy(lost_jump_score=0.97))
+    strict = SiameseTracker(previous_network, num_threads=1, policy=SearchPolicy(**ALONE, lost_jump_score=0.97))
     strict_errors, _ = _errors(strict, case.frames, case.boxes, visible)
     assert after.sum() >= 8
     assert (errors[after] < 2.0).all()
@@ -441,11 +447,11 @@ def test_a_lost_tip_refound_at_the_coils_proximal_end_is_moved_to_its_tip(previo
     walked from there toward the held position ends at the tip, which takes the track."""
     case = generate_case(9943, frames=90, size=512)
     visible = list(case.visible)
-    tracker = SiameseTracker(previous_network, num_threads=1)
+    tracker = SiameseTracker(previous_network, num_threads=1, policy=SearchPolicy(**ALONE))
     errors, _ = _errors(tracker, case.frames, case.boxes, visible)
     assert tracker.other_end_moves >= 1
     assert (errors > 5).mean() < 0.1
-    plain = SiameseTracker(previous_network, num_threads=1, policy=SearchPolicy(refind_coil_end=False))
+    plain = SiameseTracker(previous_network, num_threads=1, policy=SearchPolicy(**ALONE, refind_coil_end=False))
     plain_errors, _ = _errors(plain, case.frames, case.boxes, visible)
     assert (plain_errors > 5).mean() > 0.4
 
@@ -462,11 +468,11 @@ def test_a_rival_scored_at_the_crops_centre_takes_back_a_track_held_by_a_look_al
     visible = list(case.visible)
     scored = np.asarray([i for i in range(visible.index(True) + 1, len(visible)) if visible[i]])
     after = scored >= 37
-    plain = SiameseTracker(num_threads=1)
+    plain = SiameseTracker(num_threads=1, policy=SearchPolicy(**ALONE))
     plain_errors, _ = _errors(plain, case.frames, case.boxes, visible)
     assert plain.rivals_scored == 0
     assert (plain_errors[(scored >= 37) & (scored <= 45)] > 20).all()
-    rival = SiameseTracker(num_threads=1, policy=SearchPolicy(rival_score=0.9))
+    rival = SiameseTracker(num_threads=1, policy=SearchPolicy(**ALONE, rival_score=0.9))
     errors, _ = _errors(rival, case.frames, case.boxes, visible)
     assert rival.rival_moves >= 1
     assert (errors[after] < 5).all() and after.sum() >= 40
