@@ -4,7 +4,7 @@ labels; the positions below were taken by eye: OpenCV's CSRT track from the same
 checked frame by frame on 8x renders with a 4 px grid to sit on the target (within about 3 px).
 Neither target is a guidewire's coil tip, the network's training target. On the catheter's end the
 network's peaks carry the track (an untrained network strays 12 px); on the balloon's end its score
-falls under the loss bar from frame 7, and the box stays on the end only if the position carried by
+is at or under the loss bar (0.12) on most frames from frame 8, and the box stays on the end only if the position carried by
 its surroundings holds and the re-detection scans take no look-alike (the catheter's end scores high).
 Skips where the samples are absent."""
 
