@@ -11,7 +11,9 @@ DESCRIPTION = """Export the Siamese network to ONNX, checked against PyTorch wit
 Writes FILE (the tracking graph: inputs template_features and search, outputs cls, ctr,
 offset and size maps) and FILE's sibling <stem>.template.onnx (input template, output
 template_features: run once per target). Crops are grey float (1, 1, N, N) normalised as
-(pixel - 128) / 64; see tracker/models/onnx_export.py for the layout.
+(pixel - 128) / 64; see tracker/models/onnx_export.py for the layout. The graphs are the
+network alone: the runtime tracker also tracks each crop mirrored left-right, with the mirrored
+template, and averages the maps flipped back (tracker/models/mirror.py gives the alignment).
 """
 
 
