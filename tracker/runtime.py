@@ -202,6 +202,10 @@ class SearchPolicy:
     # tracking holds at the working scale, precision comes from the native pixels
     refine_near_px: float = 6.0  # frame px
     refine_min_score: float = 0.5
+    refine_mirror_average: bool = True  # with mirror_average on, the refinement's crop goes through the
+    # mirror average too; off, through the network alone (a pass cheaper a frame). Off: on 50 fresh 1024 px
+    # runs (169060-169109, declared beforehand) 140 -> 142 failed frames, mean 3.629 -> 3.637 px, 26 runs
+    # better and 24 worse (the refinement moves only the answer, so the tracks are the same)
 
 
 @dataclass
@@ -268,7 +272,9 @@ class SiameseTracker(Tracker):
     def inference(self):
         """What the crops run through under the current policy: the network, or the mean of it and
         its mirror image (``mirror_average``), in PyTorch or as its graph in onnxruntime."""
-        mirror = bool(self.policy.mirror_average)
+        return self._inference(bool(self.policy.mirror_average))
+
+    def _inference(self, mirror: bool):
         if mirror not in self._inferences:
             network = MirrorAverage(self.network) if mirror else self.network
             self._inferences[mirror] = (OnnxNetwork(network, self._sha256 + (":mirror" if mirror else ""), self._threads)
@@ -291,7 +297,7 @@ class SiameseTracker(Tracker):
         self._init(shrink(frame, self.scale), box.scaled(1.0 / self.scale))
         self._native_template, self.refined = None, 0
         if self.scale != 1.0 and self.policy.refine_size:
-            self._native_template = self._template(frame, box.center)
+            self._native_template = self._template(frame, box.center, self._refine_mirror)
 
     @torch.inference_mode()
     def update(self, frame: np.ndarray) -> tuple[Box, float]:
@@ -306,12 +312,17 @@ class SiameseTracker(Tracker):
         box = Box.from_center(cx + dx * self.scale, cy + dy * self.scale, box.width, box.height)
         return clip_center(box, frame.shape), confidence
 
+    @property
+    def _refine_mirror(self) -> bool:
+        return bool(self.policy.mirror_average and self.policy.refine_mirror_average)
+
     def _refine(self, frame: np.ndarray, box: Box) -> Box:
         """``box`` (frame px) moved to the network's peak in a ``refine_size`` crop of the
         native frame around it, matched with a template cut from the native init frame, when
         that peak is strong and near: the working frame holds half the pixels of a 1024 px one."""
         policy = self.policy
-        peak = self._search(frame, box.center, policy.refine_size, policy.window_influence, self._native_template)
+        peak = self._search(frame, box.center, policy.refine_size, policy.window_influence, self._native_template,
+                            self._refine_mirror)
         near = math.hypot(peak.center[0] - box.center[0], peak.center[1] - box.center[1]) <= policy.refine_near_px
         if near and peak.score >= policy.refine_min_score:
             self.refined += 1
@@ -551,10 +562,12 @@ class SiameseTracker(Tracker):
         z = self.calibration["a"] * logit + self.calibration["b"]
         return float(1.0 / (1.0 + math.exp(-max(min(z, 50.0), -50.0))))
 
-    def _template(self, frame: np.ndarray, center: tuple[float, float]) -> torch.Tensor:
-        """The network's template features of the ``template_size`` crop around ``center``."""
+    def _template(self, frame: np.ndarray, center: tuple[float, float], mirror: bool | None = None) -> torch.Tensor:
+        """The network's template features of the ``template_size`` crop around ``center``, for the
+        policy's inference or, given ``mirror``, for that one."""
         size = self.config.model.template_size
-        return self.inference.template(self._tensor(warp_crop(frame, crop_transform(center, size), size)))
+        inference = self.inference if mirror is None else self._inference(bool(mirror))
+        return inference.template(self._tensor(warp_crop(frame, crop_transform(center, size), size)))
 
     def _tensor(self, crop: np.ndarray) -> torch.Tensor:
         return normalise_crop(torch.from_numpy(crop).to(self.device)[None, None])
@@ -566,24 +579,26 @@ class SiameseTracker(Tracker):
         return self._windows[grid]
 
     def _cells(self, frame: np.ndarray, center: tuple[float, float], size: int,
-               template: torch.Tensor | None = None) -> dict[str, np.ndarray]:
+               template: torch.Tensor | None = None, mirror: bool | None = None) -> dict[str, np.ndarray]:
         """The network's maps over a ``size`` crop around ``center``; "cx" and "cy" in frame
-        coordinates."""
+        coordinates. ``mirror`` (None: the policy's ``mirror_average``) picks the inference, and
+        ``template`` must come from the same one."""
         height, width = frame.shape
         center = (min(max(center[0], 0.0), float(width)), min(max(center[1], 0.0), float(height)))
         crop_center = (float(round(center[0])), float(round(center[1])))
         matrix = crop_transform(crop_center, size)
         crop = warp_crop(frame, matrix, size)
         template = self._template_features if template is None else template
-        outputs = self.inference.track(template, self._tensor(crop))
+        inference = self.inference if mirror is None else self._inference(bool(mirror))
+        outputs = inference.track(template, self._tensor(crop))
         cells = {key: value[0].float().cpu().numpy() for key, value in decode(outputs, self.stride).items()}
         cells["cx"] = cells["cx"] - matrix[0, 2]
         cells["cy"] = cells["cy"] - matrix[1, 2]
         return cells
 
     def _search(self, frame: np.ndarray, center: tuple[float, float], size: int, window_influence: float,
-                template: torch.Tensor | None = None) -> _Peak:
-        return self._pick(self._cells(frame, center, size, template), window_influence, template)
+                template: torch.Tensor | None = None, mirror: bool | None = None) -> _Peak:
+        return self._pick(self._cells(frame, center, size, template, mirror), window_influence, template)
 
     def _pick(self, cells: dict[str, np.ndarray], window_influence: float,
               template: torch.Tensor | None = None) -> _Peak:
