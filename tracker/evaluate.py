@@ -293,6 +293,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.fit_calibration:
         calibration = fit_platt(figures["_scores"], [e <= 2.0 for e in figures["_errors"]])
         calibration["seeds"] = seed_span(figures["seeds"])
+        for key in ("mirror_offset_px", "mirror_offset"):  # fitted by the release, kept
+            if key in (tracker.calibration or {}):
+                calibration[key] = tracker.calibration[key]
         figures["calibration"] = calibration
         figures["weights_sha256"] = store_calibration(tracker.weights_path, calibration)
     figures = {k: v for k, v in figures.items() if not k.startswith("_")}

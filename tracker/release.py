@@ -43,6 +43,13 @@ CALIBRATION_SEEDS = list(range(163000, 163400))
 # and 9400-9423 tuned the policy and the training, so they are not held out any more.
 EVALUATION_SEEDS = list(range(9600, 9648))
 SELECTION_SEEDS = list(range(9700, 9748))  # choosing among training seeds; used for nothing else
+# With --mirror-offset, the mirrored pass's offset (tracker/models/mirror.py) is fitted on single crops of the
+# first 100 of the calibration runs: about 1400 crops, a standard error of 0.01 px (4.5 min on one core).
+# The shipped weights carry none: on 1000 fresh runs (169210-170209, declared beforehand) the correction
+# made the answers more precise (median 0.433 -> 0.413 px, IoU 0.876 -> 0.882) and failed 1853 -> 1763
+# frames, but 47 runs failed more frames and 41 fewer, and the declared rule asked for no more runs worse
+# than better (tracker/weights/HISTORY.md, stop 36)
+MIRROR_SEEDS = CALIBRATION_SEEDS[:100]
 WORKERS = min(2, os.cpu_count() or 1)  # processes that track the calibration runs
 
 
@@ -82,7 +89,7 @@ def training_command(run: Path, history: dict) -> str:
 
 
 def release(runs: list[Path], out: Path, command: str, frames: int = 90,
-            selection: list[dict] | None = None, average: bool = False) -> dict:
+            selection: list[dict] | None = None, average: bool = False, mirror_seeds: list[int] | None = None) -> dict:
     """Ship ``runs`` (one: its network; several: their ensemble, or with ``average`` the mean of
     their weights) to ``out`` with its card."""
     histories = [json.loads((run / "history.json").read_text()) for run in runs]
@@ -95,7 +102,7 @@ def release(runs: list[Path], out: Path, command: str, frames: int = 90,
         shutil.copyfile(runs[0] / "model.pt", out)
     else:
         save_ensemble(out, [run / "model.pt" for run in runs])
-    calibration, sha256, version, figures = _calibrate(out, frames)
+    calibration, sha256, version, figures = _calibrate(out, frames, mirror_seeds=mirror_seeds)
     card = {
         "model_version": version,
         "sha256": sha256,
@@ -117,13 +124,13 @@ def release(runs: list[Path], out: Path, command: str, frames: int = 90,
 
 
 def recalibrate(out: Path, frames: int = 90, seeds: list[int] | None = None,
-                evaluation_seeds: list[int] | None = None) -> dict:
+                evaluation_seeds: list[int] | None = None, mirror_seeds: list[int] | None = None) -> dict:
     """Fit the confidence of the shipped weights ``out`` again for the runtime tracker as it is now
     (its default search and backend: a change there changes the scores the fit maps), and measure
     the held-out figures again; the rest of the card beside ``out`` is kept, the recalibration added."""
     card_path = out.with_suffix(".json")
     card = json.loads(card_path.read_text())
-    calibration, sha256, version, figures = _calibrate(out, frames, seeds, evaluation_seeds)
+    calibration, sha256, version, figures = _calibrate(out, frames, seeds, evaluation_seeds, mirror_seeds)
     card.update({"model_version": version, "sha256": sha256, "calibration": calibration, "held_out": figures,
                  "recalibrated": {"command": f"python -m tracker.release --recalibrate {out}", "when": _now(),
                                   **_machine()}})
@@ -131,21 +138,69 @@ def recalibrate(out: Path, frames: int = 90, seeds: list[int] | None = None,
     return card
 
 
-def _calibrate(out: Path, frames: int, seeds: list[int] | None = None,
-               evaluation_seeds: list[int] | None = None) -> tuple[dict, str, str, dict]:
-    """The Platt fit of ``out``'s default tracker on the calibration runs, stored in ``out``; its
-    sha256, model version and figures on the evaluation runs."""
+def _calibrate(out: Path, frames: int, seeds: list[int] | None = None, evaluation_seeds: list[int] | None = None,
+               mirror_seeds: list[int] | None = None) -> tuple[dict, str, str, dict]:
+    """The Platt fit of ``out``'s default tracker on the calibration runs, stored in ``out``, after
+    the mirror average's offset (``fit_mirror_offset``) when ``mirror_seeds`` are given (without
+    them, an offset ``out`` already carries is kept); its sha256, model version and figures on the
+    evaluation runs."""
     from tracker.runtime import SiameseTracker
 
     seeds = CALIBRATION_SEEDS if seeds is None else seeds
+    kept = {key: value for key, value in (_stored_calibration(out) or {}).items() if key.startswith("mirror_offset")}
+    if mirror_seeds is not None:  # first: the tracker whose scores the Platt fit maps takes it
+        mirror = fit_mirror_offset(out, mirror_seeds)
+        kept = {"mirror_offset_px": mirror["offset_px"], "mirror_offset": {**mirror, "seeds": seed_span(mirror_seeds)}}
+        store_calibration(out, kept)
     # one thread a process: steadier on shared cores; the 400 calibration runs take about 12 min on 2
     calibration_run = evaluate_weights(out, seeds, frames, workers=WORKERS)
     calibration = fit_platt(calibration_run["_scores"], [e <= 2.0 for e in calibration_run["_errors"]])
     calibration["seeds"] = seed_span(seeds)
+    calibration.update(kept)
     sha256 = store_calibration(out, calibration)
     tracker = SiameseTracker(weights=str(out), num_threads=1)
     figures = evaluate(tracker, EVALUATION_SEEDS if evaluation_seeds is None else evaluation_seeds, frames)
     return calibration, sha256, tracker.model_version, {k: v for k, v in figures.items() if not k.startswith("_")}
+
+
+def _stored_calibration(weights: Path) -> dict | None:
+    return torch.load(weights, map_location="cpu", weights_only=True).get("calibration")
+
+
+def fit_mirror_offset(weights: Path, seeds: list[int], frames: int = 90, every: int = 6,
+                      jitter_px: float = 6.0) -> dict:
+    """``mirror_offset`` of ``weights``' network on crops of the synthetic runs ``seeds``: per run, the
+    template at the first visible frame's tip, and a search crop of every ``every``-th visible frame
+    after it, centred within ``jitter_px`` of the tip (a generator seeded by the run's seed)."""
+    import numpy as np
+
+    from annotations.synthetic import generate_case
+    from tracker.models.fuse import fuse_batchnorm
+    from tracker.models.mirror import mirror_offset
+    from tracker.models.siamese import normalise_crop
+    from tracker.models.weights import load_weights
+    from tracker.training.processing import crop_transform, warp_crop
+
+    loaded = load_weights(weights)
+    network = fuse_batchnorm(loaded.network.eval())
+    template_size, search_size = loaded.config.model.template_size, 96
+    tensor = lambda crop: normalise_crop(torch.from_numpy(crop)[None, None])  # noqa: E731
+
+    def crops():
+        for seed in seeds:
+            case = generate_case(seed, frames=frames)
+            visible = [i for i, v in enumerate(case.visible) if v]
+            rng = np.random.default_rng(seed)
+            start = case.boxes[visible[0]].center
+            template = tensor(warp_crop(case.frames[visible[0]], crop_transform(start, template_size), template_size))
+            for index in visible[1::every]:
+                tip_x, tip_y = case.boxes[index].center
+                centre = (round(tip_x + rng.uniform(-jitter_px, jitter_px)), round(tip_y + rng.uniform(-jitter_px, jitter_px)))
+                matrix = crop_transform(centre, search_size)
+                search = tensor(warp_crop(case.frames[index], matrix, search_size))
+                yield template, search, (tip_x + matrix[0, 2], tip_y + matrix[1, 2])
+
+    return mirror_offset(network, crops())
 
 
 def _now() -> str:
@@ -224,13 +279,18 @@ def main(argv: list[str] | None = None) -> int:
                              "of the same weights (tiptrack train --init)")
     parser.add_argument("--out", type=Path, default=DEFAULT_WEIGHTS, help="where the weights go")
     parser.add_argument("--frames", type=int, default=90, help="frames per held-out synthetic run")
+    parser.add_argument("--mirror-offset", action="store_true",
+                        help="before the confidence, fit the mirror average's offset (how far right the mirrored "
+                             "pass answers; tracker/models/mirror.py) and store it for the tracker to take off; "
+                             "the shipped weights carry none")
     args = parser.parse_args(argv)
+    mirror_seeds = MIRROR_SEEDS if args.mirror_offset else None
     if args.recalibrate:
         if args.run:
             parser.error("--recalibrate takes no --run")
         if not args.recalibrate.is_file() or not args.recalibrate.with_suffix(".json").is_file():
             parser.error(f"no weights with a card beside them: {args.recalibrate}")
-        return _report(recalibrate(args.recalibrate, args.frames))
+        return _report(recalibrate(args.recalibrate, args.frames, mirror_seeds=mirror_seeds))
     if not args.run:
         parser.error("give --run (a release) or --recalibrate")
     count = args.members
@@ -257,7 +317,8 @@ def main(argv: list[str] | None = None) -> int:
         f"--run {run}" for run in args.run)
     if count != 1:
         command += f" --members {count}"
-    return _report(release(runs, args.out, command, args.frames, selection, average=args.average))
+    return _report(release(runs, args.out, command, args.frames, selection, average=args.average,
+                           mirror_seeds=mirror_seeds))
 
 
 def _report(card: dict) -> int:

@@ -276,10 +276,17 @@ class SiameseTracker(Tracker):
 
     def _inference(self, mirror: bool):
         if mirror not in self._inferences:
-            network = MirrorAverage(self.network) if mirror else self.network
-            self._inferences[mirror] = (OnnxNetwork(network, self._sha256 + (":mirror" if mirror else ""), self._threads)
+            network = MirrorAverage(self.network, self.mirror_offset_px) if mirror else self.network
+            key = self._sha256 + (f":mirror{self.mirror_offset_px}" if mirror else "")  # one graph a network
+            self._inferences[mirror] = (OnnxNetwork(network, key, self._threads)
                                         if self.backend == "onnxruntime" else network)
         return self._inferences[mirror]
+
+    @property
+    def mirror_offset_px(self) -> float:
+        """The mirror average's offset stored with the confidence (``tracker.release --mirror-offset``;
+        tracker/models/mirror.py), 0 when none is: the shipped weights carry none."""
+        return float((self.calibration or {}).get("mirror_offset_px", 0.0))
 
     @property
     def search_size(self) -> int:
@@ -556,7 +563,7 @@ class SiameseTracker(Tracker):
     # --- pieces -------------------------------------------------------------------------
     def calibrate(self, score: float) -> float:
         """P(centre error <= 2 px) given the raw peak score (Platt scaling on its logit)."""
-        if not self.calibration:
+        if not self.calibration or "a" not in self.calibration:
             return float(min(max(score, 0.0), 1.0))
         logit = math.log(max(score, 1e-6) / max(1.0 - score, 1e-6))
         z = self.calibration["a"] * logit + self.calibration["b"]

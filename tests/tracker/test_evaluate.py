@@ -183,3 +183,20 @@ def test_runs_shared_among_processes_give_the_same_tracks_as_one_process():
     assert one["frames_scored"] > 40 and two["seeds"] == seeds
     assert two["_scores"] == one["_scores"] and two["_errors"] == one["_errors"]
     assert two["per_case"] == one["per_case"]
+
+
+def test_a_refit_of_the_confidence_keeps_the_mirror_offset_the_release_fitted(tmp_path):
+    """``--fit-calibration`` replaces the Platt fit in the weights file, not the mirror average's
+    offset beside it: without the offset the refitted scores would belong to another tracker."""
+    from tracker.evaluate import store_calibration
+    from tracker.models.weights import DEFAULT_WEIGHTS
+    from tracker.runtime import SiameseTracker
+
+    weights = tmp_path / "offset.pt"
+    weights.write_bytes(DEFAULT_WEIGHTS.read_bytes())
+    mirror = {"offset_px": 0.25, "standard_error_px": 0.01, "crops": 9, "seeds": "1,2"}
+    store_calibration(weights, {"a": 1.0, "b": 0.0, "mirror_offset_px": 0.25, "mirror_offset": mirror})
+    figures = _run(tmp_path, "--weights", str(weights), "--seeds", "9600", "--frames", "12", "--fit-calibration")
+    refitted = SiameseTracker(str(weights), num_threads=1).calibration
+    assert refitted["seeds"] == "9600" and refitted["a"] != 1.0 and figures["calibration"] == refitted
+    assert refitted["mirror_offset_px"] == 0.25 and refitted["mirror_offset"] == mirror

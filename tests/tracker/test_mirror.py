@@ -1,5 +1,6 @@
 """The network averaged with its mirror image: the two passes line up, the mean is mirror-symmetric,
-and the tracker follows a run with it in either backend."""
+the mirrored pass's offset is measured and taken off as one quantity, and the tracker follows a run
+with it in either backend."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ import torch
 
 from annotations.synthetic import generate_case
 from tracker.models.fuse import fuse_batchnorm
-from tracker.models.mirror import MirrorAverage
+from tracker.models.mirror import MirrorAverage, mirror_offset
 from tracker.models.siamese import decode, normalise_crop
 from tracker.models.weights import DEFAULT_WEIGHTS, load_weights
 from tracker.runtime import SearchPolicy, SiameseTracker
@@ -89,3 +90,48 @@ def test_the_tracker_follows_a_run_with_the_mirror_average(case, backend):
         if seen:
             errors.append(answer.center_distance(box))
     assert len(errors) >= 10 and np.mean(errors) < 3.0 and np.mean(np.asarray(errors) > 5) < 0.1
+
+
+def _triples(case, network, indices):
+    """(template, search crop, the tip's centre in the crop) for ``mirror_offset``."""
+    for index in indices:
+        template, search, matrix = _crops(case, network, index)
+        tip = case.boxes[index].center
+        yield template, search, (tip[0] + matrix[0, 2], tip[1] + matrix[1, 2])
+
+
+def test_the_mirror_offset_a_mean_takes_off_is_the_one_measured(case, network):
+    """A mean that takes ``d`` off its mirrored pass, measured as a network, answers its own mirror
+    image ``d`` px right of itself: the fit and the correction are one quantity, in one direction.
+    The shipped network's own offset is not zero: that is what a mean can take off."""
+    visible = [i for i, v in enumerate(case.visible) if v and i > 0][:6]
+    for offset in (0.0, 0.5, -0.3):
+        measured = mirror_offset(MirrorAverage(network, offset), _triples(case, network, visible))
+        assert measured["crops"] >= 4
+        assert abs(measured["offset_px"] - offset) < 1e-3, offset
+    assert abs(mirror_offset(network, _triples(case, network, visible))["offset_px"]) > 0.05
+
+
+def test_the_tracker_takes_the_offset_fitted_with_its_confidence_in_either_backend(case, network, tmp_path):
+    from tracker.evaluate import store_calibration
+
+    weights = tmp_path / "offset.pt"
+    weights.write_bytes(DEFAULT_WEIGHTS.read_bytes())
+    shipped = SiameseTracker(num_threads=1).calibration
+    store_calibration(weights, {**shipped, "mirror_offset_px": 0.75})
+    template, search, _ = _crops(case, network, 5)
+    expected = MirrorAverage(network, 0.75)
+    with torch.inference_mode():
+        features = expected.template(template)
+        want = expected.track(features, search)
+        for backend in ("onnxruntime", "torch"):
+            tracker = SiameseTracker(str(weights), num_threads=1, backend=backend)
+            assert tracker.mirror_offset_px == 0.75
+            got = tracker.inference.track(features, search)
+            for key in want:
+                assert torch.allclose(got[key], want[key], atol=1e-4), (backend, key)
+        # the offset moves the x offsets only, by half of it (in cells), and never the scores
+        plain = MirrorAverage(network).track(features, search)
+    assert torch.allclose(want["cls"], plain["cls"]) and torch.allclose(want["offset"][:, 1], plain["offset"][:, 1])
+    moved = (want["offset"][:, 0] - plain["offset"][:, 0])[..., 1:]
+    assert torch.allclose(moved, torch.full_like(moved, -0.75 / 2 / network.stride), atol=1e-6)

@@ -228,9 +228,14 @@ def test_a_recalibration_refits_the_shipped_confidence_and_keeps_the_rest_of_the
     weights.write_bytes(DEFAULT_WEIGHTS.read_bytes())
     before = json.loads(DEFAULT_WEIGHTS.with_suffix(".json").read_text())
     weights.with_suffix(".json").write_text(json.dumps(before))
-    card = recalibrate(weights, frames=20, seeds=[SEED, SEED + 1, SEED + 2], evaluation_seeds=[SEED + 3])
+    card = recalibrate(weights, frames=20, seeds=[SEED, SEED + 1, SEED + 2], evaluation_seeds=[SEED + 3],
+                       mirror_seeds=[SEED + 4, SEED + 5])
     tracker = SiameseTracker(str(weights), num_threads=1)
     assert tracker.calibration == card["calibration"] and card["calibration"]["seeds"] == f"{SEED}:{SEED + 3}"
+    # the mirror average's offset is fitted first, on its own runs, and the tracker takes it
+    mirror = card["calibration"]["mirror_offset"]
+    assert mirror["seeds"] == f"{SEED + 4},{SEED + 5}" and mirror["crops"] >= 5
+    assert tracker.mirror_offset_px == card["calibration"]["mirror_offset_px"] == mirror["offset_px"] != 0.0
     assert card["model_version"] == tracker.model_version != before["model_version"]
     assert card["held_out"]["seeds"] == [SEED + 3]
     assert json.loads(weights.with_suffix(".json").read_text()) == card
