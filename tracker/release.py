@@ -131,9 +131,9 @@ def recalibrate(out: Path, frames: int = 90, seeds: list[int] | None = None,
     card_path = out.with_suffix(".json")
     card = json.loads(card_path.read_text())
     calibration, sha256, version, figures = _calibrate(out, frames, seeds, evaluation_seeds, mirror_seeds)
+    command = f"python -m tracker.release --recalibrate {out}" + (" --mirror-offset" if mirror_seeds is not None else "")
     card.update({"model_version": version, "sha256": sha256, "calibration": calibration, "held_out": figures,
-                 "recalibrated": {"command": f"python -m tracker.release --recalibrate {out}", "when": _now(),
-                                  **_machine()}})
+                 "recalibrated": {"command": command, "when": _now(), **_machine()}})
     write_json_atomic(card_path, card)
     return card
 
@@ -317,6 +317,8 @@ def main(argv: list[str] | None = None) -> int:
         f"--run {run}" for run in args.run)
     if count != 1:
         command += f" --members {count}"
+    if args.mirror_offset:
+        command += " --mirror-offset"
     return _report(release(runs, args.out, command, args.frames, selection, average=args.average,
                            mirror_seeds=mirror_seeds))
 

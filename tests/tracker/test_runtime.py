@@ -240,7 +240,7 @@ def test_a_recalibration_refits_the_shipped_confidence_and_keeps_the_rest_of_the
     assert card["held_out"]["seeds"] == [SEED + 3]
     assert json.loads(weights.with_suffix(".json").read_text()) == card
     assert card["members"] == before["members"] and card["release_command"] == before["release_command"]
-    assert card["recalibrated"]["command"] == f"python -m tracker.release --recalibrate {weights}"
+    assert card["recalibrated"]["command"] == f"python -m tracker.release --recalibrate {weights} --mirror-offset"
     for argv in (["--recalibrate", str(weights), "--run", str(tmp_path)],  # one or the other
                  ["--recalibrate", str(tmp_path / "missing.pt")], []):
         with pytest.raises(SystemExit) as refused:
