@@ -203,6 +203,13 @@ def fit_platt(scores: list[float], correct: list[bool], iterations: int = 100) -
             "brier": float(np.mean((p - y) ** 2)), "brier_raw": float(np.mean((s - y) ** 2))}
 
 
+def mirror_offset_of(calibration: dict | None) -> dict:
+    """The mirror average's offset a weights file's calibration carries (``tracker.release
+    --mirror-offset``), to keep through a refit of the Platt fit: the scores fitted belong to the
+    tracker that takes it off. Empty when there is none."""
+    return {key: value for key, value in (calibration or {}).items() if key in ("mirror_offset_px", "mirror_offset")}
+
+
 def store_calibration(path, calibration: dict) -> str:
     import hashlib
     state = torch.load(path, map_location="cpu", weights_only=True)
@@ -293,9 +300,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.fit_calibration:
         calibration = fit_platt(figures["_scores"], [e <= 2.0 for e in figures["_errors"]])
         calibration["seeds"] = seed_span(figures["seeds"])
-        for key in ("mirror_offset_px", "mirror_offset"):  # fitted by the release, kept
-            if key in (tracker.calibration or {}):
-                calibration[key] = tracker.calibration[key]
+        calibration.update(mirror_offset_of(tracker.calibration))
         figures["calibration"] = calibration
         figures["weights_sha256"] = store_calibration(tracker.weights_path, calibration)
     figures = {k: v for k, v in figures.items() if not k.startswith("_")}

@@ -32,7 +32,7 @@ from pathlib import Path
 import torch
 
 from annotations.atomic import write_json_atomic
-from tracker.evaluate import evaluate, evaluate_weights, fit_platt, seed_span, store_calibration
+from tracker.evaluate import evaluate, evaluate_weights, fit_platt, mirror_offset_of, seed_span, store_calibration
 from tracker.models.weights import DEFAULT_WEIGHTS, save_average, save_ensemble
 
 # 400 fresh runs (33,286 scored frames, 3.5 % of them more than 2 px off): the Platt fit needs the frames
@@ -147,7 +147,7 @@ def _calibrate(out: Path, frames: int, seeds: list[int] | None = None, evaluatio
     from tracker.runtime import SiameseTracker
 
     seeds = CALIBRATION_SEEDS if seeds is None else seeds
-    kept = {key: value for key, value in (_stored_calibration(out) or {}).items() if key.startswith("mirror_offset")}
+    kept = mirror_offset_of(torch.load(out, map_location="cpu", weights_only=True).get("calibration"))
     if mirror_seeds is not None:  # first: the tracker whose scores the Platt fit maps takes it
         mirror = fit_mirror_offset(out, mirror_seeds)
         kept = {"mirror_offset_px": mirror["offset_px"], "mirror_offset": {**mirror, "seeds": seed_span(mirror_seeds)}}
@@ -161,10 +161,6 @@ def _calibrate(out: Path, frames: int, seeds: list[int] | None = None, evaluatio
     tracker = SiameseTracker(weights=str(out), num_threads=1)
     figures = evaluate(tracker, EVALUATION_SEEDS if evaluation_seeds is None else evaluation_seeds, frames)
     return calibration, sha256, tracker.model_version, {k: v for k, v in figures.items() if not k.startswith("_")}
-
-
-def _stored_calibration(weights: Path) -> dict | None:
-    return torch.load(weights, map_location="cpu", weights_only=True).get("calibration")
 
 
 def fit_mirror_offset(weights: Path, seeds: list[int], frames: int = 90, every: int = 6,

@@ -272,9 +272,11 @@ class SiameseTracker(Tracker):
     def inference(self):
         """What the crops run through under the current policy: the network, or the mean of it and
         its mirror image (``mirror_average``), in PyTorch or as its graph in onnxruntime."""
-        return self._inference(bool(self.policy.mirror_average))
+        return self._inference()
 
-    def _inference(self, mirror: bool):
+    def _inference(self, mirror: bool | None = None):
+        """The inference with or without the mirror average (None: the policy's ``mirror_average``)."""
+        mirror = bool(self.policy.mirror_average if mirror is None else mirror)
         if mirror not in self._inferences:
             network = MirrorAverage(self.network, self.mirror_offset_px) if mirror else self.network
             key = self._sha256 + (f":mirror{self.mirror_offset_px}" if mirror else "")  # one graph a network
@@ -573,8 +575,7 @@ class SiameseTracker(Tracker):
         """The network's template features of the ``template_size`` crop around ``center``, for the
         policy's inference or, given ``mirror``, for that one."""
         size = self.config.model.template_size
-        inference = self.inference if mirror is None else self._inference(bool(mirror))
-        return inference.template(self._tensor(warp_crop(frame, crop_transform(center, size), size)))
+        return self._inference(mirror).template(self._tensor(warp_crop(frame, crop_transform(center, size), size)))
 
     def _tensor(self, crop: np.ndarray) -> torch.Tensor:
         return normalise_crop(torch.from_numpy(crop).to(self.device)[None, None])
@@ -596,8 +597,7 @@ class SiameseTracker(Tracker):
         matrix = crop_transform(crop_center, size)
         crop = warp_crop(frame, matrix, size)
         template = self._template_features if template is None else template
-        inference = self.inference if mirror is None else self._inference(bool(mirror))
-        outputs = inference.track(template, self._tensor(crop))
+        outputs = self._inference(mirror).track(template, self._tensor(crop))
         cells = {key: value[0].float().cpu().numpy() for key, value in decode(outputs, self.stride).items()}
         cells["cx"] = cells["cx"] - matrix[0, 2]
         cells["cy"] = cells["cy"] - matrix[1, 2]
