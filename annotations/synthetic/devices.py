@@ -19,6 +19,10 @@ import numpy as np
 
 _SHIFT = 4  # cv2 sub-pixel bits
 _ONE = 1 << _SHIFT
+# cv2 centres a point p on pixel *index* p, whose centre lies at p + 0.5 in the pixel-corner coordinates
+# that boxes, LabelMe and the tracker's crops use (pixel i spans [i, i + 1)). The scene's points are
+# cv2's; a label made from one adds this.
+TO_CORNERS = 0.5
 
 
 def resample(points: np.ndarray, step: float) -> np.ndarray:

@@ -14,7 +14,7 @@ import cv2
 import numpy as np
 
 from annotations.boxes import Box
-from annotations.synthetic.devices import draw_catheter, draw_wire
+from annotations.synthetic.devices import TO_CORNERS, draw_catheter, draw_wire
 from annotations.synthetic.imaging import Exposure, expose
 from annotations.synthetic.motion import WarpGrid, warp
 from annotations.synthetic.scene import LOOKS, Scene, build_scene
@@ -111,12 +111,14 @@ def generate_case(seed: int, frames: int = 90, size: int = 512, look: str | None
         reasons.append(why)
         cover.append(over)
 
+    # The labels in the frames' pixel-corner coordinates (the scene's points are cv2's).
+    tips, catheter_tips = tips + TO_CORNERS, catheter_tips + TO_CORNERS
     return SyntheticCase(
         name=f"synthetic-{seed}", seed=int(seed), look=scene.look, frames=images, boxes=tip_boxes(scene, tips),
         visible=visible, pixel_spacing_mm=scene.pixel_spacing_mm, frame_time_ms=scene.frame_time_ms,
         patient=scene.patient, tip_points=tips, hidden_reasons=reasons, acquisition=scene.acquisition,
         distractors=catheter_tips,
-        coil_ends=np.stack([scene.coil_end(f) for f in range(frames)]),
+        coil_ends=np.stack([scene.coil_end(f) for f in range(frames)]) + TO_CORNERS,
         tip_cover=np.asarray(cover, np.float32),
     )
 

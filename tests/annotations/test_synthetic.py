@@ -13,7 +13,7 @@ from labelme._label_file import LabelFile
 from annotations.boxes import Box
 from annotations.labelme_io import read_annotator_folder
 from annotations.synthetic import generate_case, generate_dataset, simulate_annotators, write_case
-from annotations.synthetic.devices import resample
+from annotations.synthetic.devices import TO_CORNERS, Guidewire, draw_wire, resample
 from annotations.synthetic.scene import build_scene
 
 
@@ -119,7 +119,30 @@ def test_tip_motion_beats_with_the_heart():
 def test_rendered_tip_follows_the_scene_trajectory():
     case = generate_case(7, frames=6, size=256, frame_time_ms=66.7)
     scene = build_scene(7, 6, 256, frame_time_ms=66.7)
-    assert np.allclose(case.tip_points, scene.tip_trajectory(), atol=1e-3)
+    assert np.allclose(case.tip_points, scene.tip_trajectory() + TO_CORNERS, atol=1e-3)
+
+
+def _centroid(layer: np.ndarray) -> np.ndarray:
+    """The intensity centroid in pixel-corner coordinates: pixel (i, j) spans [i, i + 1) x [j, j + 1)."""
+    rows, cols = np.indices(layer.shape)
+    weight = layer.astype(np.float64)
+    return np.array([((cols + 0.5) * weight).sum(), ((rows + 0.5) * weight).sum()]) / weight.sum()
+
+
+@pytest.mark.parametrize("start, end", [((20.0, 50.3), (100.0, 50.3)), ((40.7, 10.0), (40.7, 90.0)),
+                                        ((20.2, 20.0), (90.2, 90.0))])
+def test_a_label_made_from_a_drawn_point_lies_on_it_in_corner_coordinates(start, end):
+    """The labels, boxes and crops count pixel i as [i, i + 1); cv2 draws point p on pixel index p.
+    A wire drawn through points must be centred on those points plus TO_CORNERS: the labels of the
+    stops before 37 lay half a pixel up and left of the drawn tip."""
+    points = resample(np.array([start, end], np.float32), 1.0)
+    wire = Guidewire(path=points, along=np.arange(len(points), dtype=np.float32), tip_segment=1e6,
+                     shaft_width=1.0, tip_width=3.0, shaft_density=0.2, tip_density=0.5)
+    layer = draw_wire(np.zeros((128, 128), np.uint8), wire, points)
+    drawn = _centroid(layer)
+    middle = (points[0] + points[-1]) / 2
+    assert np.allclose(drawn, middle + TO_CORNERS, atol=0.1), (drawn, middle)
+    assert not np.allclose(drawn, middle, atol=0.3)
 
 
 def test_both_looks_and_a_dsa_background_is_flat():
