@@ -113,6 +113,15 @@ class TrainConfig:
     grad_clip: float = 5.0
     ema_decay: float = 0.0  # > 0: the weights written are an exponential moving average of the
     # trained ones over the last ~1/(1 - decay) steps (torch's AveragedModel); 0: the last step's
+    label_offset_px: float = 0.0  # how far up and left of the tip (px, in x and in y) the labels the
+    # network learnt lay. Every label is in pixel-corner coordinates now; the synthetic ones lay half
+    # a pixel up and left until stop 37 (cv2 draws a point p on pixel index p), so a file written
+    # before has no such entry and reads as LEGACY_LABEL_OFFSET_PX. The runtime answers in corner
+    # coordinates whatever the network learnt (tracker/runtime.py)
+
+
+# The synthetic labels' offset of every weights file written before the field above existed.
+LEGACY_LABEL_OFFSET_PX = 0.5
 
 
 @dataclass
@@ -130,6 +139,8 @@ class Config:
             if section not in ("model", "train") or not isinstance(entries, Mapping):
                 raise KeyError(f"unknown config section {section!r} (expected 'model' or 'train')")
             config.merge({f"{section}.{key}": value for key, value in entries.items()})
+        if "label_offset_px" not in values.get("train", {}):
+            config.train.label_offset_px = LEGACY_LABEL_OFFSET_PX
         return config
 
     def merge(self, values: Mapping[str, Any]) -> "Config":
