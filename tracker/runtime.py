@@ -303,10 +303,12 @@ class SiameseTracker(Tracker):
     def init(self, frame: np.ndarray, box: Box) -> None:
         frame = _check_frame(frame)
         self.scale = working_scale(frame.shape, self.policy.working_size)
-        self._init(shrink(frame, self.scale), box.scaled(1.0 / self.scale))
+        offset = self.label_offset_px  # the state keeps the network's convention (px of what it sees)
+        self._init(shrink(frame, self.scale), box.scaled(1.0 / self.scale).translated(-offset, -offset))
         self._native_template, self.refined = None, 0
         if self.scale != 1.0 and self.policy.refine_size:
-            self._native_template = self._template(frame, box.center, self._refine_mirror)
+            cx, cy = box.center
+            self._native_template = self._template(frame, (cx - offset, cy - offset), self._refine_mirror)
 
     @torch.inference_mode()
     def update(self, frame: np.ndarray) -> tuple[Box, float]:
@@ -315,20 +317,32 @@ class SiameseTracker(Tracker):
         frame = _check_frame(frame)
         box, confidence = self._update(shrink(frame, self.scale))
         box = box.scaled(self.scale)
-        if self._native_template is not None and not self.lost:
-            box = self._refine(frame, box)
+        to_corners = self.label_offset_px * self.scale  # the network's convention, in the px it saw
+        refined = self._refine(frame, box) if self._native_template is not None and not self.lost else None
+        if refined is not None:
+            box, to_corners = refined, self.label_offset_px
         (cx, cy), (dx, dy) = box.center, self.box_offset
-        box = Box.from_center(cx + dx * self.scale, cy + dy * self.scale, box.width, box.height)
+        box = Box.from_center(cx + dx * self.scale + to_corners, cy + dy * self.scale + to_corners,
+                              box.width, box.height)
         return clip_center(box, frame.shape), confidence
+
+    @property
+    def label_offset_px(self) -> float:
+        """How far up and left of the tip the network answers, in the px it sees: where the labels it
+        learnt lay (``train.label_offset_px``; 0.5 for a file written before the synthetic labels moved to
+        pixel corners at stop 37, 0 since). ``init`` takes it off the box it is given and ``update``
+        adds it to its answer, so a tracker answers in pixel-corner coordinates with any weights."""
+        return float(self.config.train.label_offset_px)
 
     @property
     def _refine_mirror(self) -> bool:
         return bool(self.policy.mirror_average and self.policy.refine_mirror_average)
 
-    def _refine(self, frame: np.ndarray, box: Box) -> Box:
+    def _refine(self, frame: np.ndarray, box: Box) -> Box | None:
         """``box`` (frame px) moved to the network's peak in a ``refine_size`` crop of the
         native frame around it, matched with a template cut from the native init frame, when
-        that peak is strong and near: the working frame holds half the pixels of a 1024 px one."""
+        that peak is strong and near (None otherwise): the working frame holds half the pixels
+        of a 1024 px one."""
         policy = self.policy
         peak = self._search(frame, box.center, policy.refine_size, policy.window_influence, self._native_template,
                             self._refine_mirror)
@@ -336,7 +350,7 @@ class SiameseTracker(Tracker):
         if near and peak.score >= policy.refine_min_score:
             self.refined += 1
             return Box.from_center(*peak.center, box.width, box.height)
-        return box
+        return None
 
     def _init(self, frame: np.ndarray, box: Box) -> None:
         """``init`` on the working frame (``shrink``): the state (centres, distractors, the

@@ -82,6 +82,37 @@ def test_the_answers_can_keep_where_the_reader_put_the_box_on_the_tip(case, trac
     assert np.median(kept) < 0.8 and np.median(ignored) > max(1.0, 2 * np.median(kept))
 
 
+def _with_label_offset(path, offset):
+    """The shipped weights, stored as having learnt labels ``offset`` px up-left of the tip (None: a
+    file written before the entry existed)."""
+    state = torch.load(DEFAULT_WEIGHTS, map_location="cpu", weights_only=True)
+    state["config"]["train"].pop("label_offset_px", None)
+    if offset is not None:
+        state["config"]["train"]["label_offset_px"] = offset
+    torch.save(state, path)
+    return str(path)
+
+
+def test_answers_are_in_pixel_corners_whatever_convention_the_network_learnt(case, tmp_path):
+    """A network that learnt the synthetic labels of before stop 37 (half a pixel up-left of the drawn
+    tip) tracks in its own convention and answers in pixel corners: the same network stored as having
+    learnt corner labels, given the box moved back by that half pixel, makes the same track, moved back."""
+    legacy = SiameseTracker(_with_label_offset(tmp_path / "legacy.pt", None), num_threads=1)
+    corners = SiameseTracker(_with_label_offset(tmp_path / "corners.pt", 0.0), num_threads=1)
+    assert legacy.label_offset_px == 0.5 and corners.label_offset_px == 0.0
+    start = list(case.visible).index(True)
+    legacy.init(case.frames[start], case.boxes[start])
+    corners.init(case.frames[start], case.boxes[start].translated(-0.5, -0.5))
+    for frame in case.frames[start + 1:start + 16]:
+        (answer, confidence), (theirs, their_confidence) = legacy.update(frame), corners.update(frame)
+        assert confidence == their_confidence
+        assert np.allclose(answer.as_list(), theirs.translated(0.5, 0.5).as_list(), atol=1e-4)
+    # a network trained now learnt corner labels, and its file says so
+    trained = tmp_path / "trained.pt"
+    save_weights(trained, build_model(), Config())
+    assert SiameseTracker(str(trained), num_threads=1).label_offset_px == 0.0
+
+
 def test_loss_is_detected_and_the_tip_found_again_after_a_jump(case, tracker):
     visible = [i for i, v in enumerate(case.visible) if v]
     start = visible[0]
