@@ -32,10 +32,14 @@ test: setup browser
 # 9700-9747), released on its own first (runs/n128-s2/parent.pt: the weights shipped at stop 25,
 # siamese-light-37874ebf9add, the same state dict). Each fine-tune trains on one thread, so two run at
 # a time; each is deterministic, so the order does not matter.
+# The shipped network learnt the synthetic labels of before stop 37, half a pixel up and left of the tip
+# (train.label_offset_px=0.5; the tracker answers in pixel corners all the same). Trained on the corrected
+# labels (the default, 0), the same recipe failed more frames (tracker/weights/HISTORY.md, stop 37).
 FINE_TUNES := 10 11 12 13
+LABELS := --config train.label_offset_px=0.5
 weights: setup
-	$(PY) -m app train --out runs/n128-s2 --synthetic 128 --epochs 20 --seed 2 --no-progress
+	$(PY) -m app train --out runs/n128-s2 --synthetic 128 --epochs 20 --seed 2 $(LABELS) --no-progress
 	$(PY) -m tracker.release --run runs/n128-s2 --out runs/n128-s2/parent.pt
 	printf '%s\n' $(FINE_TUNES) | xargs -P 2 -I '{}' $(PY) -m app train --out 'runs/ft-s{}' \
-	  --init runs/n128-s2/parent.pt --synthetic 128 --epochs 5 --seed '{}' --config train.lr=0.002 --no-progress
+	  --init runs/n128-s2/parent.pt --synthetic 128 --epochs 5 --seed '{}' --config train.lr=0.002 $(LABELS) --no-progress
 	$(PY) -m tracker.release --average $(foreach n,$(FINE_TUNES),--run runs/ft-s$(n))

@@ -59,8 +59,11 @@ class SyntheticCase:
 
 
 def generate_case(seed: int, frames: int = 90, size: int = 512, look: str | None = None,
-                  frame_time_ms: float | None = None) -> SyntheticCase:
-    """A synthetic run; the same arguments always give the same case."""
+                  frame_time_ms: float | None = None, label_offset_px: float = 0.0) -> SyntheticCase:
+    """A synthetic run; the same arguments always give the same case. Its labels are in the frames'
+    pixel-corner coordinates; ``label_offset_px`` puts them that far up and left instead, in x and y
+    (``TO_CORNERS`` gives the labels of before stop 37 bit for bit, which the shipped network learnt:
+    ``train.label_offset_px``)."""
     scene = build_scene(seed, frames, size, look, frame_time_ms)
     anatomy, motion, tree, wire, bolus = scene.anatomy, scene.motion, scene.tree, scene.wire, scene.bolus
     fov = scene.field_of_view
@@ -112,13 +115,14 @@ def generate_case(seed: int, frames: int = 90, size: int = 512, look: str | None
         cover.append(over)
 
     # The labels in the frames' pixel-corner coordinates (the scene's points are cv2's).
-    tips, catheter_tips = tips + TO_CORNERS, catheter_tips + TO_CORNERS
+    to_labels = TO_CORNERS - label_offset_px
+    tips, catheter_tips = tips + to_labels, catheter_tips + to_labels
     return SyntheticCase(
         name=f"synthetic-{seed}", seed=int(seed), look=scene.look, frames=images, boxes=tip_boxes(scene, tips),
         visible=visible, pixel_spacing_mm=scene.pixel_spacing_mm, frame_time_ms=scene.frame_time_ms,
         patient=scene.patient, tip_points=tips, hidden_reasons=reasons, acquisition=scene.acquisition,
         distractors=catheter_tips,
-        coil_ends=np.stack([scene.coil_end(f) for f in range(frames)]) + TO_CORNERS,
+        coil_ends=np.stack([scene.coil_end(f) for f in range(frames)]) + to_labels,
         tip_cover=np.asarray(cover, np.float32),
     )
 

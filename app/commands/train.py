@@ -78,6 +78,10 @@ def run(args: argparse.Namespace) -> int:
         import torch
         if not torch.cuda.is_available():
             raise BadInputError("CUDA is not available on this machine", "--device")
+    if args.data and config.train.label_offset_px:
+        raise BadInputError("train.label_offset_px moves the synthetic labels (it reproduces the networks "
+                            "trained before stop 37); the labels of --data stay where the readers put them",
+                            "--config")
     sequences = []
     for folder in args.data:
         sequences += read_got10k(folder)
@@ -86,7 +90,7 @@ def run(args: argparse.Namespace) -> int:
     if count:
         started = time.time()
         sequences += synthetic_sequences(count, config.train.synthetic_frames, config.train.synthetic_size,
-                                         SYNTHETIC_SEED_BASE + 1000 * config.train.seed)
+                                         SYNTHETIC_SEED_BASE + 1000 * config.train.seed, config.train.label_offset_px)
         print(f"generated {count} synthetic runs in {time.time() - started:.1f} s", file=sys.stderr)
     if not sequences:
         raise BadInputError("nothing to train on: give --data DIR or --synthetic N", "command line")

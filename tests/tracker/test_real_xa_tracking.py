@@ -49,6 +49,9 @@ def test_follows_a_device_end_on_a_real_pci_run(frames, target):
     for frame, (ex, ey) in zip(frames[START + 1:], expected, strict=True):
         box, _ = tracker.update(frame)
         errors.append(float(np.hypot(box.center[0] - ex, box.center[1] - ey)))
-    # the 12 px box still holds the target on every frame: a track that leaves it is 20 px off or more
-    assert max(errors) <= 8.0, errors
+    # the 12 px box still holds the target on every frame: a track that leaves it is 20 px off or more.
+    # The bar is the box's half width and the positions' 3 px: 8 until stop 37, when the answers moved
+    # half a pixel down and right into pixel corners, and the balloon's end, which the track lags to the
+    # right by 3.4 px on average, went from 7.7 to 8.2 px at most (tracker/weights/HISTORY.md)
+    assert max(errors) <= 9.0, errors
     assert np.mean(errors) <= 4.0, errors

@@ -437,6 +437,30 @@ def test_synthetic_sequences_know_where_the_hidden_tip_is():
         assert sequence.hidden[index] == pytest.approx(case.boxes[index].center)
 
 
+def test_the_trainer_puts_the_synthetic_labels_where_the_config_says_and_no_other_labels(tmp_path, capsys):
+    """``train.label_offset_px`` = 0.5 trains on the synthetic labels of before stop 37 (what the shipped
+    network learnt; ``make weights``); it does not move labels a reader made, so with ``--data`` it is refused."""
+    from annotations.synthetic import generate_case
+    from app.cli import main
+    from tracker.training.data import synthetic_sequences
+
+    seed, frames = 10013, 12
+    case = generate_case(seed, frames=frames, size=256)
+    corners = synthetic_sequences(1, frames, 256, seed)[0]
+    legacy = synthetic_sequences(1, frames, 256, seed, label_offset_px=0.5)[0]
+    for box, here, there in zip(case.boxes, corners.boxes, legacy.boxes):
+        if here is not None:
+            assert here.as_list() == box.as_list()
+            assert np.allclose(there.translated(0.5, 0.5).as_list(), box.as_list(), atol=1e-4)
+    data = tmp_path / "data"
+    data.mkdir()
+    assert main(["train", "--out", str(tmp_path / "run"), "--data", str(data),
+                 "--config", "train.label_offset_px=0.5"]) != 0
+    error = capsys.readouterr().err.strip().splitlines()
+    assert len(error) == 1 and "label_offset_px" in error[0] and "--config" in error[0]
+    assert not (tmp_path / "run").exists()
+
+
 def test_fine_tunes_of_one_network_release_as_the_mean_of_their_weights_and_others_are_refused(tmp_path):
     """``tracker.release --average`` averages fine-tunes of the same weights; runs trained from
     scratch, or fine-tuned from different weights, are refused before anything is written, and a

@@ -114,10 +114,11 @@ class TrainConfig:
     ema_decay: float = 0.0  # > 0: the weights written are an exponential moving average of the
     # trained ones over the last ~1/(1 - decay) steps (torch's AveragedModel); 0: the last step's
     label_offset_px: float = 0.0  # how far up and left of the tip (px, in x and in y) the labels the
-    # network learnt lay. Every label is in pixel-corner coordinates now; the synthetic ones lay half
-    # a pixel up and left until stop 37 (cv2 draws a point p on pixel index p), so a file written
-    # before has no such entry and reads as LEGACY_LABEL_OFFSET_PX. The runtime answers in corner
-    # coordinates whatever the network learnt (tracker/runtime.py)
+    # network learnt lay; the trainer puts the synthetic labels there. Every label is in pixel-corner
+    # coordinates now; the synthetic ones lay half a pixel up and left until stop 37 (cv2 draws a point
+    # p on pixel index p), and the shipped network learnt them so (``make weights`` trains it at 0.5). A
+    # file written before has no such entry and reads as LEGACY_LABEL_OFFSET_PX. The runtime answers in
+    # corner coordinates whatever the network learnt (tracker/runtime.py)
 
 
 # The synthetic labels' offset of every weights file written before the field above existed.

@@ -51,13 +51,15 @@ class TrackingSequence:
         return [] if self.hidden is None else [i for i, where in enumerate(self.hidden) if where is not None]
 
 
-def synthetic_sequences(count: int, frames: int, size: int, seed: int) -> list[TrackingSequence]:
-    """``count`` cases of the synthetic generator, seeds ``seed .. seed + count - 1``."""
+def synthetic_sequences(count: int, frames: int, size: int, seed: int,
+                        label_offset_px: float = 0.0) -> list[TrackingSequence]:
+    """``count`` cases of the synthetic generator, seeds ``seed .. seed + count - 1``, labelled
+    ``label_offset_px`` up and left of the tip (``train.label_offset_px``)."""
     from annotations.synthetic import generate_case
 
     sequences = []
     for index in range(count):
-        case = generate_case(seed + index, frames=frames, size=size)
+        case = generate_case(seed + index, frames=frames, size=size, label_offset_px=label_offset_px)
         boxes = tuple(box if visible else None for box, visible in zip(case.boxes, case.visible))
         hidden = tuple(None if visible else box.center for box, visible in zip(case.boxes, case.visible))
         sequences.append(TrackingSequence(f"synthetic_{seed + index}", np.asarray(case.frames, np.uint8), boxes,
