@@ -165,38 +165,43 @@ def _calibrate(out: Path, frames: int, seeds: list[int] | None = None, evaluatio
 
 def fit_mirror_offset(weights: Path, seeds: list[int], frames: int = 90, every: int = 6,
                       jitter_px: float = 6.0) -> dict:
-    """``mirror_offset`` of ``weights``' network on crops of the synthetic runs ``seeds``: per run, the
-    template at the first visible frame's tip, and a search crop of every ``every``-th visible frame
-    after it, centred within ``jitter_px`` of the tip (a generator seeded by the run's seed)."""
-    import numpy as np
-
-    from annotations.synthetic import generate_case
+    """``mirror_offset`` of ``weights``' network on the crops ``mirror_offset_crops`` cuts from the
+    synthetic runs ``seeds``."""
     from tracker.models.fuse import fuse_batchnorm
     from tracker.models.mirror import mirror_offset
-    from tracker.models.siamese import normalise_crop
     from tracker.models.weights import load_weights
-    from tracker.training.processing import crop_transform, warp_crop
 
     loaded = load_weights(weights)
     network = fuse_batchnorm(loaded.network.eval())
-    template_size, search_size = loaded.config.model.template_size, 96
+    return mirror_offset(network, mirror_offset_crops(loaded.config, seeds, frames, every, jitter_px))
+
+
+def mirror_offset_crops(config, seeds: list[int], frames: int = 90, every: int = 6, jitter_px: float = 6.0):
+    """(template, search crop, the tip in the crop) for ``mirror_offset``: per run, the template at the
+    first visible frame's tip, and a search crop of every ``every``-th visible frame after it, centred
+    within ``jitter_px`` of the tip (a generator seeded by the run's seed). Crops and tip are in the
+    network's label convention (``config.train.network_point``), where the tracker cuts its own."""
+    import numpy as np
+
+    from annotations.synthetic import generate_case
+    from tracker.models.siamese import normalise_crop
+    from tracker.training.processing import crop_transform, warp_crop
+
+    template_size, search_size = config.model.template_size, 96
+    to_network = config.train.network_point
     tensor = lambda crop: normalise_crop(torch.from_numpy(crop)[None, None])  # noqa: E731
-
-    def crops():
-        for seed in seeds:
-            case = generate_case(seed, frames=frames)
-            visible = [i for i, v in enumerate(case.visible) if v]
-            rng = np.random.default_rng(seed)
-            start = case.boxes[visible[0]].center
-            template = tensor(warp_crop(case.frames[visible[0]], crop_transform(start, template_size), template_size))
-            for index in visible[1::every]:
-                tip_x, tip_y = case.boxes[index].center
-                centre = (round(tip_x + rng.uniform(-jitter_px, jitter_px)), round(tip_y + rng.uniform(-jitter_px, jitter_px)))
-                matrix = crop_transform(centre, search_size)
-                search = tensor(warp_crop(case.frames[index], matrix, search_size))
-                yield template, search, (tip_x + matrix[0, 2], tip_y + matrix[1, 2])
-
-    return mirror_offset(network, crops())
+    for seed in seeds:
+        case = generate_case(seed, frames=frames)
+        visible = [i for i, v in enumerate(case.visible) if v]
+        rng = np.random.default_rng(seed)
+        start = to_network(*case.boxes[visible[0]].center)
+        template = tensor(warp_crop(case.frames[visible[0]], crop_transform(start, template_size), template_size))
+        for index in visible[1::every]:
+            tip_x, tip_y = to_network(*case.boxes[index].center)
+            centre = (round(tip_x + rng.uniform(-jitter_px, jitter_px)), round(tip_y + rng.uniform(-jitter_px, jitter_px)))
+            matrix = crop_transform(centre, search_size)
+            search = tensor(warp_crop(case.frames[index], matrix, search_size))
+            yield template, search, (tip_x + matrix[0, 2], tip_y + matrix[1, 2])
 
 
 def _now() -> str:

@@ -307,12 +307,13 @@ class SiameseTracker(Tracker):
     def init(self, frame: np.ndarray, box: Box) -> None:
         frame = _check_frame(frame)
         self.scale = working_scale(frame.shape, self.policy.working_size)
-        offset = self.label_offset_px  # the state keeps the network's convention (px of what it sees)
-        self._init(shrink(frame, self.scale), box.scaled(1.0 / self.scale).translated(-offset, -offset))
+        to_network = self.config.train.network_point  # the state keeps the network's convention (px it sees)
+        working = box.scaled(1.0 / self.scale)
+        self._init(shrink(frame, self.scale), Box.from_center(*to_network(*working.center), working.width,
+                                                              working.height))
         self._native_template, self.refined = None, 0
         if self.scale != 1.0 and self.policy.refine_size:
-            cx, cy = box.center
-            self._native_template = self._template(frame, (cx - offset, cy - offset), self._refine_mirror)
+            self._native_template = self._template(frame, to_network(*box.center), self._refine_mirror)
 
     @torch.inference_mode()
     def update(self, frame: np.ndarray) -> tuple[Box, float]:

@@ -29,15 +29,19 @@ def case():
 @pytest.fixture(scope="module")
 def network():
     torch.set_num_threads(1)
-    return fuse_batchnorm(load_weights(None).network.eval())
+    loaded = load_weights(None)
+    network = fuse_batchnorm(loaded.network.eval())
+    network.to_network = loaded.config.train.network_point  # where it answers a label (its convention)
+    return network
 
 
 def _crops(case, network, index, shift=(9.0, -6.0)):
-    """The template at the first frame's tip and a search crop whose centre misses the tip by ``shift``."""
+    """The template at the first frame's tip and a search crop whose centre misses the tip by ``shift``,
+    both in the network's label convention, as the tracker cuts them."""
     config = network.config
-    tip = case.boxes[0].center
+    tip = network.to_network(*case.boxes[0].center)
     template = warp_crop(case.frames[0], crop_transform(tip, config.template_size), config.template_size)
-    center = case.boxes[index].center
+    center = network.to_network(*case.boxes[index].center)
     matrix = crop_transform((round(center[0] + shift[0]), round(center[1] + shift[1])), 96)
     search = warp_crop(case.frames[index], matrix, 96)
     as_tensor = lambda crop: normalise_crop(torch.from_numpy(crop)[None, None])  # noqa: E731
@@ -60,7 +64,7 @@ def test_the_mirrored_pass_lines_up_with_the_plain_one(case, network):
             mean = _peak(mirrored.track(mirrored.template(template), search), network.stride)
             # A map one cell out of line would put the mean's peak 4 px (a stride) off the plain one's.
             assert np.hypot(mean[0] - plain[0], mean[1] - plain[1]) < 1.5
-            tip = case.boxes[index].center
+            tip = network.to_network(*case.boxes[index].center)
             truth = (tip[0] + matrix[0, 2], tip[1] + matrix[1, 2])
             assert np.hypot(mean[0] - truth[0], mean[1] - truth[1]) < 3.0
 
@@ -96,7 +100,7 @@ def _triples(case, network, indices):
     """(template, search crop, the tip's centre in the crop) for ``mirror_offset``."""
     for index in indices:
         template, search, matrix = _crops(case, network, index)
-        tip = case.boxes[index].center
+        tip = network.to_network(*case.boxes[index].center)
         yield template, search, (tip[0] + matrix[0, 2], tip[1] + matrix[1, 2])
 
 
@@ -135,3 +139,23 @@ def test_the_tracker_takes_the_offset_fitted_with_its_confidence_in_either_backe
     assert torch.allclose(want["cls"], plain["cls"]) and torch.allclose(want["offset"][:, 1], plain["offset"][:, 1])
     moved = (want["offset"][:, 0] - plain["offset"][:, 0])[..., 1:]
     assert torch.allclose(moved, torch.full_like(moved, -0.75 / 2 / network.stride), atol=1e-6)
+
+
+@pytest.mark.parametrize("label_offset", [None, 0.0])
+def test_the_offset_fit_cuts_its_template_where_the_tracker_cuts_its_own(case, tmp_path, label_offset):
+    """The mirror offset's fit sees the crops the tracker sees: its template at a run's first tip has the
+    features the tracker's init makes from that tip's box, for a network that learnt the labels of before
+    stop 37 (no entry: half a pixel up-left) and for one that learnt pixel corners."""
+    from tracker.release import mirror_offset_crops
+
+    state = torch.load(DEFAULT_WEIGHTS, map_location="cpu", weights_only=True)
+    if label_offset is not None:
+        state["config"]["train"]["label_offset_px"] = label_offset
+    weights = tmp_path / "weights.pt"
+    torch.save(state, weights)
+    tracker = SiameseTracker(str(weights), num_threads=1, backend="torch", policy=SearchPolicy(mirror_average=False))
+    template, _, _ = next(mirror_offset_crops(tracker.config, [SEED], frames=len(case.frames)))
+    start = list(case.visible).index(True)
+    tracker.init(case.frames[start], case.boxes[start])
+    with torch.inference_mode():
+        assert torch.allclose(tracker.network.template(template), tracker._template_features, atol=1e-5)

@@ -120,6 +120,12 @@ class TrainConfig:
     # file written before has no such entry and reads as LEGACY_LABEL_OFFSET_PX. The runtime answers in
     # corner coordinates whatever the network learnt (tracker/runtime.py)
 
+    def network_point(self, x: float, y: float) -> tuple[float, float]:
+        """Where the network answers a tip at (x, y) in pixel corners: ``label_offset_px`` up and left,
+        the point its crops are cut at. Everything that cuts a crop at a label for the network goes
+        through this (the runtime's init, the mirror offset's fit, the tests)."""
+        return x - self.label_offset_px, y - self.label_offset_px
+
 
 # The synthetic labels' offset of every weights file written before the field above existed.
 LEGACY_LABEL_OFFSET_PX = 0.5
