@@ -25,21 +25,27 @@ demo: setup
 test: setup browser
 	$(PY) -m pytest -q
 
-# Reproduce the shipped weights (tracker/weights/default.pt): about 50 minutes on 2 CPU cores. They are
-# the mean of the weights of four fine-tunes (seeds 10-13, 128 new synthetic runs each, 5 epochs at a
-# tenth of the learning rate) of one network: training seed 2 on 128 synthetic runs, which the release
-# before chose among seeds 2, 3, 5 and 6 of that recipe (each alone, the fewest failures on seeds
-# 9700-9747), released on its own first (runs/n128-s2/parent.pt: the weights shipped at stop 25,
-# siamese-light-37874ebf9add, the same state dict). Each fine-tune trains on one thread, so two run at
-# a time; each is deterministic, so the order does not matter.
-# The shipped network learnt the synthetic labels of before stop 37, half a pixel up and left of the tip
-# (train.label_offset_px=0.5; the tracker answers in pixel corners all the same). Trained on the corrected
-# labels (the default, 0), the same recipe failed more frames (tracker/weights/HISTORY.md, stop 37).
+# Reproduce the shipped weights (tracker/weights/default.pt): about 100 minutes on 2 CPU cores.
+# 1. Training seed 2 of the recipe on 128 synthetic runs, which the release before chose among seeds 2, 3,
+#    5 and 6 (each alone, the fewest failures on seeds 9700-9747), released on its own
+#    (runs/n128-s2/parent.pt: the weights shipped at stop 25, siamese-light-37874ebf9add).
+# 2. Four fine-tunes of it (seeds 10-13, 128 new synthetic runs each, 5 epochs at a tenth of the learning
+#    rate), averaged (runs/g1/default.pt: the network shipped at stops 26-37). These two steps learn the
+#    synthetic labels of before stop 37, half a pixel up and left of the tip (train.label_offset_px=0.5):
+#    trained on the corrected labels from the start, the recipe failed more frames (HISTORY, stop 37).
+# 3. Four fine-tunes of that average on the corrected labels (seeds 26-29), averaged again: the shipped
+#    network (stop 38), which answers the tip in pixel corners unbiased.
+# Each fine-tune trains on one thread, so two run at a time; each is deterministic, so the order does not
+# matter.
 FINE_TUNES := 10 11 12 13
+CORNER_FINE_TUNES := 26 27 28 29
 LABELS := --config train.label_offset_px=0.5
 weights: setup
 	$(PY) -m app train --out runs/n128-s2 --synthetic 128 --epochs 20 --seed 2 $(LABELS) --no-progress
 	$(PY) -m tracker.release --run runs/n128-s2 --out runs/n128-s2/parent.pt
 	printf '%s\n' $(FINE_TUNES) | xargs -P 2 -I '{}' $(PY) -m app train --out 'runs/ft-s{}' \
 	  --init runs/n128-s2/parent.pt --synthetic 128 --epochs 5 --seed '{}' --config train.lr=0.002 $(LABELS) --no-progress
-	$(PY) -m tracker.release --average $(foreach n,$(FINE_TUNES),--run runs/ft-s$(n))
+	$(PY) -m tracker.release --average $(foreach n,$(FINE_TUNES),--run runs/ft-s$(n)) --out runs/g1/default.pt
+	printf '%s\n' $(CORNER_FINE_TUNES) | xargs -P 2 -I '{}' $(PY) -m app train --out 'runs/g2-s{}' \
+	  --init runs/g1/default.pt --synthetic 128 --epochs 5 --seed '{}' --config train.lr=0.002 --no-progress
+	$(PY) -m tracker.release --average $(foreach n,$(CORNER_FINE_TUNES),--run runs/g2-s$(n))

@@ -193,7 +193,7 @@ def test_siamese_stream_follows_a_generated_coronary_run(tmp_path):
 
     sequence = open_sequence(tmp_path / "case" / "run.dcm")
     tracker = build_tracker("siamese")
-    tracker.init(sequence.frame(0), case.boxes[0])
+    tracker.init(sequence.frame(0), Box(*(round(v, 3) for v in case.boxes[0].as_list())))  # as --init gave it
     for message in received[1:]:
         box, confidence = tracker.update(sequence.frame(message["frame"]))
         assert message["box"] == pytest.approx(box.as_list(), abs=2e-3)

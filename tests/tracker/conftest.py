@@ -8,6 +8,7 @@ import pytest
 
 ONE_NETWORK = Path(__file__).resolve().parent / "weights" / "seed5-32runs.pt"
 PREVIOUS_NETWORK = Path(__file__).resolve().parent / "weights" / "n128-s2.pt"
+AVERAGED_NETWORK = Path(__file__).resolve().parent / "weights" / "average-of-four.pt"
 
 
 @pytest.fixture(scope="session")
@@ -29,3 +30,14 @@ def previous_network() -> str:
     were chosen where it loses the tip without the mechanism; the shipped average of its
     fine-tunes does not lose them the same way (it keeps 9715 without the walk)."""
     return str(PREVIOUS_NETWORK)
+
+
+@pytest.fixture(scope="session")
+def averaged_network() -> str:
+    """The network shipped at stops 26-37: the mean of four fine-tunes of ``previous_network``, which learnt
+    the synthetic labels of before stop 37, as the release of stop 35 wrote it (``siamese-light-766c07e8ea45``
+    bit for bit, its confidence fitted for the mirror average; ``make weights`` makes its state dict as
+    ``runs/g1/default.pt``). The runs of the tests that show a mechanism with it were chosen where it loses
+    the tip without the mechanism; the shipped network, four fine-tunes of it on the corrected labels, does
+    not lose them."""
+    return str(AVERAGED_NETWORK)

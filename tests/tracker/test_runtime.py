@@ -193,10 +193,16 @@ def test_onnxruntime_runs_the_crops_on_cpu_and_answers_as_pytorch_does(case, tra
     start = list(case.visible).index(True)
     for each in (tracker, eager):
         each.init(case.frames[start], case.boxes[start])
+    apart = []
     for frame in case.frames[start + 1:]:
         (box, confidence), (expected, expected_confidence) = tracker.update(frame), eager.update(frame)
-        assert box.center_distance(expected) < 1e-3 and abs(confidence - expected_confidence) < 1e-4
+        apart.append((box.center_distance(expected), abs(confidence - expected_confidence)))
         assert tracker.lost == eager.lost
+    # The maps agree to about 1e-5, so the answers agree to the digit, except where two cells of the search
+    # tie that closely and each backend takes another: two neighbours that answer the same tip, a few
+    # hundredths of a pixel apart (frame 37 of this run, 0.034 px, with the network of stop 38).
+    ties = [(px, conf) for px, conf in apart if px >= 1e-3 or conf >= 1e-4]
+    assert len(ties) <= 1 and all(px < 0.1 and conf < 0.01 for px, conf in ties), ties
 
 
 def test_a_network_without_an_onnx_form_runs_in_pytorch(tmp_path):
@@ -342,8 +348,9 @@ def test_a_1024_px_run_is_tracked_at_the_working_scale_and_answered_in_its_own_p
     assert np.median(errors) < 1.0  # refined in the native pixels
     unrefined = SiameseTracker(num_threads=1, policy=SearchPolicy(refine_size=None))
     unrefined_errors, _ = _errors(unrefined, case.frames, case.boxes, visible)
-    # half the pixels: the median error nearly triples (0.50 -> 1.37 px)
-    assert unrefined.refined == 0 and np.median(unrefined_errors) > max(1.0, 2 * np.median(errors))
+    # half the pixels: the median error more than doubles (0.36 -> 0.93 px with the network of stop 38; the
+    # one before, trained on labels half a pixel off, went 0.50 -> 1.37)
+    assert unrefined.refined == 0 and np.median(unrefined_errors) > 2 * np.median(errors)
     # at native resolution with the velocity prediction and a lost position held still (the
     # surroundings' motion holds this run at native resolution too, at half the speed)
     native = SiameseTracker(num_threads=1, policy=SearchPolicy(working_size=None, motion_context_size=None,
@@ -381,9 +388,10 @@ def test_a_hidden_tip_is_not_drifted_onto_a_weak_peak_beside_it(one_network):
     assert (errors > 5).mean() < 0.12 and (unchecked_errors > 5).mean() > 0.2
 
 
-def test_a_weak_peak_where_the_surroundings_give_no_match_is_held_to_the_prediction():
-    """166239 (of stop 32's screen), shipped weights: frames 6 and 7 are too dark to show the tip, and the
-    64 px around the track give no match there, so the weak-peak check had nothing to hold a peak to.
+def test_a_weak_peak_where_the_surroundings_give_no_match_is_held_to_the_prediction(averaged_network):
+    """166239 (of stop 32's screen), the network shipped at stops 26-37 (conftest): frames 6 and 7 are too
+    dark to show the tip, and the 64 px around the track give no match there, so the weak-peak check had
+    nothing to hold a peak to.
     Unchecked, the track moves onto peaks of 0.42 and 0.53, 10 and 31 px off, is declared lost at frame 8
     and re-detected at frame 9 on a look-alike 63 px away (0.91), where it stays for 28 frames. Held to the
     prediction at frame 6 (``weak_reach_without_match``), it is back on the tip at frame 8 and fails no
@@ -391,10 +399,11 @@ def test_a_weak_peak_where_the_surroundings_give_no_match_is_held_to_the_predict
     case = generate_case(166239, frames=90, size=512)
     visible = list(case.visible)
     assert visible[:8] == [True] * 6 + [False] * 2
-    held = SiameseTracker(num_threads=1, policy=SearchPolicy(**ALONE, weak_reach_without_match=True))
+    held = SiameseTracker(averaged_network, num_threads=1, policy=SearchPolicy(**ALONE, weak_reach_without_match=True))
     errors, _ = _errors(held, case.frames, case.boxes, visible)
     assert held.followed_surroundings >= 1
-    unheld = SiameseTracker(num_threads=1, policy=SearchPolicy(**ALONE, weak_reach_without_match=False))
+    unheld = SiameseTracker(averaged_network, num_threads=1,
+                            policy=SearchPolicy(**ALONE, weak_reach_without_match=False))
     unheld_errors, _ = _errors(unheld, case.frames, case.boxes, visible)
     assert unheld.followed_surroundings == 0
     assert (errors > 5).sum() == 0
