@@ -28,12 +28,16 @@ import platform
 import shutil
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING, Iterator
 
 import torch
 
 from annotations.atomic import write_json_atomic
 from tracker.evaluate import evaluate, evaluate_weights, fit_platt, mirror_offset_of, seed_span, store_calibration
 from tracker.models.weights import DEFAULT_WEIGHTS, save_average, save_ensemble
+
+if TYPE_CHECKING:
+    from tracker.models.config import Config
 
 # 400 fresh runs (33,286 scored frames, 3.5 % of them more than 2 px off): the Platt fit needs the frames
 # that go wrong, and seeds 9000-9007 held six (a 5.28, b -5.92 on 693 frames). Fitted here, on 400 other
@@ -176,7 +180,8 @@ def fit_mirror_offset(weights: Path, seeds: list[int], frames: int = 90, every: 
     return mirror_offset(network, mirror_offset_crops(loaded.config, seeds, frames, every, jitter_px))
 
 
-def mirror_offset_crops(config, seeds: list[int], frames: int = 90, every: int = 6, jitter_px: float = 6.0):
+def mirror_offset_crops(config: Config, seeds: list[int], frames: int = 90, every: int = 6,
+                        jitter_px: float = 6.0) -> Iterator[tuple[torch.Tensor, torch.Tensor, tuple[float, float]]]:
     """(template, search crop, the tip in the crop) for ``mirror_offset``: per run, the template at the
     first visible frame's tip, and a search crop of every ``every``-th visible frame after it, centred
     within ``jitter_px`` of the tip (a generator seeded by the run's seed). Crops and tip are in the

@@ -36,8 +36,8 @@ network serves several policies:
   init frame, can be added to every answer;
 - pixel corners: boxes in and out are in pixel-corner coordinates (pixel i spans [i, i + 1), as
   LabelMe and the crops count); a network that learnt labels ``train.label_offset_px`` up and left
-  of the tip (0.5 for the shipped one, the synthetic labels of before stop 37) tracks in its own
-  convention, and the half pixel is taken off the init box and added to each answer;
+  of the tip (0.5 for the synthetic labels of before stop 37; 0 for the shipped one since stop 38)
+  tracks in its own convention, and that offset is taken off the init box and added to each answer;
 - confidence: the peak's score mapped through a Platt calibration fitted on held-out
   synthetic runs, P(centre error <= 2 px), stored with the weights;
 - target loss: a peak score under ``lost_score``, or a jump beyond what the heart moves a

@@ -62,8 +62,8 @@ def generate_case(seed: int, frames: int = 90, size: int = 512, look: str | None
                   frame_time_ms: float | None = None, label_offset_px: float = 0.0) -> SyntheticCase:
     """A synthetic run; the same arguments always give the same case. Its labels are in the frames'
     pixel-corner coordinates; ``label_offset_px`` puts them that far up and left instead, in x and y
-    (``TO_CORNERS`` gives the labels of before stop 37 bit for bit, which the shipped network learnt:
-    ``train.label_offset_px``)."""
+    (``TO_CORNERS`` gives the labels of before stop 37 bit for bit, which the first two steps of
+    ``make weights`` train on: ``train.label_offset_px``)."""
     scene = build_scene(seed, frames, size, look, frame_time_ms)
     anatomy, motion, tree, wire, bolus = scene.anatomy, scene.motion, scene.tree, scene.wire, scene.bolus
     fov = scene.field_of_view

@@ -120,7 +120,7 @@ def test_rendered_tip_follows_the_scene_trajectory():
     case = generate_case(7, frames=6, size=256, frame_time_ms=66.7)
     scene = build_scene(7, 6, 256, frame_time_ms=66.7)
     assert np.allclose(case.tip_points, scene.tip_trajectory() + TO_CORNERS, atol=1e-3)
-    # the labels of before stop 37, which the shipped network learnt (train.label_offset_px), bit for bit
+    # the labels of before stop 37, which make weights' first two steps train on (train.label_offset_px), bit for bit
     legacy = generate_case(7, frames=6, size=256, frame_time_ms=66.7, label_offset_px=TO_CORNERS)
     assert np.array_equal(legacy.frames, case.frames)
     assert np.array_equal(legacy.tip_points, scene.tip_trajectory().astype(np.float32))

@@ -200,11 +200,11 @@ def test_a_patch_is_not_taken_again_while_it_holds_the_tip(retake):
 
 @pytest.mark.skipif(not DEFAULT_WEIGHTS.is_file(), reason="no shipped weights")
 def test_a_catheter_tip_followed_by_its_patch_of_init_does_not_take_a_lost_tip(averaged_network):
-    # 30082 (held out), the network shipped at stops 26-37 (conftest): the catheter's tip is found at init. Its patch taken again
-    # at each frame slides along the catheter, 13 px off its tip when the tip is lost at frame 38;
-    # the 8 px mask misses it there, and at frame 39 the re-detection takes the catheter's tip, 100
-    # px from the tip, scoring 0.94, for the rest of the run. Followed by the patch of init it is
-    # masked, and the lost tip is found again on the tip
+    # 30082 (held out), the network shipped at stops 26-37 (conftest): the catheter's tip is found at
+    # init. Its patch taken again at each frame slides along the catheter, 13 px off its tip when the
+    # tip is lost at frame 38; the 8 px mask misses it there, and at frame 39 the re-detection takes the
+    # catheter's tip, 100 px from the tip, scoring 0.94, for the rest of the run. Followed by the patch
+    # of init it is masked, and the lost tip is found again on the tip
     case = generate_case(30082, frames=90)
     start = case.visible.index(True)
     retaken = _track(case, SearchPolicy(distractors=replace(POLICY, retake_patch=True)), averaged_network)

@@ -100,8 +100,9 @@ def test_the_command_measures_the_coil_walk_against_the_same_weights_without_it(
 
 
 def test_the_command_measures_the_distractors_against_the_same_weights_without_them(tmp_path, averaged_network):
-    # 30082, the network shipped at stops 26-37 (conftest): without the distractors the lost tip is found again on the catheter's
-    # tip, 100 px away, for the rest of the run (test_distractors.py); on most runs they change nothing
+    # 30082, the network shipped at stops 26-37 (conftest): without the distractors the lost tip is
+    # found again on the catheter's tip, 100 px away, for the rest of the run (test_distractors.py); on
+    # most runs they change nothing
     against = _run(tmp_path, "--weights", averaged_network, "--seeds", "30082",
                    "--baseline-without-distractors")["against_baseline"]
     assert against["baseline"].endswith(" without the distractors") and against["runs"] == 1
@@ -151,8 +152,9 @@ def test_the_command_measures_the_weak_peak_check_against_taking_every_peak_with
 
 
 def test_the_command_measures_the_mirror_average_against_the_network_alone(tmp_path, averaged_network):
-    # 166239 (test_runtime.py), the network shipped at stops 26-37 (conftest): the network alone loses the tip at frame 9 to a look-alike 63 px away and
-    # stays there for 28 frames; averaged with its mirror image it fails no frame of the run
+    # 166239 (test_runtime.py), the network shipped at stops 26-37 (conftest): the network alone loses
+    # the tip at frame 9 to a look-alike 63 px away and stays there for 28 frames; averaged with its
+    # mirror image it fails no frame of the run
     against = _run(tmp_path, "--weights", averaged_network, "--seeds", "166239",
                    "--baseline-without-mirror-average")["against_baseline"]
     assert against["baseline"].endswith(" without the mirror average") and against["runs"] == 1

@@ -399,7 +399,8 @@ def test_a_weak_peak_where_the_surroundings_give_no_match_is_held_to_the_predict
     case = generate_case(166239, frames=90, size=512)
     visible = list(case.visible)
     assert visible[:8] == [True] * 6 + [False] * 2
-    held = SiameseTracker(averaged_network, num_threads=1, policy=SearchPolicy(**ALONE, weak_reach_without_match=True))
+    held = SiameseTracker(averaged_network, num_threads=1,
+                          policy=SearchPolicy(**ALONE, weak_reach_without_match=True))
     errors, _ = _errors(held, case.frames, case.boxes, visible)
     assert held.followed_surroundings >= 1
     unheld = SiameseTracker(averaged_network, num_threads=1,

@@ -438,8 +438,8 @@ def test_synthetic_sequences_know_where_the_hidden_tip_is():
 
 
 def test_the_trainer_puts_the_synthetic_labels_where_the_config_says_and_no_other_labels(tmp_path, capsys):
-    """``train.label_offset_px`` = 0.5 trains on the synthetic labels of before stop 37 (what the shipped
-    network learnt; ``make weights``); it does not move labels a reader made, so with ``--data`` it is refused."""
+    """``train.label_offset_px`` = 0.5 trains on the synthetic labels of before stop 37 (the first two steps
+    of ``make weights``); it does not move labels a reader made, so with ``--data`` it is refused."""
     from annotations.synthetic import generate_case
     from app.cli import main
     from tracker.training.data import synthetic_sequences

@@ -116,7 +116,7 @@ class TrainConfig:
     label_offset_px: float = 0.0  # how far up and left of the tip (px, in x and in y) the labels the
     # network learnt lay; the trainer puts the synthetic labels there. Every label is in pixel-corner
     # coordinates now; the synthetic ones lay half a pixel up and left until stop 37 (cv2 draws a point
-    # p on pixel index p), and the shipped network learnt them so (``make weights`` trains it at 0.5). A
+    # p on pixel index p); ``make weights`` trains its first two steps at 0.5 and the last at 0. A
     # file written before has no such entry and reads as LEGACY_LABEL_OFFSET_PX. The runtime answers in
     # corner coordinates whatever the network learnt (tracker/runtime.py)
 

@@ -13,12 +13,12 @@ lies one cell to the left of the plain one. The first column has no partner ther
 the plain map's values; the mirrored x offsets change sign.
 
 A trained network need not answer its mirror image's tip at the mirror image of its answer: the
-shipped one puts the mirrored pass's answer 0.33 px right of the plain pass's on the same tip
-(``mirror_offset``, on single crops of held-out runs; the plain pass is unbiased there), so the
-mean carries +0.16 px in x. ``offset_px``, that difference, can be fitted with the weights'
+network of stops 26-37, which learnt labels half a pixel up-left (a convention that does not mirror),
+puts the mirrored pass's answer 0.33 px right of the plain pass's on the same tip (``mirror_offset``,
+on single crops of held-out runs), so its mean carries +0.16 px in x; the shipped one, trained on
+pixel-corner labels, 0.02 px. ``offset_px``, that difference, can be fitted with the weights'
 confidence (``python -m tracker.release --mirror-offset``) and stored beside it, and the runtime
-then takes it off the mirrored pass before the mean. The shipped weights carry none: checked at
-stop 36, it made the answers more precise but did not meet the declared rule (tracker/release.py).
+then takes it off the mirrored pass before the mean. The shipped weights carry none.
 """
 
 from __future__ import annotations
