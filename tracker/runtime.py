@@ -320,15 +320,16 @@ class SiameseTracker(Tracker):
         if self._template_features is None:
             raise RuntimeError("init() must be called before update()")
         frame = _check_frame(frame)
-        box, confidence = self._update(shrink(frame, self.scale))
-        box = box.scaled(self.scale)
-        to_corners = self.label_offset_px * self.scale  # the network's convention, in the px it saw
-        refined = self._refine(frame, box) if self._native_template is not None and not self.lost else None
-        if refined is not None:
-            box, to_corners = refined, self.label_offset_px
-        (cx, cy), (dx, dy) = box.center, self.box_offset
-        box = Box.from_center(cx + dx * self.scale + to_corners, cy + dy * self.scale + to_corners,
-                              box.width, box.height)
+        box, confidence = self._update(shrink(frame, self.scale))  # working px, the network's convention
+        refined = (self._refine(frame, box.scaled(self.scale))
+                   if self._native_template is not None and not self.lost else None)
+        to_label, (dx, dy) = self.config.train.label_point, self.box_offset
+        if refined is None:  # the convention holds in the px the network saw: the working frame's
+            box = Box.from_center(*to_label(box.center[0] + dx, box.center[1] + dy), box.width,
+                                  box.height).scaled(self.scale)
+        else:  # a peak in the native frame
+            box = Box.from_center(*to_label(refined.center[0] + dx * self.scale, refined.center[1] + dy * self.scale),
+                                  refined.width, refined.height)
         return clip_center(box, frame.shape), confidence
 
     @property

@@ -29,19 +29,22 @@ def case():
 @pytest.fixture(scope="module")
 def network():
     torch.set_num_threads(1)
-    loaded = load_weights(None)
-    network = fuse_batchnorm(loaded.network.eval())
-    network.to_network = loaded.config.train.network_point  # where it answers a label (its convention)
-    return network
+    return fuse_batchnorm(load_weights(None).network.eval())
 
 
-def _crops(case, network, index, shift=(9.0, -6.0)):
+@pytest.fixture(scope="module")
+def to_network():
+    """Where the shipped network answers a tip given in pixel corners (its label convention)."""
+    return load_weights(None).config.train.network_point
+
+
+def _crops(case, network, to_network, index, shift=(9.0, -6.0)):
     """The template at the first frame's tip and a search crop whose centre misses the tip by ``shift``,
-    both in the network's label convention, as the tracker cuts them."""
+    both in the network's label convention (``to_network``), as the tracker cuts them."""
     config = network.config
-    tip = network.to_network(*case.boxes[0].center)
+    tip = to_network(*case.boxes[0].center)
     template = warp_crop(case.frames[0], crop_transform(tip, config.template_size), config.template_size)
-    center = network.to_network(*case.boxes[index].center)
+    center = to_network(*case.boxes[index].center)
     matrix = crop_transform((round(center[0] + shift[0]), round(center[1] + shift[1])), 96)
     search = warp_crop(case.frames[index], matrix, 96)
     as_tensor = lambda crop: normalise_crop(torch.from_numpy(crop)[None, None])  # noqa: E731
@@ -54,24 +57,24 @@ def _peak(maps, stride):
     return float(cells["cx"][row, col]), float(cells["cy"][row, col])
 
 
-def test_the_mirrored_pass_lines_up_with_the_plain_one(case, network):
+def test_the_mirrored_pass_lines_up_with_the_plain_one(case, network, to_network):
     mirrored = MirrorAverage(network)
     visible = [i for i, v in enumerate(case.visible) if v and i > 0][:5]
     with torch.inference_mode():
         for index in visible:
-            template, search, matrix = _crops(case, network, index)
+            template, search, matrix = _crops(case, network, to_network, index)
             plain = _peak(network.track(network.template(template), search), network.stride)
             mean = _peak(mirrored.track(mirrored.template(template), search), network.stride)
             # A map one cell out of line would put the mean's peak 4 px (a stride) off the plain one's.
             assert np.hypot(mean[0] - plain[0], mean[1] - plain[1]) < 1.5
-            tip = network.to_network(*case.boxes[index].center)
+            tip = to_network(*case.boxes[index].center)
             truth = (tip[0] + matrix[0, 2], tip[1] + matrix[1, 2])
             assert np.hypot(mean[0] - truth[0], mean[1] - truth[1]) < 3.0
 
 
-def test_a_mirrored_crop_gets_the_mirrored_answer(case, network):
+def test_a_mirrored_crop_gets_the_mirrored_answer(case, network, to_network):
     mirrored = MirrorAverage(network)
-    template, search, _ = _crops(case, network, 5)
+    template, search, _ = _crops(case, network, to_network, 5)
     with torch.inference_mode():
         maps = mirrored.track(mirrored.template(template), search)
         flipped = mirrored.track(mirrored.template(torch.flip(template, dims=(-1,))), torch.flip(search, dims=(-1,)))
@@ -96,34 +99,35 @@ def test_the_tracker_follows_a_run_with_the_mirror_average(case, backend):
     assert len(errors) >= 10 and np.mean(errors) < 3.0 and np.mean(np.asarray(errors) > 5) < 0.1
 
 
-def _triples(case, network, indices):
+def _triples(case, network, to_network, indices):
     """(template, search crop, the tip's centre in the crop) for ``mirror_offset``."""
     for index in indices:
-        template, search, matrix = _crops(case, network, index)
-        tip = network.to_network(*case.boxes[index].center)
+        template, search, matrix = _crops(case, network, to_network, index)
+        tip = to_network(*case.boxes[index].center)
         yield template, search, (tip[0] + matrix[0, 2], tip[1] + matrix[1, 2])
 
 
-def test_the_mirror_offset_a_mean_takes_off_is_the_one_measured(case, network):
+def test_the_mirror_offset_a_mean_takes_off_is_the_one_measured(case, network, to_network):
     """A mean that takes ``d`` off its mirrored pass, measured as a network, answers its own mirror
     image ``d`` px right of itself: the fit and the correction are one quantity, in one direction.
     The shipped network's own offset is not zero: that is what a mean can take off."""
     visible = [i for i, v in enumerate(case.visible) if v and i > 0][:6]
     for offset in (0.0, 0.5, -0.3):
-        measured = mirror_offset(MirrorAverage(network, offset), _triples(case, network, visible))
+        measured = mirror_offset(MirrorAverage(network, offset), _triples(case, network, to_network, visible))
         assert measured["crops"] >= 4
         assert abs(measured["offset_px"] - offset) < 1e-3, offset
-    assert abs(mirror_offset(network, _triples(case, network, visible))["offset_px"]) > 0.05
+    assert abs(mirror_offset(network, _triples(case, network, to_network, visible))["offset_px"]) > 0.05
 
 
-def test_the_tracker_takes_the_offset_fitted_with_its_confidence_in_either_backend(case, network, tmp_path):
+def test_the_tracker_takes_the_offset_fitted_with_its_confidence_in_either_backend(case, network, to_network,
+                                                                                   tmp_path):
     from tracker.evaluate import store_calibration
 
     weights = tmp_path / "offset.pt"
     weights.write_bytes(DEFAULT_WEIGHTS.read_bytes())
     shipped = SiameseTracker(num_threads=1).calibration
     store_calibration(weights, {**shipped, "mirror_offset_px": 0.75})
-    template, search, _ = _crops(case, network, 5)
+    template, search, _ = _crops(case, network, to_network, 5)
     expected = MirrorAverage(network, 0.75)
     with torch.inference_mode():
         features = expected.template(template)

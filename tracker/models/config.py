@@ -126,6 +126,11 @@ class TrainConfig:
         through this (the runtime's init, the mirror offset's fit, the tests)."""
         return x - self.label_offset_px, y - self.label_offset_px
 
+    def label_point(self, x: float, y: float) -> tuple[float, float]:
+        """The tip, in pixel corners, that the network means by an answer at (x, y): the inverse of
+        ``network_point``, which the runtime's update goes through."""
+        return x + self.label_offset_px, y + self.label_offset_px
+
 
 # The synthetic labels' offset of every weights file written before the field above existed.
 LEGACY_LABEL_OFFSET_PX = 0.5
