@@ -24,7 +24,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import shutil
 import time
 from pathlib import Path
@@ -121,7 +120,7 @@ def release(runs: list[Path], out: Path, command: str, frames: int = 90,
         "calibration": calibration,
         "held_out": figures,
         "released": _now(),
-        **_machine(),
+        **_measured_on(),
     }
     write_json_atomic(out.with_suffix(".json"), card)
     return card
@@ -137,7 +136,7 @@ def recalibrate(out: Path, frames: int = 90, seeds: list[int] | None = None,
     calibration, sha256, version, figures = _calibrate(out, frames, seeds, evaluation_seeds, mirror_seeds)
     command = f"python -m tracker.release --recalibrate {out}" + (" --mirror-offset" if mirror_seeds is not None else "")
     card.update({"model_version": version, "sha256": sha256, "calibration": calibration, "held_out": figures,
-                 "recalibrated": {"command": command, "when": _now(), **_machine()}})
+                 "recalibrated": {"command": command, "when": _now(), **_measured_on()}})
     write_json_atomic(card_path, card)
     return card
 
@@ -213,9 +212,13 @@ def _now() -> str:
     return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
 
 
-def _machine() -> dict:
-    """Where the card's figures were measured."""
-    return {"machine": f"{platform.machine()} {platform.processor() or ''}".strip(), "torch": torch.__version__}
+
+
+def _measured_on() -> dict:
+    """Where the card's figures were measured (the machine, its CPU and torch's kernels for it)."""
+    from tracker.training.trainer import machine
+
+    return machine()
 
 
 def _member(run: Path, history: dict) -> dict:
@@ -235,6 +238,7 @@ def _member(run: Path, history: dict) -> dict:
         "validation_sequences": history["validation_sequences"],
         "epochs_done": history["epochs_done"],
         "training_seconds": round(sum(h["epoch_seconds"] for h in history["history"]), 1),
+        "trained_on": history.get("trained_on"),  # the weights' bits hold on that kind of CPU (None: not recorded)
         "history": history["history"],
     }
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -188,6 +189,36 @@ def test_a_fine_tune_records_the_weights_it_started_from_and_keeps_them_on_resum
     resumed.resume(tmp_path / "tuned" / "checkpoint_last.pt")
     resumed.fit()
     assert json.loads((tmp_path / "tuned" / "history.json").read_text())["initialised_from"] == expected
+
+
+def test_a_run_names_each_kind_of_machine_it_trained_on_and_the_card_carries_it(tmp_path):
+    """Weights hold to the bit on the kind of CPU that trained them (torch's kernels round differently on
+    another), so the run's history says which it was, a resume elsewhere adds the second, and a release's
+    card names it for each member."""
+    import json
+
+    from tracker.release import _member
+    from tracker.training.trainer import machine
+
+    here = machine()
+    assert here["cpu_capability"] == torch.backends.cpu.get_cpu_capability() and here["torch"] == torch.__version__
+    if Path("/proc/cpuinfo").is_file():
+        assert here["cpu"]  # Linux names the model
+    sequences = _toy_sequences()
+    quiet = dict(progress=False, log=lambda *a: None)
+    run = tmp_path / "run"
+    Trainer(tiny_config(**{"train.epochs": 2}), run, sequences, **quiet).fit(until_epoch=1)
+    assert json.loads((run / "history.json").read_text())["trained_on"] == [here]
+    # the first epoch ran on another kind of machine: the checkpoint says so, and a resume here adds this one
+    checkpoint = torch.load(run / "checkpoint_last.pt", map_location="cpu", weights_only=True)
+    elsewhere = {**here, "cpu": "another CPU", "cpu_capability": "DEFAULT"}
+    torch.save({**checkpoint, "trained_on": [elsewhere]}, run / "checkpoint_last.pt")
+    resumed = Trainer(tiny_config(**{"train.epochs": 2}), run, sequences, **quiet)
+    resumed.resume(run / "checkpoint_last.pt")
+    resumed.fit()
+    history = json.loads((run / "history.json").read_text())
+    assert history["trained_on"] == [elsewhere, here]
+    assert _member(run, history)["trained_on"] == [elsewhere, here]
 
 
 def test_moving_average_is_what_is_written_and_it_resumes_exactly(tmp_path):

@@ -18,6 +18,7 @@ import io
 import json
 import math
 import os
+import platform
 import sys
 import time
 from dataclasses import dataclass
@@ -128,6 +129,7 @@ class Trainer:
         self.epoch = 0
         self.history: list[dict] = []
         self.initialised_from: dict | None = None  # the weights a fine-tune started from
+        self.trained_on: list[dict] = [machine()]  # each machine that ran an epoch of this run (a resume adds one)
         self.started = time.time()
 
     # --- checkpoints ------------------------------------------------------------------
@@ -137,7 +139,7 @@ class Trainer:
                 "scheduler": self.scheduler.state_dict(), "history": self.history,
                 "ema": self.ema.state_dict() if self.ema is not None else None,
                 "train_sequences": self.train_names, "validation_sequences": self.validation_names,
-                "initialised_from": self.initialised_from}
+                "initialised_from": self.initialised_from, "trained_on": self.trained_on}
 
     def save_checkpoint(self) -> None:
         if not self.distributed.is_main:
@@ -150,7 +152,7 @@ class Trainer:
             "config": self.config.to_dict(), "epochs_done": self.epoch, "history": self.history,
             "weights_sha256": sha, "parameters": parameter_count(self.network),
             "train_sequences": self.train_names, "validation_sequences": self.validation_names,
-            "initialised_from": self.initialised_from})
+            "initialised_from": self.initialised_from, "trained_on": self.trained_on})
 
     def initialise_from(self, path: str | Path) -> None:
         """Start from trained weights (a fine-tune): the optimiser and schedule start afresh."""
@@ -174,6 +176,10 @@ class Trainer:
             self.ema.load_state_dict(state["ema"])
         self.epoch = int(state["epoch"])
         self.history = list(state["history"])
+        here = machine()
+        self.trained_on = list(state.get("trained_on") or [])  # a checkpoint of before stop 39 names none
+        if here not in self.trained_on:
+            self.trained_on.append(here)
 
     @property
     def evaluated(self) -> torch.nn.Module:
@@ -262,6 +268,26 @@ class Trainer:
         values = torch.tensor([stats[k] for k in keys], dtype=torch.float64, device=self.device)
         dist.all_reduce(values)
         return {k: float(v) / self.distributed.world_size for k, v in zip(keys, values.tolist())}
+
+
+def machine() -> dict:
+    """The machine a network was trained or measured on, as far as its floating-point results go. The
+    same command on the same data trains the same weights to the bit on one kind of CPU; on another
+    (another model, other vector units) torch's and OpenCV's kernels round differently from the first
+    step on, and the run ends in another network (tracker/weights/HISTORY.md, stop 39)."""
+    return {"machine": platform.machine(), "cpu": _cpu_model(),
+            "cpu_capability": str(torch.backends.cpu.get_cpu_capability()), "torch": str(torch.__version__)}
+
+
+def _cpu_model() -> str:
+    """The CPU's model name (Linux's /proc/cpuinfo; ``platform.processor()`` elsewhere, often empty)."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor()
 
 
 def _load_checkpoint(path: str | Path | io.BytesIO, device) -> dict:
