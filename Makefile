@@ -28,7 +28,7 @@ test: setup browser
 # The recipe of the shipped weights (tracker/weights/default.pt): about 100 minutes on 2 CPU cores. It is
 # deterministic on one kind of CPU, and writes the shipped bits only on the kind that trained each step:
 # steps 1-2 an Intel Xeon with AVX-512 (stops 25-26), step 3 an AMD EPYC with AVX-512 (stop 38). On
-# another kind, torch's kernels round differently from the first epoch and it trains another network
+# another kind the numerical kernels round differently from the first epoch and it trains another network
 # (tracker/weights/HISTORY.md, stop 39); each run's history.json names the CPU it trained on.
 # 1. Training seed 2 of the recipe on 128 synthetic runs, which the release before chose among seeds 2, 3,
 #    5 and 6 (each alone, the fewest failures on seeds 9700-9747), released on its own

@@ -273,8 +273,8 @@ class Trainer:
 def machine() -> dict:
     """The machine a network was trained or measured on, as far as its floating-point results go. The
     same command on the same data trains the same weights to the bit on one kind of CPU; on another
-    (another model, other vector units) torch's and OpenCV's kernels round differently from the first
-    step on, and the run ends in another network (tracker/weights/HISTORY.md, stop 39)."""
+    (another model, other vector units) the numerical kernels round differently from the first epoch
+    on, and the run ends in another network (tracker/weights/HISTORY.md, stop 39)."""
     return {"machine": platform.machine(), "cpu": _cpu_model(),
             "cpu_capability": str(torch.backends.cpu.get_cpu_capability()), "torch": str(torch.__version__)}
 
