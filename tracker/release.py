@@ -34,6 +34,7 @@ import torch
 from annotations.atomic import write_json_atomic
 from tracker.evaluate import evaluate, evaluate_weights, fit_platt, mirror_offset_of, seed_span, store_calibration
 from tracker.models.weights import DEFAULT_WEIGHTS, save_average, save_ensemble
+from tracker.training.trainer import machine  # where the card's figures were measured
 
 if TYPE_CHECKING:
     from tracker.models.config import Config
@@ -120,7 +121,7 @@ def release(runs: list[Path], out: Path, command: str, frames: int = 90,
         "calibration": calibration,
         "held_out": figures,
         "released": _now(),
-        **_measured_on(),
+        **machine(),
     }
     write_json_atomic(out.with_suffix(".json"), card)
     return card
@@ -136,7 +137,7 @@ def recalibrate(out: Path, frames: int = 90, seeds: list[int] | None = None,
     calibration, sha256, version, figures = _calibrate(out, frames, seeds, evaluation_seeds, mirror_seeds)
     command = f"python -m tracker.release --recalibrate {out}" + (" --mirror-offset" if mirror_seeds is not None else "")
     card.update({"model_version": version, "sha256": sha256, "calibration": calibration, "held_out": figures,
-                 "recalibrated": {"command": command, "when": _now(), **_measured_on()}})
+                 "recalibrated": {"command": command, "when": _now(), **machine()}})
     write_json_atomic(card_path, card)
     return card
 
@@ -210,15 +211,6 @@ def mirror_offset_crops(config: Config, seeds: list[int], frames: int = 90, ever
 
 def _now() -> str:
     return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
-
-
-
-
-def _measured_on() -> dict:
-    """Where the card's figures were measured (the machine, its CPU and torch's kernels for it)."""
-    from tracker.training.trainer import machine
-
-    return machine()
 
 
 def _member(run: Path, history: dict) -> dict:

@@ -192,8 +192,8 @@ def test_a_fine_tune_records_the_weights_it_started_from_and_keeps_them_on_resum
 
 
 def test_a_run_names_each_kind_of_machine_it_trained_on_and_the_card_carries_it(tmp_path):
-    """Weights hold to the bit on the kind of CPU that trained them (torch's kernels round differently on
-    another), so the run's history says which it was, a resume elsewhere adds the second, and a release's
+    """Weights hold to the bit on the kind of CPU that trained them (the numerical kernels round differently
+    on another), so the run's history says which it was, a resume elsewhere adds the second, and a release's
     card names it for each member."""
     import json
 
