@@ -1,6 +1,6 @@
 """Track held-out synthetic runs with the Siamese tracker: figures and confidence calibration.
 
-    python -m tracker.evaluate [--weights W] [--seeds 9000:9012] [--frames 90]
+    python -m tracker.evaluate [--weights W] [--seeds 9000:9012] [--frames 90] [--workers N]
                                [--fit-calibration]   # store Platt parameters in W
                                [--baseline W0]       # and W's gain over W0, paired by run
                                [--policy FIELD=VALUE]  # a SearchPolicy field, for every tracker
@@ -86,47 +86,60 @@ def evaluate(tracker, seeds: list[int], frames: int, size: int = 512) -> dict:
 def evaluate_trackers(trackers: list, seeds: list[int], frames: int, size: int = 512) -> list[dict]:
     """``evaluate`` of several trackers, each run generated once and tracked by all of them.
     One run is held at a time: 48 runs of 90 frames held together would take 1.1 GB."""
-    from annotations.synthetic import generate_case
-
-    tallies = [_Tally() for _ in trackers]
-    for seed in seeds:
-        case = generate_case(seed, frames=frames, size=size)
-        for tracker, tally in zip(trackers, tallies):
-            tally.add(seed, track_case(tracker, case))
-    return [tally.figures(frames) for tally in tallies]
+    return _figures(_track_runs(trackers, seeds, frames, size), seeds, len(trackers), frames)
 
 
-def evaluate_weights(weights, seeds: list[int], frames: int, size: int = 512, workers: int = 1) -> dict:
-    """``evaluate`` of the default tracker of ``weights`` with the runs shared among ``workers``
-    processes of one thread each: the same tracks, scores and errors as one process (each run is
-    generated from its seed and tracked from a fresh ``init``), in about 1/workers of the time;
-    only the latencies differ. The release fits its calibration on 400 runs this way."""
-    from tracker.runtime import SiameseTracker
-
+def evaluate_in_processes(named: list[tuple], seeds: list[int], frames: int, size: int = 512,
+                          workers: int = 1) -> list[dict]:
+    """``evaluate_trackers`` of the trackers ``named``, each by a (weights, SearchPolicy or None)
+    pair, with the runs shared among ``workers`` processes of one thread each: the same tracks,
+    scores and errors as one process, run for run, in about 1/workers of the time; only the
+    latencies differ. The release tracks its 400 calibration runs this way, and ``--workers`` the
+    large checks."""
     if workers <= 1:
-        return evaluate(SiameseTracker(weights=str(weights), num_threads=1), seeds, frames, size)
+        return evaluate_trackers(_trackers(named), seeds, frames, size)
     from concurrent.futures import ProcessPoolExecutor
     from multiprocessing import get_context
 
-    jobs = [(str(weights), seeds[k::workers], frames, size) for k in range(workers)]
-    tracked: dict[int, dict] = {}
+    jobs = [(named, seeds[k::workers], frames, size) for k in range(workers)]
+    tracked: dict[int, list[dict]] = {}
     with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
-        for part in pool.map(_track_runs, jobs):
+        for part in pool.map(_worker, jobs):
             tracked.update(part)
-    tally = _Tally()
-    for seed in seeds:
-        tally.add(seed, tracked[seed])
-    return tally.figures(frames)
+    return _figures(tracked, seeds, len(named), frames)
 
 
-def _track_runs(job: tuple[str, list[int], int, int]) -> dict[int, dict]:
-    """One worker of ``evaluate_weights``: its share of the runs, tracked one after another."""
-    from annotations.synthetic import generate_case
+def _trackers(named: list[tuple]) -> list:
     from tracker.runtime import SiameseTracker
 
-    weights, seeds, frames, size = job
-    tracker = SiameseTracker(weights=weights, num_threads=1)
-    return {seed: track_case(tracker, generate_case(seed, frames=frames, size=size)) for seed in seeds}
+    return [SiameseTracker(weights=None if weights is None else str(weights), policy=policy, num_threads=1)
+            for weights, policy in named]
+
+
+def _worker(job: tuple[list[tuple], list[int], int, int]) -> dict[int, list[dict]]:
+    """One process of ``evaluate_in_processes``: its share of the runs."""
+    named, seeds, frames, size = job
+    return _track_runs(_trackers(named), seeds, frames, size)
+
+
+def _track_runs(trackers: list, seeds: list[int], frames: int, size: int) -> dict[int, list[dict]]:
+    """Each run generated from its seed and tracked by every tracker, from a fresh ``init``."""
+    from annotations.synthetic import generate_case
+
+    tracked = {}
+    for seed in seeds:
+        case = generate_case(seed, frames=frames, size=size)
+        tracked[seed] = [track_case(tracker, case) for tracker in trackers]
+    return tracked
+
+
+def _figures(tracked: dict[int, list[dict]], seeds: list[int], count: int, frames: int) -> list[dict]:
+    """The figures of each of ``count`` trackers, pooled over the runs in the seeds' order."""
+    tallies = [_Tally() for _ in range(count)]
+    for seed in seeds:
+        for tally, result in zip(tallies, tracked[seed], strict=True):
+            tally.add(seed, result)
+    return [tally.figures(frames) for tally in tallies]
 
 
 class _Tally:
@@ -229,10 +242,12 @@ def seed_span(seeds: list[int]) -> str:
 
 
 def _seeds(text: str) -> list[int]:
-    if ":" in text:
-        first, last = text.split(":")
-        return list(range(int(first), int(last)))
-    return [int(s) for s in text.split(",")]
+    """``--seeds``: comma-separated seeds and FIRST:LAST spans (LAST exclusive), in the order given."""
+    seeds = []
+    for item in text.split(","):
+        first, _, last = item.partition(":")
+        seeds += range(int(first), int(last)) if last else [int(first)]
+    return seeds
 
 
 def search_policy(items: list[str]):
@@ -258,9 +273,12 @@ def search_policy(items: list[str]):
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--weights", default=None, help="weights file (default: the shipped weights)")
-    parser.add_argument("--seeds", default="9000:9012", help="synthetic seeds, FIRST:LAST (exclusive) or a,b,c")
+    parser.add_argument("--seeds", default="9000:9012",
+                        help="synthetic seeds: FIRST:LAST (LAST exclusive), a,b,c, or both (9000:9012,9600)")
     parser.add_argument("--frames", type=int, default=90, help="frames per synthetic run")
     parser.add_argument("--size", type=int, default=512, help="frame side of the synthetic runs, px (512 or 1024)")
+    parser.add_argument("--workers", type=int, default=1,
+                        help="processes of one thread that share the runs (the same tracks; about 1/N of the time)")
     parser.add_argument("--fit-calibration", action="store_true", help="fit Platt scaling and store it in the weights file")
     parser.add_argument("--json", default=None, help="write the figures to this JSON file")
     parser.add_argument("--baseline", default=None,
@@ -282,20 +300,21 @@ def main(argv: list[str] | None = None) -> int:
     except (KeyError, ValueError) as exc:
         parser.error(f"--policy: {exc.args[0]}")
     tracker = SiameseTracker(weights=args.weights, policy=policy)
+    named = [(tracker.weights_path, policy)]
     left_out = [part for part, dest in dests.items() if getattr(args, dest)]
     if args.baseline or left_out:
         weights = args.weights if not args.baseline else None if args.baseline == "shipped" else args.baseline
-        policy = dataclasses.replace(policy)
+        baseline_policy = dataclasses.replace(policy)
         for part in left_out:
             for name, value in WITHOUT[part][2].items():
-                setattr(policy, name, value)
-        baseline = SiameseTracker(weights=weights, policy=policy)
-        figures, before = evaluate_trackers([tracker, baseline], _seeds(args.seeds), args.frames, args.size)
+                setattr(baseline_policy, name, value)
+        baseline = SiameseTracker(weights=weights, policy=baseline_policy)
+        named.append((baseline.weights_path, baseline_policy))
+    figures, *before = evaluate_in_processes(named, _seeds(args.seeds), args.frames, args.size, args.workers)
+    if before:
         name = baseline.model_version + (" without the " + " and the ".join(left_out) if left_out else "")
         figures["against_baseline"] = {"baseline": name,
-                                       **paired_difference(before["per_case"], figures["per_case"])}
-    else:
-        figures = evaluate(tracker, _seeds(args.seeds), args.frames, args.size)
+                                       **paired_difference(before[0]["per_case"], figures["per_case"])}
     figures["frame_size_px"] = args.size
     if args.fit_calibration:
         calibration = fit_platt(figures["_scores"], [e <= 2.0 for e in figures["_errors"]])

@@ -32,7 +32,7 @@ from typing import TYPE_CHECKING, Iterator
 import torch
 
 from annotations.atomic import write_json_atomic
-from tracker.evaluate import evaluate, evaluate_weights, fit_platt, mirror_offset_of, seed_span, store_calibration
+from tracker.evaluate import evaluate, evaluate_in_processes, fit_platt, mirror_offset_of, seed_span, store_calibration
 from tracker.models.weights import DEFAULT_WEIGHTS, save_average, save_ensemble
 from tracker.training.trainer import machine  # where the card's figures were measured
 
@@ -157,7 +157,7 @@ def _calibrate(out: Path, frames: int, seeds: list[int] | None = None, evaluatio
         kept = {"mirror_offset_px": mirror["offset_px"], "mirror_offset": {**mirror, "seeds": seed_span(mirror_seeds)}}
         store_calibration(out, kept)
     # one thread a process: steadier on shared cores; the 400 calibration runs take about 12 min on 2
-    calibration_run = evaluate_weights(out, seeds, frames, workers=WORKERS)
+    calibration_run = evaluate_in_processes([(out, None)], seeds, frames, workers=WORKERS)[0]
     calibration = fit_platt(calibration_run["_scores"], [e <= 2.0 for e in calibration_run["_errors"]])
     calibration["seeds"] = seed_span(seeds)
     calibration.update(kept)

@@ -176,17 +176,29 @@ def test_a_policy_field_is_set_for_every_tracker_and_a_wrong_one_is_refused(caps
 
 
 def test_runs_shared_among_processes_give_the_same_tracks_as_one_process():
-    """The release tracks its 400 calibration runs in two processes: the scores and errors it fits
-    on must be those of one process, run for run, in the seeds' order."""
-    from tracker.evaluate import evaluate_weights
+    """The release tracks its 400 calibration runs in two processes, and ``--workers`` the large
+    checks: the scores and errors must be those of one process, run for run, in the seeds' order,
+    for each tracker named."""
+    from tracker.evaluate import evaluate_in_processes, search_policy
     from tracker.models.weights import DEFAULT_WEIGHTS
 
     seeds = [9600, 9601, 9602]
-    one = evaluate_weights(DEFAULT_WEIGHTS, seeds, 20, workers=1)
-    two = evaluate_weights(DEFAULT_WEIGHTS, seeds, 20, workers=2)
-    assert one["frames_scored"] > 40 and two["seeds"] == seeds
-    assert two["_scores"] == one["_scores"] and two["_errors"] == one["_errors"]
-    assert two["per_case"] == one["per_case"]
+    named = [(DEFAULT_WEIGHTS, None), (DEFAULT_WEIGHTS, search_policy(["mirror_average=false"]))]
+    one = evaluate_in_processes(named, seeds, 20, workers=1)
+    two = evaluate_in_processes(named, seeds, 20, workers=2)
+    for alone, shared in zip(one, two, strict=True):
+        assert alone["frames_scored"] > 40 and shared["seeds"] == seeds
+        assert shared["_scores"] == alone["_scores"] and shared["_errors"] == alone["_errors"]
+        assert shared["per_case"] == alone["per_case"]
+    assert one[0]["_scores"] != one[1]["_scores"]  # two trackers, each with its own policy
+
+
+def test_the_command_takes_seed_spans_and_lists_together_and_shares_them_among_processes(tmp_path):
+    figures = _run(tmp_path, "--seeds", "9000,9002:9004", "--frames", "12", "--workers", "2",
+                   "--baseline", "shipped")
+    assert figures["seeds"] == [9000, 9002, 9003] and len(figures["per_case"]) == 3
+    assert figures["against_baseline"]["runs"] == 3
+    assert figures["against_baseline"]["failure_rate"]["change"] == 0.0  # the shipped weights against themselves
 
 
 def test_a_refit_of_the_confidence_keeps_the_mirror_offset_the_release_fitted(tmp_path):
