@@ -241,7 +241,7 @@ def seed_span(seeds: list[int]) -> str:
     return ",".join(str(seed) for seed in seeds)
 
 
-def _seeds(text: str) -> list[int]:
+def parse_seeds(text: str) -> list[int]:
     """``--seeds``: comma-separated seeds and FIRST:LAST spans (LAST exclusive), in the order given."""
     seeds = []
     for item in text.split(","):
@@ -310,7 +310,7 @@ def main(argv: list[str] | None = None) -> int:
                 setattr(baseline_policy, name, value)
         baseline = SiameseTracker(weights=weights, policy=baseline_policy)
         named.append((baseline.weights_path, baseline_policy))
-    figures, *before = evaluate_in_processes(named, _seeds(args.seeds), args.frames, args.size, args.workers)
+    figures, *before = evaluate_in_processes(named, parse_seeds(args.seeds), args.frames, args.size, args.workers)
     if before:
         name = baseline.model_version + (" without the " + " and the ".join(left_out) if left_out else "")
         figures["against_baseline"] = {"baseline": name,
