@@ -98,15 +98,20 @@ def evaluate_in_processes(named: list[tuple], seeds: list[int], frames: int, siz
     large checks."""
     if workers <= 1:
         return evaluate_trackers(_trackers(named), seeds, frames, size)
+    tracked: dict[int, list[dict]] = {}
+    for part in map_in_processes(_worker, [(named, seeds[k::workers], frames, size) for k in range(workers)]):
+        tracked.update(part)
+    return _figures(tracked, seeds, len(named), frames)
+
+
+def map_in_processes(function, jobs: list) -> list:
+    """``function`` of each job, in a fresh ("spawn") process a job; the results in the jobs' order.
+    Each process loads its own tracker, so no network state or thread setting leaks between them."""
     from concurrent.futures import ProcessPoolExecutor
     from multiprocessing import get_context
 
-    jobs = [(named, seeds[k::workers], frames, size) for k in range(workers)]
-    tracked: dict[int, list[dict]] = {}
-    with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
-        for part in pool.map(_worker, jobs):
-            tracked.update(part)
-    return _figures(tracked, seeds, len(named), frames)
+    with ProcessPoolExecutor(len(jobs), mp_context=get_context("spawn")) as pool:
+        return list(pool.map(function, jobs))
 
 
 def _trackers(named: list[tuple]) -> list:

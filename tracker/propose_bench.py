@@ -135,15 +135,10 @@ def _share(part: int, whole: int) -> float | None:
 def measure(seeds: list[int], spacings: list[int], frames: int = 90, wrong_share: float = 0.0,
             workers: int = 1) -> dict:
     """Both tables' figures: per spacing at the default settings, and per spacing and bar."""
-    jobs = [(seeds[k::workers], frames, spacings, wrong_share) for k in range(max(workers, 1))]
-    if workers <= 1:
-        parts = [_runs(jobs[0])]
-    else:
-        from concurrent.futures import ProcessPoolExecutor
-        from multiprocessing import get_context
+    from tracker.evaluate import map_in_processes
 
-        with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
-            parts = list(pool.map(_runs, jobs))
+    jobs = [(seeds[k::workers], frames, spacings, wrong_share) for k in range(max(workers, 1))]
+    parts = [_runs(jobs[0])] if workers <= 1 else map_in_processes(_runs, jobs)
     by_seed = {seed: result for part in parts for seed, result in part.items()}
     default = PropagationSettings().low_confidence
     report = {"seeds": seeds, "frames_per_case": frames, "wrong_labels": wrong_share,
