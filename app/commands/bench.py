@@ -8,7 +8,7 @@ from pathlib import Path
 
 from annotations.errors import BadInputError
 from app.commands._output import writing
-from app.commands.track import build_checked_tracker, checked_weights
+from app.proposals import build_checked_tracker, checked_weights
 from tracker.bench import FAILURE_PX, run_bench, write_reports
 from tracker.bench_data import read_bench_data
 from tracker.builder import TRACKER_NAMES

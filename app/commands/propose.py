@@ -5,12 +5,11 @@ from __future__ import annotations
 import argparse
 from collections import Counter
 
-from annotations.reconciled import TRUSTED_STATES
 from annotations.sequence import open_sequence
 from annotations.store import Workspace
-from app.commands.track import build_checked_tracker
+from app.proposals import CaseProposals, build_checked_tracker, propose_case
 from tracker.builder import TRACKER_NAMES
-from tracker.propagate import TRACKER_FLAGS, PropagationSettings, propagate
+from tracker.propagate import TRACKER_FLAGS, PropagationSettings
 
 NAME = "propose"
 HELP = "track from the trusted frames and store proposals and review flags in a workspace"
@@ -48,39 +47,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"flag trusted frames the tracker passes more than PX from (default {defaults.deviation_px:g})")
 
 
-def anchors_of(states) -> dict:
-    """Trusted frames: their box, or None where the trusted label says the tip is not visible."""
-    return {s.frame: (s.box if s.visible else None) for s in states if s.status in TRUSTED_STATES}
-
-
 def run(args: argparse.Namespace) -> int:
     settings = PropagationSettings(args.low_confidence, args.forward_backward_px, args.deviation_px)
     # One tracker serves every run: ``init`` starts it afresh, and the weights load once.
     tracker = build_checked_tracker(args.tracker, args.weights, args.device)
-    make_tracker = lambda: tracker  # noqa: E731
-    model_version = tracker.model_version
     with Workspace.open(args.workspace) as workspace:
         cases = [workspace.case(args.case)] if args.case else workspace.cases()
         for case in cases:
-            states = workspace.frame_states(case.name)
-            anchors = anchors_of(states)
             with open_sequence(case.sequence_path, pixel_spacing_mm=case.pixel_spacing_mm) as sequence:
                 frames = [sequence.frame(i) for i in range(len(sequence))]
-            result = propagate(frames, anchors, make_tracker, settings)
-            proposed = {p.frame for p in result.proposals}
-            records = [(p.frame, p.box, p.confidence, p.flags) for p in result.proposals]
-            # A frame that had a proposal (or its flags) from an earlier run but gets none
-            # now, e.g. a label corrected since, is cleared so stale flags do not linger.
-            records += [(s.frame, None, None, ()) for s in states if s.frame not in proposed
-                        and (s.proposal is not None or any(flag in s.flags for flag in TRACKER_FLAGS))]
-            changed = workspace.store_proposals(case.name, model_version, records)
-            _print_summary(case.name, anchors, result, changed, model_version)
+            outcome = propose_case(workspace, case.name, frames, lambda: tracker, tracker.model_version, settings)
+            _print_summary(outcome)
     return 0
 
 
-def _print_summary(case: str, anchors: dict, result, changed: int, model_version: str) -> None:
+def _print_summary(outcome: CaseProposals) -> None:
+    result = outcome.result
     counts = Counter(flag for p in result.proposals for flag in p.flags)
-    boxes = sum(box is not None for box in anchors.values())
     flags = ", ".join(f"{flag} {counts[flag]}" for flag in TRACKER_FLAGS)
-    print(f"{case}: {len(result.proposals)} proposal(s) from {boxes} trusted box(es) in {result.runs} run(s) "
-          f"with {model_version}; {changed} stored or changed; flags: {flags}")
+    print(f"{outcome.case}: {len(result.proposals)} proposal(s) from {outcome.trusted_boxes} trusted box(es) in "
+          f"{result.runs} run(s) with {outcome.model_version}; {outcome.changed} stored or changed; flags: {flags}")

@@ -56,7 +56,7 @@ def default_control_address(publish: str) -> str | None:
 
 
 def run(args) -> int:
-    from app.commands.track import build_checked_tracker
+    from app.proposals import build_checked_tracker
     from app.stream.publisher import StreamPublisher
     from app.stream.sources import open_source
 

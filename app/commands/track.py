@@ -3,14 +3,14 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from annotations.atomic import write_json_atomic
 from annotations.boxes import Box, parse_box_argument
 from annotations.errors import BadInputError
 from annotations.sequence import open_sequence
 from app.commands._output import writing
-from tracker.builder import TRACKER_NAMES, build_tracker
+from app.proposals import build_checked_tracker
+from tracker.builder import TRACKER_NAMES
 from tracker.loop import track_frames
 
 NAME = "track"
@@ -51,26 +51,6 @@ def checked_init_box(text: str, width: int, height: int) -> Box:
     if box.clipped(width, height) is None:
         raise BadInputError(f"box {box.as_list()} lies outside the {width}x{height} frame", "--init")
     return box
-
-
-def checked_weights(weights: str | None) -> str | None:
-    if weights is not None and not Path(weights).is_file():
-        raise BadInputError("no such weights file", weights)
-    return weights
-
-
-def build_checked_tracker(name: str, weights: str | None, device: str):
-    """build_tracker, with a tracker whose code or model cannot load reported as bad input."""
-    weights = checked_weights(weights)
-    if device == "cuda":
-        import torch
-
-        if not torch.cuda.is_available():
-            raise BadInputError("CUDA is not available on this machine", "--device")
-    try:
-        return build_tracker(name, weights=weights, device=device)
-    except ImportError as exc:
-        raise BadInputError(f"tracker {name!r} cannot be loaded: {exc}", "--tracker") from None
 
 
 def run(args: argparse.Namespace) -> int:

@@ -1,9 +1,8 @@
 """Tracker runs from the UI: what ``tiptrack propose`` does for one case, in a worker thread.
 
-The work is the propose command's own pieces (``anchors_of``, ``build_checked_tracker``,
-``tracker.propagate.propagate``, ``Workspace.store_proposals``); this module adds the
-progress shown in every browser on the case, and the refresh that makes the stored
-proposals appear there as the tracker runs arrive.
+The work is the propose use case (``app.proposals.propose_case``), which ``tiptrack propose``
+calls too; this module adds the progress shown in every browser on the case, and the refresh
+that makes the stored proposals appear there as the tracker runs arrive.
 """
 
 from __future__ import annotations
@@ -72,9 +71,7 @@ class _Progress:
 
 def run(app, case: str, tracker_name: str) -> None:
     """Propose on ``case``; every browser on it sees progress, then the stored proposals."""
-    from app.commands.propose import anchors_of
-    from app.commands.track import build_checked_tracker
-    from tracker.propagate import TRACKER_FLAGS, propagate
+    from app.proposals import anchors_of, build_checked_tracker, propose_case
 
     try:
         info = app.case_info(case)
@@ -82,40 +79,25 @@ def run(app, case: str, tracker_name: str) -> None:
         progress.show(0.0, f"Loading {case} for {tracker_name}...")
         tracker = build_checked_tracker(tracker_name, None, "cpu")
         model_version = tracker.model_version
-        made = [tracker]
-
-        def make_tracker():
-            real = made.pop() if made else build_checked_tracker(tracker_name, None, "cpu")
-            return _CountingTracker(real, progress)
-
-        states = app.workspace.frame_states(case)
-        anchors = anchors_of(states)
-        if not any(box is not None for box in anchors.values()):
+        if not any(box is not None for box in anchors_of(app.workspace.frame_states(case)).values()):
             raise TiptrackError("no trusted box to track from: confirm or adjudicate a frame first", case)
         frames = app.frames(case).read_all()
         last_shown = [0.0]
 
         def show_arrived(proposals) -> None:
             # Provisional proposals are stored (and so shown) as the runs arrive, at most
-            # every PARTIAL_INTERVAL_S; the final pass below replaces them with the flagged ones.
+            # every PARTIAL_INTERVAL_S; the final pass replaces them with the flagged ones.
             if time.monotonic() - last_shown[0] < PARTIAL_INTERVAL_S:
                 return
             last_shown[0] = time.monotonic()
             app.workspace.store_proposals(case, model_version, [(p.frame, p.box, p.confidence, p.flags) for p in proposals])
             app.frames_changed(case, None, refresh_view=True)
 
-        result = propagate(frames, anchors, make_tracker, on_run=show_arrived)
-        # As in `tiptrack propose`: frames that had a proposal or tracker flags before but get
-        # none now are cleared.
-        proposed = {p.frame for p in result.proposals}
-        records = [(p.frame, p.box, p.confidence, p.flags) for p in result.proposals]
-        records += [(s.frame, None, None, ()) for s in states if s.frame not in proposed
-                    and (s.proposal is not None or any(flag in s.flags for flag in TRACKER_FLAGS))]
-        stored = app.workspace.store_proposals(case, model_version, records)
+        outcome = propose_case(app.workspace, case, frames, lambda: _CountingTracker(tracker, progress),
+                               model_version, on_run=show_arrived)
         app.frames_changed(case, None, refresh_view=True)
-        flagged = sum(1 for p in result.proposals if p.flags)
-        text = (f"Stored {len(result.proposals)} proposal(s) for {case} ({stored} new or changed, {flagged} flagged) "
-                f"from {model_version}.")
+        text = (f"Stored {len(outcome.result.proposals)} proposal(s) for {case} ({outcome.changed} new or changed, "
+                f"{outcome.flagged} flagged) from {model_version}.")
     except TiptrackError as exc:
         text = f"Propose failed: {exc}"
     except Exception as exc:  # shown in the browser instead of lost in the server log
