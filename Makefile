@@ -46,10 +46,10 @@ CORNER_FINE_TUNES := 26 27 28 29
 LABELS := --config train.label_offset_px=0.5
 weights: setup
 	$(PY) -m app train --out runs/n128-s2 --synthetic 128 --epochs 20 --seed 2 $(LABELS) --no-progress
-	$(PY) -m tracker.release --run runs/n128-s2 --out runs/n128-s2/parent.pt
+	$(PY) -m benchmarks.release --run runs/n128-s2 --out runs/n128-s2/parent.pt
 	printf '%s\n' $(FINE_TUNES) | xargs -P 2 -I '{}' $(PY) -m app train --out 'runs/ft-s{}' \
 	  --init runs/n128-s2/parent.pt --synthetic 128 --epochs 5 --seed '{}' --config train.lr=0.002 $(LABELS) --no-progress
-	$(PY) -m tracker.release --average $(foreach n,$(FINE_TUNES),--run runs/ft-s$(n)) --out runs/g1/default.pt
+	$(PY) -m benchmarks.release --average $(foreach n,$(FINE_TUNES),--run runs/ft-s$(n)) --out runs/g1/default.pt
 	printf '%s\n' $(CORNER_FINE_TUNES) | xargs -P 2 -I '{}' $(PY) -m app train --out 'runs/g2-s{}' \
 	  --init runs/g1/default.pt --synthetic 128 --epochs 5 --seed '{}' --config train.lr=0.002 --no-progress
-	$(PY) -m tracker.release --average $(foreach n,$(CORNER_FINE_TUNES),--run runs/g2-s$(n))
+	$(PY) -m benchmarks.release --average $(foreach n,$(CORNER_FINE_TUNES),--run runs/g2-s$(n))

@@ -165,7 +165,7 @@ class SearchPolicy:
     # its mirror image. Twice the network's cost a crop. Declared and checked twice on 1000 fresh runs:
     # 165200-166199, 1932 -> 1404 failed frames (99 runs better, 53 worse), and 168060-169059, 1869 -> 1464
     # (84 better, 61 worse); on 200 more (166200-166399) 409 -> 422 (tracker/weights/HISTORY.md, stops 31,
-    # 32 and 35). The confidence is fitted with it on; turned off, refit it: python -m tracker.release
+    # 32 and 35). The confidence is fitted with it on; turned off, refit it: python -m benchmarks.release
     # --recalibrate
     coil_walk: CoilWalkPolicy | None = field(default_factory=CoilWalkPolicy)  # None: off. After
     # each accepted peak, walk along the coil to its distal end (tracker/coil.py): the peak
@@ -290,7 +290,7 @@ class SiameseTracker(Tracker):
 
     @property
     def mirror_offset_px(self) -> float:
-        """The mirror average's offset stored with the confidence (``tracker.release --mirror-offset``;
+        """The mirror average's offset stored with the confidence (``benchmarks.release --mirror-offset``;
         tracker/models/mirror.py), 0 when none is: the shipped weights carry none."""
         return float((self.calibration or {}).get("mirror_offset_px", 0.0))
 

@@ -22,7 +22,7 @@ Runs unchanged under torchrun --nproc_per_node=N (DistributedDataParallel: gloo 
 nccl on CUDA); only rank 0 writes.
 
 Example (the shipped weights are this network, chosen among four training seeds by
-python -m tracker.release; tracker/weights/default.json has the exact lines):
+python -m benchmarks.release; tracker/weights/default.json has the exact lines):
   tiptrack train --out runs/n128-s2 --synthetic 128 --epochs 20 --seed 2
 """
 

@@ -11,7 +11,7 @@ import pytest
 
 from annotations.synthetic import generate_case
 from tracker.coil import CoilImage, CoilWalkPolicy, distal_end, follow, measure, other_end, proximal_end
-from tracker.evaluate import track_case
+from benchmarks.evaluate import track_case
 from tracker.models.weights import DEFAULT_WEIGHTS
 from tracker.runtime import SearchPolicy, SiameseTracker
 

@@ -121,7 +121,7 @@ def test_the_mirror_offset_a_mean_takes_off_is_the_one_measured(case, network, t
 
 def test_the_tracker_takes_the_offset_fitted_with_its_confidence_in_either_backend(case, network, to_network,
                                                                                    tmp_path):
-    from tracker.evaluate import store_calibration
+    from benchmarks.evaluate import store_calibration
 
     weights = tmp_path / "offset.pt"
     weights.write_bytes(DEFAULT_WEIGHTS.read_bytes())
@@ -150,7 +150,7 @@ def test_the_offset_fit_cuts_its_template_where_the_tracker_cuts_its_own(case, t
     """The mirror offset's fit sees the crops the tracker sees: its template at a run's first tip has the
     features the tracker's init makes from that tip's box, for a network that learnt the labels of before
     stop 37 (no entry: half a pixel up-left) and for one that learnt pixel corners."""
-    from tracker.release import mirror_offset_crops
+    from benchmarks.release import mirror_offset_crops
 
     state = torch.load(DEFAULT_WEIGHTS, map_location="cpu", weights_only=True)
     if label_offset is not None:

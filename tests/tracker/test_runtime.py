@@ -236,13 +236,13 @@ def test_version_builder_and_bad_use(tracker, tmp_path):
 
 
 def test_the_shipped_confidence_is_fitted_on_the_releases_calibration_runs_and_its_card_agrees():
-    """The weights' Platt fit is the one ``tracker.release`` makes (``make weights`` must write the
+    """The weights' Platt fit is the one ``benchmarks.release`` makes (``make weights`` must write the
     same file), on runs that are neither training scenes (seeds 10000 + 1000 x S + i, S < 40) nor the
     release's evaluation or selection runs, and the card beside the weights names the same fit."""
     import json
 
-    from tracker.evaluate import seed_span
-    from tracker.release import CALIBRATION_SEEDS, EVALUATION_SEEDS, SELECTION_SEEDS
+    from benchmarks.evaluate import seed_span
+    from benchmarks.release import CALIBRATION_SEEDS, EVALUATION_SEEDS, SELECTION_SEEDS
 
     tracker = SiameseTracker(num_threads=1)
     calibration = tracker.calibration
@@ -259,7 +259,7 @@ def test_the_shipped_confidence_is_fitted_on_the_releases_calibration_runs_and_i
 def test_a_recalibration_refits_the_shipped_confidence_and_keeps_the_rest_of_the_card(tmp_path):
     import json
 
-    from tracker.release import main, recalibrate
+    from benchmarks.release import main, recalibrate
 
     weights = tmp_path / "default.pt"
     weights.write_bytes(DEFAULT_WEIGHTS.read_bytes())
@@ -277,7 +277,7 @@ def test_a_recalibration_refits_the_shipped_confidence_and_keeps_the_rest_of_the
     assert card["held_out"]["seeds"] == [SEED + 3]
     assert json.loads(weights.with_suffix(".json").read_text()) == card
     assert card["members"] == before["members"] and card["release_command"] == before["release_command"]
-    assert card["recalibrated"]["command"] == f"python -m tracker.release --recalibrate {weights} --mirror-offset"
+    assert card["recalibrated"]["command"] == f"python -m benchmarks.release --recalibrate {weights} --mirror-offset"
     for argv in (["--recalibrate", str(weights), "--run", str(tmp_path)],  # one or the other
                  ["--recalibrate", str(tmp_path / "missing.pt")], []):
         with pytest.raises(SystemExit) as refused:
@@ -286,7 +286,7 @@ def test_a_recalibration_refits_the_shipped_confidence_and_keeps_the_rest_of_the
 
 
 def test_release_ships_the_runs_that_lose_the_tip_least(tmp_path):
-    from tracker.release import main, select_runs
+    from benchmarks.release import main, select_runs
 
     untrained, shipped = tmp_path / "untrained", tmp_path / "shipped"
     untrained.mkdir(), shipped.mkdir()
@@ -313,7 +313,7 @@ def test_the_cards_training_command_names_every_value_that_differs_from_the_reci
 
     from app.cli import build_parser
     from app.commands.train import build_config
-    from tracker.release import training_command
+    from benchmarks.release import training_command
 
     config = Config()
     config.merge({"train.synthetic_frames": 90, "train.seed": 6, "model.neck_channels": 48,

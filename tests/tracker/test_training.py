@@ -197,7 +197,7 @@ def test_a_run_names_each_kind_of_machine_it_trained_on_and_the_card_carries_it(
     card names it for each member."""
     import json
 
-    from tracker.release import _member
+    from benchmarks.release import _member
     from tracker.training.trainer import machine
 
     here = machine()
@@ -493,12 +493,12 @@ def test_the_trainer_puts_the_synthetic_labels_where_the_config_says_and_no_othe
 
 
 def test_fine_tunes_of_one_network_release_as_the_mean_of_their_weights_and_others_are_refused(tmp_path):
-    """``tracker.release --average`` averages fine-tunes of the same weights; runs trained from
+    """``benchmarks.release --average`` averages fine-tunes of the same weights; runs trained from
     scratch, or fine-tuned from different weights, are refused before anything is written, and a
     fine-tune's card names how the weights it started from were trained."""
     import json
 
-    from tracker.release import _member, main
+    from benchmarks.release import _member, main
 
     sequences = _toy_sequences()
     quiet = dict(progress=False, log=lambda *a: None)
@@ -537,7 +537,7 @@ def test_fine_tunes_of_one_network_release_as_the_mean_of_their_weights_and_othe
     history = json.loads((tuned[1] / "history.json").read_text())
     history["initialised_from"] = {**history["initialised_from"], "weights": str(released / "default.pt")}
     card = {"sha256": history["initialised_from"]["sha256"], "model_version": "siamese-tiny-0",
-            "release_command": "python -m tracker.release --run runs/base",
+            "release_command": "python -m benchmarks.release --run runs/base",
             "members": [{"training_command": "tiptrack train --out runs/base --synthetic 4 --epochs 1 --seed 0"}]}
     (released / "default.json").write_text(json.dumps(card))
     parent = _member(tuned[1], history)["initialised_from"]

@@ -17,7 +17,7 @@ network of stops 26-37, which learnt labels half a pixel up-left (a convention t
 puts the mirrored pass's answer 0.33 px right of the plain pass's on the same tip (``mirror_offset``,
 on single crops of held-out runs), so its mean carries +0.16 px in x; the shipped one, trained on
 pixel-corner labels, 0.02 px. ``offset_px``, that difference, can be fitted with the weights'
-confidence (``python -m tracker.release --mirror-offset``) and stored beside it, and the runtime
+confidence (``python -m benchmarks.release --mirror-offset``) and stored beside it, and the runtime
 then takes it off the mirrored pass before the mean. The shipped weights carry none.
 """
 

@@ -7,7 +7,7 @@ import json
 import pytest
 
 from annotations.synthetic import generate_case
-from tracker.propose_bench import Proposed, figures, main, trusted_labels
+from benchmarks.propose_bench import Proposed, figures, main, trusted_labels
 
 
 @pytest.fixture(scope="module")

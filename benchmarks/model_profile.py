@@ -1,6 +1,6 @@
 """Per-frame cost of the network configurations on this machine's CPU: a table.
 
-    python -m tracker.models.profile [--threads 2] [--frames 200] [--configs light,resnet18,resnet50]
+    python -m benchmarks.model_profile [--threads 2] [--frames 200] [--configs light,resnet18,resnet50]
                                      [--backends auto,onnxruntime,torch]
 
 For each configuration: parameters, template time (once per init), network time per

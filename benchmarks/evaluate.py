@@ -1,6 +1,6 @@
 """Track held-out synthetic runs with the Siamese tracker: figures and confidence calibration.
 
-    python -m tracker.evaluate [--weights W] [--seeds 9000:9012] [--frames 90] [--workers N]
+    python -m benchmarks.evaluate [--weights W] [--seeds 9000:9012] [--frames 90] [--workers N]
                                [--fit-calibration]   # store Platt parameters in W
                                [--baseline W0]       # and W's gain over W0, paired by run
                                [--policy FIELD=VALUE]  # a SearchPolicy field, for every tracker
@@ -222,7 +222,7 @@ def fit_platt(scores: list[float], correct: list[bool], iterations: int = 100) -
 
 
 def mirror_offset_of(calibration: dict | None) -> dict:
-    """The mirror average's offset a weights file's calibration carries (``tracker.release
+    """The mirror average's offset a weights file's calibration carries (``benchmarks.release
     --mirror-offset``), to keep through a refit of the Platt fit: the scores fitted belong to the
     tracker that takes it off. Empty when there is none."""
     return {key: value for key, value in (calibration or {}).items() if key in ("mirror_offset_px", "mirror_offset")}

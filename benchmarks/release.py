@@ -1,7 +1,7 @@
 """Turn training runs into the shipped weights: calibrate, evaluate, write the card data.
 
-    python -m tracker.release --run runs/s5 --run runs/s2 [--members 2] [--out tracker/weights/default.pt]
-    python -m tracker.release --average --run runs/ft-s10 --run runs/ft-s11 ...
+    python -m benchmarks.release --run runs/s5 --run runs/s2 [--members 2] [--out tracker/weights/default.pt]
+    python -m benchmarks.release --average --run runs/ft-s10 --run runs/ft-s11 ...
 
 Of several runs (the same recipe under different training seeds) the ``--members`` best
 ship (1 by default: one network; more: their ensemble, which averages their outputs,
@@ -32,7 +32,7 @@ from typing import TYPE_CHECKING, Iterator
 import torch
 
 from annotations.atomic import write_json_atomic
-from tracker.evaluate import evaluate, evaluate_in_processes, fit_platt, mirror_offset_of, seed_span, store_calibration
+from benchmarks.evaluate import evaluate, evaluate_in_processes, fit_platt, mirror_offset_of, seed_span, store_calibration
 from tracker.models.weights import DEFAULT_WEIGHTS, save_average, save_ensemble
 from tracker.training.trainer import machine  # where the card's figures were measured
 
@@ -61,7 +61,7 @@ def select_runs(runs: list[Path], count: int, seeds: list[int], frames: int,
                 size: int = 512) -> tuple[list[Path], list[dict]]:
     """The ``count`` runs whose weights, each alone, lose the tip least on the selection runs
     (then: lowest mean error), best first; and every run's figures, in the order given."""
-    from tracker.evaluate import evaluate_trackers
+    from benchmarks.evaluate import evaluate_trackers
     from tracker.runtime import SiameseTracker
 
     trackers = [SiameseTracker(weights=str(run / "model.pt"), num_threads=1) for run in runs]
@@ -135,7 +135,7 @@ def recalibrate(out: Path, frames: int = 90, seeds: list[int] | None = None,
     card_path = out.with_suffix(".json")
     card = json.loads(card_path.read_text())
     calibration, sha256, version, figures = _calibrate(out, frames, seeds, evaluation_seeds, mirror_seeds)
-    command = f"python -m tracker.release --recalibrate {out}" + (" --mirror-offset" if mirror_seeds is not None else "")
+    command = f"python -m benchmarks.release --recalibrate {out}" + (" --mirror-offset" if mirror_seeds is not None else "")
     card.update({"model_version": version, "sha256": sha256, "calibration": calibration, "held_out": figures,
                  "recalibrated": {"command": command, "when": _now(), **machine()}})
     write_json_atomic(card_path, card)
@@ -315,7 +315,7 @@ def main(argv: list[str] | None = None) -> int:
         for candidate in selection:
             print(json.dumps(candidate))
         print("shipping " + ", ".join(str(run) for run in runs))
-    command = "python -m tracker.release " + ("--average " if args.average else "") + " ".join(
+    command = "python -m benchmarks.release " + ("--average " if args.average else "") + " ".join(
         f"--run {run}" for run in args.run)
     if count != 1:
         command += f" --members {count}"

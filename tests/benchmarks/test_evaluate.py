@@ -34,7 +34,7 @@ def test_runs_of_different_lengths_weigh_by_their_frames():
 
 
 def test_paired_difference_resolves_a_gain_that_the_spread_of_runs_hides():
-    from tracker.evaluate import paired_difference
+    from benchmarks.evaluate import paired_difference
 
     rng = np.random.default_rng(2)
     hardness = rng.uniform(0.5, 20.0, 48)  # runs differ far more than the two trackers do
@@ -52,7 +52,7 @@ def test_paired_difference_resolves_a_gain_that_the_spread_of_runs_hides():
 
 
 def test_paired_difference_uses_only_shared_runs_and_refuses_none():
-    from tracker.evaluate import paired_difference
+    from benchmarks.evaluate import paired_difference
 
     one = [{"seed": 1, "mean_center_error_px": 1.0, "failure_rate": 0.0},
            {"seed": 2, "mean_center_error_px": 9.0, "failure_rate": 0.5}]
@@ -69,10 +69,10 @@ ALONE = ("--policy", "mirror_average=false")
 
 
 def _run(tmp_path, *args: str) -> dict:
-    """``python -m tracker.evaluate ARGS --json OUT``: exit 0, and the figures it wrote."""
+    """``python -m benchmarks.evaluate ARGS --json OUT``: exit 0, and the figures it wrote."""
     import json
 
-    from tracker.evaluate import main
+    from benchmarks.evaluate import main
 
     out = tmp_path / "figures.json"
     assert main([*args, "--json", str(out)]) == 0
@@ -162,7 +162,7 @@ def test_the_command_measures_the_mirror_average_against_the_network_alone(tmp_p
 
 
 def test_a_policy_field_is_set_for_every_tracker_and_a_wrong_one_is_refused(capsys):
-    from tracker.evaluate import main, search_policy
+    from benchmarks.evaluate import main, search_policy
 
     policy = search_policy(["mirror_average=false", "weak_score=none", "max_jump_px=35", "rival_score=0.9"])
     assert (policy.mirror_average, policy.weak_score, policy.max_jump_px, policy.rival_score) == (False, None, 35.0, 0.9)
@@ -179,7 +179,7 @@ def test_runs_shared_among_processes_give_the_same_tracks_as_one_process():
     """The release tracks its 400 calibration runs in two processes, and ``--workers`` the large
     checks: the scores and errors must be those of one process, run for run, in the seeds' order,
     for each tracker named."""
-    from tracker.evaluate import evaluate_in_processes, search_policy
+    from benchmarks.evaluate import evaluate_in_processes, search_policy
     from tracker.models.weights import DEFAULT_WEIGHTS
 
     seeds = [9600, 9601, 9602]
@@ -204,7 +204,7 @@ def test_the_command_takes_seed_spans_and_lists_together_and_shares_them_among_p
 def test_a_refit_of_the_confidence_keeps_the_mirror_offset_the_release_fitted(tmp_path):
     """``--fit-calibration`` replaces the Platt fit in the weights file, not the mirror average's
     offset beside it: without the offset the refitted scores would belong to another tracker."""
-    from tracker.evaluate import store_calibration
+    from benchmarks.evaluate import store_calibration
     from tracker.models.weights import DEFAULT_WEIGHTS
     from tracker.runtime import SiameseTracker
 

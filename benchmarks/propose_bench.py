@@ -1,6 +1,6 @@
 """What a reviewer gets from ``tiptrack propose``: its proposals and flags on synthetic runs with ground truth.
 
-    python -m tracker.propose_bench [--seeds 171910:172010] [--every 5,15,30] [--frames 90]
+    python -m benchmarks.propose_bench [--seeds 171910:172010] [--every 5,15,30] [--frames 90]
                                     [--wrong-labels 0.1] [--workers 2] [--json OUT]
 
 Each run's trusted labels are its true boxes on every K-th frame from its first visible tip (a
@@ -135,7 +135,7 @@ def _share(part: int, whole: int) -> float | None:
 def measure(seeds: list[int], spacings: list[int], frames: int = 90, wrong_share: float = 0.0,
             workers: int = 1) -> dict:
     """Both tables' figures: per spacing at the default settings, and per spacing and bar."""
-    from tracker.evaluate import map_in_processes
+    from benchmarks.evaluate import map_in_processes
 
     jobs = [(seeds[k::workers], frames, spacings, wrong_share) for k in range(max(workers, 1))]
     parts = [_runs(jobs[0])] if workers <= 1 else map_in_processes(_runs, jobs)
@@ -177,10 +177,10 @@ def _pc(value) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from tracker.evaluate import parse_seeds
+    from benchmarks.evaluate import parse_seeds
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--seeds", default="171910:172010", help="synthetic seeds, as tracker.evaluate takes them")
+    parser.add_argument("--seeds", default="171910:172010", help="synthetic seeds, as benchmarks.evaluate takes them")
     parser.add_argument("--every", default="5,15,30", help="spacings of the trusted labels, frames (comma-separated)")
     parser.add_argument("--frames", type=int, default=90, help="frames per synthetic run")
     parser.add_argument("--wrong-labels", type=float, default=0.0, help="share of trusted labels moved 8-20 px off")
