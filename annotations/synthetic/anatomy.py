@@ -109,19 +109,30 @@ class FieldOfView:
     vignette: np.ndarray  # (H, W) float32, relative exposure inside the field
 
     @classmethod
-    def random(cls, rng: np.random.Generator, size: int) -> "FieldOfView":
+    def random(cls, rng: np.random.Generator, size: int, kind: str | None = None) -> "FieldOfView":
+        """``kind`` is the field family: "circle" (image intensifier), "collimated" (shutters,
+        some tilted) or "open" (the flat panel's whole area)."""
         scale = size / 512.0
         coords = np.arange(size, dtype=np.float32) + 0.5
         x, y = np.meshgrid(coords, coords)
-        center = (size / 2 + rng.uniform(-12, 12) * scale, size / 2 + rng.uniform(-12, 12) * scale)
+        u = rng.uniform(size=13)  # as many draws whatever the kind
+        kind = kind or ("circle" if u[12] < 0.45 else "collimated")
+        center = (size / 2 + (24 * u[0] - 12) * scale, size / 2 + (24 * u[1] - 12) * scale)
         r = np.hypot(x - center[0], y - center[1])
-        if rng.uniform() < 0.45:
-            radius = rng.uniform(0.44, 0.5) * size
-            mask = _soft_step(radius - r, 1.5 * scale)
-            vignette = 1.0 - rng.uniform(0.25, 0.45) * (r / radius) ** 2
+        if kind == "circle":
+            radius = (0.42 + 0.1 * u[2]) * size
+            mask = _soft_step(radius - r, (1.0 + 2.0 * u[10]) * scale)
+            vignette = 1.0 - (0.2 + 0.3 * u[11]) * (r / radius) ** 2
+        elif kind == "collimated":
+            # Four shutters, each at its own depth and a small tilt.
+            edges = []
+            for side, (depth, tilt) in enumerate(zip((3 + 40 * u[2:6] ** 2) * scale, (u[6:10] - 0.5) * 0.12)):
+                along = (x, size - x, y, size - y)[side]
+                across = (y, y, x, x)[side] - size / 2
+                edges.append(along - depth - tilt * across)
+            mask = _soft_step(np.minimum.reduce(edges), (0.8 + 1.5 * u[10]) * scale)
+            vignette = 1.0 - (0.1 + 0.25 * u[11]) * (r / (0.7 * size)) ** 2
         else:
-            border = rng.uniform(3, 12) * scale
-            edge = np.minimum.reduce([x - border, size - border - x, y - border, size - border - y])
-            mask = _soft_step(edge, 1.2 * scale)
-            vignette = 1.0 - rng.uniform(0.1, 0.3) * (r / (0.7 * size)) ** 2
+            mask = np.ones((size, size), np.float32)
+            vignette = 1.0 - (0.05 + 0.2 * u[11]) * (r / (0.7 * size)) ** 2
         return cls(mask.astype(np.float32), np.clip(vignette, 0.2, 1.0).astype(np.float32))

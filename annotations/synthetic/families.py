@@ -60,7 +60,7 @@ FAMILIES: dict[str, Family] = {family.name: family for family in (
            "bits the detector stores before the VOI window"),
     Family("window", ("matched", "narrow", "wide"), (0.5, 0.25, 0.25),
            "VOI window against the content: matched, narrow (clips both ends), wide (few grey levels)"),
-    Family("tone", ("log", "gamma", "saturated"), (0.4, 0.35, 0.25),
+    Family("tone", ("log", "gamma", "saturated"), (0.4, 0.4, 0.2),
            "the system's tone curve: plain log, a gamma of 0.5-1.8, or clipping at either end"),
     Family("dose", ("low", "normal", "high"), (0.25, 0.5, 0.25), "photons per pixel, with electronic noise"),
     Family("lag", ("none", "recursive"), (0.55, 0.45), "recursive temporal filtering (ghosts of moving devices)"),
@@ -68,6 +68,7 @@ FAMILIES: dict[str, Family] = {family.name: family for family in (
     Family("frame_rate", ("7.5", "10", "12.5", "15", "25", "30"), (0.08, 0.1, 0.12, 0.4, 0.12, 0.18),
            "frames per second"),
     Family("motion", ("calm", "typical", "strong"), (0.25, 0.5, 0.25), "amplitude of cardiac and respiratory motion"),
+    Family("pan", ("none", "pan"), (0.85, 0.15), "the table moves during the run: the target may leave the field"),
     Family("polarity", ("monochrome2", "monochrome1"), (0.75, 0.25),
            "how the DICOM stores grey levels (frames are dense-is-dark either way)"),
 )}

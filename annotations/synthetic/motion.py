@@ -21,6 +21,10 @@ import cv2
 import numpy as np
 
 
+# Amplitude factor per motion family, from a uniform draw.
+_STRENGTH = {"calm": lambda u: 0.55 + 0.25 * u, "typical": lambda u: 0.85 + 0.3 * u, "strong": lambda u: 1.15 + 0.2 * u}
+
+
 def cardiac_waveform(phase: np.ndarray, systole_fraction: float) -> np.ndarray:
     """Contraction in [0, 1] over one beat: fast rise in systole, slower fall, then rest."""
     phase = np.mod(phase, 1.0)
@@ -44,13 +48,18 @@ class MotionModel:
     contraction: float  # fractional shrink towards the heart centre at full contraction
     twist: float  # radians at full contraction
     respiration: np.ndarray  # (N, 2) px per frame
+    pan: np.ndarray | None = None  # (N, 2) px per frame the table moves the whole patient (None: still)
 
     @classmethod
     def random(cls, rng: np.random.Generator, frames: int, size: int, frame_time_ms: float,
-               heart_center: tuple[float, float], heart_radius: float) -> "MotionModel":
-        scale = size / 512.0
+               heart_center: tuple[float, float], heart_radius: float, strength: str = "typical",
+               pan: bool = False) -> "MotionModel":
+        """``strength`` is the motion family: "calm", "typical" or "strong" scale the cardiac and
+        respiratory amplitudes (a sedated patient, most runs, a vigorous heart and deep breaths);
+        ``pan``: the operator moves the table during the run, so the field slides over the patient."""
+        scale = size / 512.0 * _STRENGTH[strength](rng.uniform())
         seconds = np.arange(frames) * frame_time_ms / 1000.0
-        heart_rate_hz = rng.uniform(1.0, 1.3)
+        heart_rate_hz = rng.uniform(0.95, 1.35)
         # Beat-to-beat variability: the instantaneous rate wanders by a few percent.
         rate = heart_rate_hz * (1.0 + 0.04 * np.sin(2 * np.pi * seconds / rng.uniform(3, 7) + rng.uniform(0, 6.3)))
         beats = rng.uniform(0, 1) + np.concatenate([[0.0], np.cumsum(rate[1:] * np.diff(seconds))])
@@ -64,13 +73,22 @@ class MotionModel:
         breath_direction = rng.uniform(np.pi * 0.35, np.pi * 0.65)  # mostly cranio-caudal
         breath = breath_amplitude * (0.5 - 0.5 * np.cos(2 * np.pi * seconds / breath_period_s + rng.uniform(0, 6.3)))
         respiration = np.stack([breath * np.cos(breath_direction), breath * np.sin(breath_direction)], axis=1)
+        # A pan: 20-45 % of the field in 1.5-4 s, smoothly started and stopped.
+        distance, heading = rng.uniform(0.2, 0.45) * size, rng.uniform(0, 2 * np.pi)
+        start, duration = rng.uniform(0.0, 0.6) * seconds[-1], rng.uniform(1.5, 4.0)
+        ramp = 0.5 - 0.5 * np.cos(np.pi * np.clip((seconds - start) / duration, 0.0, 1.0))
+        table = np.stack([ramp * distance * np.cos(heading), ramp * distance * np.sin(heading)], axis=1)
         return cls(
             size=size, heart_center=heart_center, heart_radius=heart_radius,
             beat_phases=beats, systole_fraction=rng.uniform(0.25, 0.35),
             cardiac_translation=translation, cardiac_loop=loop,
             contraction=rng.uniform(0.06, 0.14), twist=rng.uniform(-0.08, 0.08),
-            respiration=respiration,
+            respiration=respiration, pan=table.astype(np.float32) if pan else None,
         )
+
+    def chest_shift(self, frame: int) -> np.ndarray:
+        """How far the chest wall (and all that lies on it) has moved at ``frame``: breathing and the table."""
+        return self.respiration[frame] + (0.0 if self.pan is None else self.pan[frame])
 
     def _cardiac_weight(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """1 on the heart, falling off smoothly outside it (the chest wall barely moves)."""
@@ -80,8 +98,9 @@ class MotionModel:
 
     def displacement(self, frame: int, x: np.ndarray, y: np.ndarray, cardiac: bool = True) -> tuple[np.ndarray, np.ndarray]:
         """Forward displacement (dx, dy) of reference points (x, y) at ``frame``."""
-        dx = np.full_like(x, self.respiration[frame, 0], dtype=np.float32)
-        dy = np.full_like(y, self.respiration[frame, 1], dtype=np.float32)
+        shift = self.chest_shift(frame)
+        dx = np.full_like(x, shift[0], dtype=np.float32)
+        dy = np.full_like(y, shift[1], dtype=np.float32)
         if not cardiac:
             return dx, dy
         phase = float(np.mod(self.beat_phases[frame], 1.0))

@@ -177,6 +177,43 @@ def build_tree(rng: np.random.Generator, size: int, ostium: tuple[float, float],
     return VesselTree(segments, thickness, distance)
 
 
+def crossing_vessel(rng: np.random.Generator, segments: list[Segment], near: np.ndarray,
+                    avoid: set[int], size: int) -> Segment | None:
+    """A branch from elsewhere in the tree whose course passes over ``near`` (where the target
+    lies): in projection, vessels cross the one the device is in."""
+    scale = size / 512.0
+    near = np.asarray(near, np.float32)
+    options = []
+    for index, segment in enumerate(segments):
+        if index in avoid:
+            continue
+        distance = np.hypot(*(segment.points - near).T)
+        for k in np.flatnonzero((distance > 40 * scale) & (distance < 160 * scale))[::4]:
+            options.append((index, int(k)))
+    if not options:
+        return None
+    index, k = options[int(rng.integers(len(options)))]
+    parent = segments[index]
+    start = parent.points[k]
+    heading = near - start
+    length = float(np.hypot(*heading))
+    beyond = near + heading / max(length, 1e-6) * rng.uniform(30, 90) * scale
+    bend = 0.5 * (start + near) + rng.normal(0, 0.15, 2).astype(np.float32) * length
+    through = near + rng.normal(0, 1.5, 2).astype(np.float32) * scale
+    t = np.linspace(0.0, 1.0, 80)[:, None]
+    first = (1 - t) ** 2 * start + 2 * (1 - t) * t * bend + t ** 2 * through
+    second = through + t[1:] * (beyond - through)
+    points = np.vstack([first, second]).astype(np.float32)
+    radius = rng.uniform(1.4, 3.2) * scale
+    radii = np.linspace(radius, 0.6 * radius, len(points)).astype(np.float32)
+    along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(points, axis=0).T))])
+    return Segment(points, radii, (parent.distance[k] + along).astype(np.float32), index, parent.depth + 1)
+
+
+# (peak concentration range, contrast per px scale range) per contrast family
+_CONTRAST = {"partial": ((0.25, 0.6), (0.6, 1.0)), "dense": ((0.8, 1.0), (1.0, 1.6))}
+
+
 @dataclass(frozen=True)
 class Bolus:
     """Contrast concentration in [0, 1] as a function of frame and distance along the tree."""
@@ -187,20 +224,28 @@ class Bolus:
     fill_frames: float  # rise time at one place
     wash_frames: float  # fall time at one place
     peak: float
+    strength: float = 1.0  # attenuation per px of filled vessel, relative to a standard iodine dilution
 
     @classmethod
-    def random(cls, rng: np.random.Generator, frames: int, frame_time_ms: float, size: int) -> "Bolus":
+    def random(cls, rng: np.random.Generator, frames: int, frame_time_ms: float, size: int,
+               contrast: str = "dense") -> "Bolus":
+        """``contrast`` is the family: "none" (plain fluoroscopy), "partial" (a thin or short
+        bolus) or "dense". Wash-in and wash-out fall anywhere in the run."""
         per_second = 1000.0 / frame_time_ms
-        if rng.uniform() < 0.12:  # some runs are plain fluoroscopy, no injection
+        u = rng.uniform(size=8)  # as many draws whatever the family
+        if contrast == "none":
             return cls(start_frame=1e9, end_frame=1e9, speed=1.0, fill_frames=1.0, wash_frames=1.0, peak=0.0)
-        start = rng.uniform(-0.2, 0.55) * frames
-        duration = rng.uniform(1.5, 3.5) * per_second
+        (peak_low, peak_high), (strength_low, strength_high) = _CONTRAST[contrast]
+        start = (-0.3 + 0.95 * u[0]) * frames
+        short = contrast == "partial" and u[7] < 0.4
+        duration = (0.5 + 1.0 * u[1] if short else 1.5 + 2.5 * u[1]) * per_second
         return cls(
             start_frame=float(start), end_frame=float(start + duration),
-            speed=float(rng.uniform(400, 900) * size / 512 / per_second),
-            fill_frames=float(rng.uniform(0.1, 0.25) * per_second),
-            wash_frames=float(rng.uniform(0.4, 1.2) * per_second),
-            peak=float(rng.uniform(0.7, 1.0)),
+            speed=float((400 + 500 * u[2]) * size / 512 / per_second),
+            fill_frames=float((0.1 + 0.15 * u[3]) * per_second),
+            wash_frames=float((0.4 + 0.8 * u[4]) * per_second),
+            peak=float(peak_low + (peak_high - peak_low) * u[5]),
+            strength=float(strength_low + (strength_high - strength_low) * u[6]),
         )
 
     def concentration(self, frame: int, distance: np.ndarray) -> np.ndarray:

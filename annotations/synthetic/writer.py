@@ -1,10 +1,12 @@
 """Synthetic cases on disk, laid out as a real annotation job would be.
 
-``OUT/case_NNN/``: ``run.dcm`` (multi-frame XA Image Storage, 8-bit MONOCHROME2, with
-calibration and made-up identifiers), ``frames/frame_0000.png`` (what a LabelMe user
-opens), ``annotator_a/`` and ``annotator_b/`` (LabelMe files written by labelme itself),
-and ``ground_truth.json``. A case appears whole or not at all: it is written into a
-temporary folder beside its destination and renamed.
+``OUT/case_NNN/``: ``run.dcm`` (multi-frame XA Image Storage with calibration and made-up
+identifiers, stored as the run's detector stores it: 8 bits already windowed, or 10-16
+bits with a VOI window, MONOCHROME2 or MONOCHROME1; tiptrack's reader shows the case's
+frames), ``frames/frame_0000.png`` (what a LabelMe user opens), ``annotator_a/`` and
+``annotator_b/`` (LabelMe files written by labelme itself), and ``ground_truth.json``
+(the true boxes, visibility, look-alikes, families). A case appears whole or not at
+all: it is written into a temporary folder beside its destination and renamed.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from pydicom.uid import ExplicitVRLittleEndian, XRayAngiographicImageStorage, ge
 from annotations.atomic import write_json_atomic
 from annotations.labelme_io import rectangle_shape, write_labelme_file
 from annotations.synthetic.annotators import AnnotatorReadings, simulate_annotators
+from annotations.synthetic.families import FamilyChoice, check_choices, describe_choice
 from annotations.synthetic.generator import LOOKS, SyntheticCase, generate_case
 
 TIP_LABEL = "tip"
@@ -56,7 +59,7 @@ def dicom_dataset(case: SyntheticCase) -> FileDataset:
     ds.ImageType = ["DERIVED" if case.look == "dsa" else "ORIGINAL", "PRIMARY", "SINGLE PLANE"]
     ds.Manufacturer = "tiptrack synthetic"
     ds.ManufacturerModelName = "coronary-run-simulator"
-    ds.SeriesDescription = f"synthetic coronary run ({case.look})"
+    ds.SeriesDescription = f"synthetic coronary run ({case.look}, {case.target})"
     ds.SeriesNumber = 1
     ds.InstanceNumber = 1
     for keyword in ("PatientName", "PatientID", "PatientBirthDate", "PatientSex", "InstitutionName",
@@ -88,14 +91,27 @@ def dicom_dataset(case: SyntheticCase) -> FileDataset:
     ds.FrameIncrementPointer = pydicom.tag.Tag("FrameTime")
     ds.Rows, ds.Columns = rows, columns
     ds.SamplesPerPixel = 1
-    ds.PhotometricInterpretation = "MONOCHROME2"
-    ds.BitsAllocated = ds.BitsStored = 8
-    ds.HighBit = 7
+    stored = case.stored
+    pixels = case.frames if stored is None else stored.pixels
+    bits = 8 if stored is None else stored.bits
+    ds.PhotometricInterpretation = "MONOCHROME2" if stored is None else stored.photometric
+    ds.BitsAllocated = 8 if bits <= 8 else 16
+    ds.BitsStored = bits
+    ds.HighBit = bits - 1
     ds.PixelRepresentation = 0
     ds.PixelIntensityRelationship = "LIN"
-    ds.WindowCenter, ds.WindowWidth = "128", "256"
-    ds.LossyImageCompression = "00"
-    ds.PixelData = np.ascontiguousarray(case.frames).tobytes()
+    if stored is not None and stored.window_center is not None:
+        ds.WindowCenter, ds.WindowWidth = f"{stored.window_center:.2f}", f"{stored.window_width:.2f}"
+        ds.VOILUTFunction = "LINEAR_EXACT"
+    else:
+        ds.WindowCenter, ds.WindowWidth = "128", "256"
+    if stored is not None and stored.jpeg_quality:
+        # The frames went through a JPEG export (decoded again here): say so, as DICOM asks.
+        ds.LossyImageCompression = "01"
+        ds.LossyImageCompressionMethod = "ISO_10918_1"
+    else:
+        ds.LossyImageCompression = "00"
+    ds.PixelData = np.ascontiguousarray(pixels, dtype=np.uint8 if bits <= 8 else "<u2").tobytes()
     return ds
 
 
@@ -113,12 +129,15 @@ def _write_annotator(folder: Path, case: SyntheticCase, reading: AnnotatorReadin
 
 def ground_truth(case: SyntheticCase, events) -> dict:
     return {
-        "name": case.name, "seed": case.seed, "look": case.look,
+        "name": case.name, "seed": case.seed, "look": case.look, "target": case.target,
+        "families": dict(case.families),
         "frames": int(len(case.frames)), "height": case.size, "width": case.size,
         "pixel_spacing_mm": case.pixel_spacing_mm, "frame_time_ms": case.frame_time_ms,
         "boxes": [box.as_list(3) for box in case.boxes],
         "visible": [bool(v) for v in case.visible],
         "hidden_reasons": list(case.hidden_reasons),
+        "look_alike_kinds": list(case.look_alike_kinds),
+        "look_alikes": [] if case.look_alikes is None else np.round(case.look_alikes, 2).tolist(),
         "annotator_events": [event.as_dict() for event in events],
         "acquisition": case.acquisition,
     }
@@ -163,28 +182,46 @@ def case_seeds(seed: int, cases: int) -> list[int]:
 
 
 def generate_dataset(out: str | os.PathLike, cases: int, frames: int, seed: int, size: int = 512,
-                     look: str = "mixed", progress=None) -> dict:
+                     look: str = "mixed", progress=None, families: dict[str, FamilyChoice] | None = None,
+                     cycle: tuple[str, ...] = ("look", "target")) -> dict:
     """``cases`` cases in ``out/case_000``, ... and an index ``out/dataset.json``.
 
-    ``look`` is "dsa", "fluoro" or "mixed" (alternating, so both looks appear).
-    ``progress(index, case_dir, case)`` is called after each case is written.
+    ``look`` is "dsa", "fluoro" or "mixed". ``families`` pins, restricts or excludes family values
+    for every case (families.py). Each family named in ``cycle`` takes its allowed values in turn,
+    case by case, so that even a few cases show every look and every target; the other families
+    are drawn. ``progress(index, case_dir, case)`` is called after each case is written.
     """
     if look not in LOOKS + ("mixed",):
         raise ValueError(f"look must be one of {LOOKS + ('mixed',)}, got {look!r}")
+    choices = dict(families or {})
+    if look != "mixed":
+        if choices.get("look", look) != look:
+            raise ValueError(f"look={look!r} contradicts families['look']={choices['look']!r}")
+        choices["look"] = look
+    allowed = check_choices(choices)
+    unknown = [name for name in cycle if name not in allowed]
+    if unknown:
+        raise ValueError(f"cannot cycle unknown families {', '.join(unknown)}")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     entries = []
     for index, case_seed in enumerate(case_seeds(seed, cases)):
-        case_look = LOOKS[index % 2] if look == "mixed" else look
-        case = generate_case(case_seed, frames=frames, size=size, look=case_look)
+        case_choices = dict(choices)
+        for name in cycle:
+            values = allowed[name]
+            if len(values) > 1:
+                case_choices[name] = values[index % len(values)]
+        case = generate_case(case_seed, frames=frames, size=size, families=case_choices)
         case.name = f"case_{index:03d}"
         case_dir = out / case.name
         write_case(case, case_dir, replace=True)
-        entries.append({"name": case.name, "seed": case_seed, "look": case.look, "frames": frames,
-                        "size": size, "pixel_spacing_mm": case.pixel_spacing_mm,
-                        "frame_time_ms": case.frame_time_ms, "path": case.name})
+        entries.append({"name": case.name, "seed": case_seed, "look": case.look, "target": case.target,
+                        "frames": frames, "size": size, "pixel_spacing_mm": case.pixel_spacing_mm,
+                        "frame_time_ms": case.frame_time_ms, "families": dict(case.families), "path": case.name})
         if progress is not None:
             progress(index, case_dir, case)
-    index = {"seed": int(seed), "cases": entries, "generator": "tiptrack synthetic"}
+    index = {"seed": int(seed), "cases": entries, "generator": "tiptrack synthetic",
+             "families": {name: describe_choice(choice) for name, choice in choices.items()},
+             "cycle": list(cycle)}
     write_json_atomic(out / "dataset.json", index)
     return index
