@@ -17,8 +17,10 @@ from app.cli import main
 @pytest.fixture(scope="module")
 def cases():
     made = []
-    for seed in (7, 8):
-        case = generate_case(seed, frames=40)
+    for seed in (1, 5):  # boxes of 10.5 and 12.1 px
+        # Runs where the readers can see the target: the jitter figure is theirs on a visible target
+        # (where it is hidden their spread doubles, and the protocol rightly flags more of it).
+        case = generate_case(seed, frames=40, families={"contrast": "none", "dose": "high"})
         # More gross errors than usual so that a short run has several of them.
         simulated, events = simulate_annotators(case, seed, gross_rate=0.08)
         made.append((case, simulated, events))

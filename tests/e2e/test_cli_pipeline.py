@@ -52,6 +52,9 @@ CASES = 2
 FRAMES = 20
 SIZE = 256
 SEED = 5
+# The tracks below need a target a tracker can follow: seen through a matched window at a usable dose,
+# without the table panning it away. The other families are drawn.
+TRACKABLE = ("dose=normal,high", "window=matched", "lag=none", "pan=none")
 INFO_KEYS = {"frames", "height", "width", "bits_stored", "modality", "pixel_spacing_mm", "spacing_source", "frame_time_ms"}
 TRACK_FRAME_KEYS = {"frame", "box", "confidence", "latency_ms"}
 STREAM_KEYS = {"frame", "t_capture", "t_publish", "box", "center", "confidence", "lost"}
@@ -67,7 +70,8 @@ def root(tmp_path_factory) -> Path:
 @pytest.fixture(scope="module")
 def dataset(root) -> Path:
     out = root / "synthetic"
-    done = tiptrack("synth", out, "--cases", CASES, "--frames", FRAMES, "--size", SIZE, "--seed", SEED)
+    families = [argument for family in TRACKABLE for argument in ("--family", family)]
+    done = tiptrack("synth", out, "--cases", CASES, "--frames", FRAMES, "--size", SIZE, "--seed", SEED, *families)
     assert "dataset.json" in done.stdout
     return out
 
