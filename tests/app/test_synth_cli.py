@@ -40,8 +40,24 @@ def test_same_seed_same_files(tmp_path):
     assert (one / "ground_truth.json").read_text() == (two / "ground_truth.json").read_text()
 
 
+def test_families_are_pinned_or_excluded_from_the_command_line(tmp_path):
+    out = tmp_path / "held_out"
+    result = _synth(str(out), "--cases", "3", "--frames", "2", "--seed", "5", "--size", "64",
+                    "--family", "target!=wire_tip,catheter_end", "--family", "contrast=dense")
+    assert result.returncode == 0, result.stderr
+    index = json.loads((out / "dataset.json").read_text())
+    assert index["families"] == {"target": "!=catheter_end,wire_tip", "contrast": "dense"}
+    assert [c["target"] for c in index["cases"]] == ["balloon_marker", "stent_marker", "microcatheter_tip"]
+    for entry in index["cases"]:
+        truth = json.loads((out / entry["path"] / "ground_truth.json").read_text())
+        assert truth["families"]["contrast"] == "dense" and truth["target"] == entry["target"]
+
+
 def test_bad_option_values_exit_2_with_one_line(tmp_path):
-    for args in (["--look", "cine"], ["--cases", "0"], ["--frames", "many"], ["--size", "100"]):
+    for args in (["--look", "cine"], ["--cases", "0"], ["--frames", "many"], ["--size", "100"],
+                 ["--family", "target=coil"], ["--family", "colour=red"], ["--family", "target"],
+                 ["--family", "target=wire_tip", "--family", "target=catheter_end"],
+                 ["--look", "dsa", "--family", "look=fluoro"]):
         result = _synth(str(tmp_path / "x"), *args)
         assert result.returncode == 2, args
         lines = result.stderr.strip().splitlines()
