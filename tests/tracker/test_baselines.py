@@ -164,7 +164,10 @@ def test_trackers_accept_a_box_at_the_image_border():
 
 def test_ncc_follows_a_synthetic_xray_tip():
     synthetic = pytest.importorskip("annotations.synthetic")
-    case = synthetic.generate_case(3, frames=12, size=256)  # an easy, slow tip: under 3 px a frame, always seen
+    # an easy, slow tip: under 3 px a frame, always seen (a calm run at 30 fps, plainly exposed)
+    case = synthetic.generate_case(6, frames=12, size=256, families={
+        "target": "wire_tip", "motion": "calm", "frame_rate": "30", "pan": "none", "look": "fluoro", "contrast": "none",
+        "dose": "high", "lag": "none", "compression": "none", "window": "matched"})
     assert np.hypot(*np.diff(case.tip_points, axis=0).T).max() < 3.0 and all(case.visible)
     boxes, confidences = track(NCCTracker(), case.frames, case.boxes[0])
     errors = center_errors(boxes, case.boxes[1:])

@@ -384,7 +384,7 @@ def test_synthetic_runs_name_the_coil_end_on_the_wire_and_the_catheter_tip():
     from annotations.synthetic.scene import build_scene
     from tracker.training.data import synthetic_sequences
 
-    seed, frames = 10003, 6
+    seed, frames = 10016, 6  # a coil-tip run without clutter: its look-alikes are the catheter tip and the coil end
     case = generate_case(seed, frames=frames, size=512)
     scene = build_scene(seed, frames, 512)
     assert case.look_alikes.shape == (frames, 2, 2)
@@ -576,7 +576,10 @@ def test_mining_keeps_the_frames_where_the_track_left_the_label():
     from tracker.training.data import TrackingSequence
     from tracker.training.mining import mine_captures
 
-    case = generate_case(9000, frames=30, size=512)
+    # a plainly exposed, calm coil-tip run, seen in every frame, that the shipped weights follow
+    case = generate_case(9000, frames=30, size=512, families={
+        "target": "wire_tip", "motion": "calm", "pan": "none", "look": "fluoro", "contrast": "none", "clutter": "none",
+        "dose": "high", "lag": "none", "compression": "none", "window": "matched"})
     assert all(case.visible)
     truth = list(case.boxes)
     moved = {12, 13, 14}  # labels 30 px off the tip: the track, on the tip, "misses" them
