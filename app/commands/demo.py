@@ -12,9 +12,11 @@ HELP = "build (once) a demo workspace of synthetic runs with two simulated annot
 DESCRIPTION = """\
 Build a demo workspace of synthetic X-ray runs (made-up patients, two simulated
 annotators who mostly agree and sometimes do not) the first time, then serve it like
-`tiptrack serve`. A second run reuses the workspace and every decision made in it."""
+`tiptrack serve`. The runs take the target devices in turn: a guidewire's coil tip, a
+guiding catheter's end, a balloon's and a stent's marker, a microcatheter's tip. A second
+run reuses the workspace and every decision made in it."""
 
-DEMO_CASES = 3
+DEMO_CASES = 5  # one run per target device
 DEMO_FRAMES = 60
 DEMO_SEED = 7
 
