@@ -1,9 +1,11 @@
 """Two simulated cardiologists reading a synthetic run.
 
-Each reader draws a box per frame around the tip with a small personal bias and ~1 px
-jitter. Now and then a reader skips a frame (more often where the tip is hard to see),
-and now and then makes a gross error: the box lands on the catheter tip or another
-structure, far off along the wire, or at a wrong size. Every departure from a plain
+Each reader draws a box per frame around the target (the device end the case names: a
+coil tip, a catheter end, a marker band) with a small personal bias and ~1 px jitter.
+Now and then a reader skips a frame (more often where the target is hard to see), and
+now and then makes a gross error: the box lands on the target's closest look-alike (the
+catheter end, the proximal marker, the wire tip), far off along the device, or at a
+wrong size. Every departure from a plain
 jittered reading is recorded as an event, so tests and the reconciliation can be checked
 against what really happened.
 """
@@ -49,7 +51,7 @@ def _gross_error(rng: np.random.Generator, case: SyntheticCase, frame: int, trut
     cx, cy = truth.center
     kind = str(rng.choice(["wrong_structure", "far_off", "wrong_size"]))
     if kind == "wrong_structure" and case.distractors is not None:
-        # The catheter tip also ends in a dark blob; a tired reader can box it.
+        # The target's closest look-alike is also a dark blob; a tired reader can box it.
         dx, dy = (float(v) for v in case.distractors[frame])
         if np.hypot(dx - cx, dy - cy) < 25:
             kind = "far_off"

@@ -48,7 +48,7 @@ class DisplayChain:
         top = float(2 ** bits - 1)
         used = 1.0 if bits == 8 else 0.3 + 0.65 * u[0]  # wider detectors rarely fill their range
         kind = families["window"]
-        factor = {"matched": 0.95 + 0.3 * u[1], "narrow": 0.45 + 0.3 * u[1], "wide": 2.0 + 3.0 * u[1]}[kind]
+        factor = {"matched": 1.0 + 0.6 * u[1], "narrow": 0.45 + 0.35 * u[1], "wide": 2.2 + 2.8 * u[1]}[kind]
         return cls(
             tone=families["tone"], gamma=float(np.exp(np.log(0.5) + u[2] * np.log(1.8 / 0.5))),
             steepness=float(1.3 + 0.9 * u[3]), midpoint=float(0.35 + 0.3 * u[4]),

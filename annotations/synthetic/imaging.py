@@ -109,40 +109,54 @@ class Chain:
         exposure = self.exposure
         signal = cv2.GaussianBlur(attenuation, (0, 0), exposure.system_blur)
         if noise:
+            # In place where it can be: a 512 px frame is a quarter of a million floats per pass.
             exposed, log_exposed = self._photons(frame)
-            counts = np.maximum(exposed * np.exp(-signal), 1e-3)
-            spread = np.sqrt(counts + np.float32(exposure.electronic_noise ** 2))
-            noisy = counts + spread * rng.standard_normal(counts.shape, dtype=np.float32)
+            counts = np.exp(-signal)
+            counts *= exposed
+            np.maximum(counts, np.float32(1e-3), out=counts)
+            spread = counts + np.float32(exposure.electronic_noise ** 2)
+            np.sqrt(spread, out=spread)
+            log_image = rng.standard_normal(counts.shape, dtype=np.float32)
+            log_image *= spread
+            log_image += counts
             # A detector's offset keeps a reading above its read noise: no pixel logs as -inf.
-            floor = np.float32(1.0 + exposure.electronic_noise)
-            log_image = np.log(np.maximum(noisy, floor)) - log_exposed  # = -attenuation + noise
+            np.maximum(log_image, np.float32(1.0 + exposure.electronic_noise), out=log_image)
+            np.log(log_image, out=log_image)
+            log_image -= log_exposed  # = -attenuation + noise
         else:
             log_image = -signal
-        expected = -signal
+        expected = signal  # (negated where it is read)
         if exposure.look == "dsa":
             # The mask was averaged over many frames: its noise is negligible, the live frame's is not.
             mask = cv2.GaussianBlur(mask_attenuation, (0, 0), exposure.system_blur)
-            log_image = log_image + mask
-            expected = expected + mask
-            grey = exposure.offset + exposure.gain * log_image
-        else:
-            grey = exposure.offset + exposure.gain * log_image + self.vignette_shift
+            log_image += mask
+            expected = signal - mask
+        grey = log_image
+        grey *= np.float32(exposure.gain)
+        grey += np.float32(exposure.offset)
+        if exposure.look != "dsa":
+            grey += self.vignette_shift
         darker = 0.0
         if frame in exposure.low_dose_frames:
             # The brightness control lags a dropped pulse: the frame is darker as well as noisier.
             darker = float(0.1 * exposure.gain * np.log(exposure.low_dose_factor))
             grey = grey + np.float32(darker)
         grey = cv2.GaussianBlur(grey, (0, 0), exposure.grain_blur)
-        # Angiography systems enhance edges; it is what gives real frames their crisp mottle.
-        sigma = 10.0 * grey.shape[0] / 512.0
-        grey = grey + np.float32(exposure.sharpen) * (grey - cv2.GaussianBlur(grey, (0, 0), sigma))
-        grey = (grey * self.field).astype(np.float32)
+        # Angiography systems enhance edges; it is what gives real frames their crisp mottle. Their
+        # low-pass (sigma 10 px at 512 px) is smooth enough to take at a quarter of the size.
+        size = grey.shape[0]
+        small = cv2.resize(grey, (size // 4, size // 4), interpolation=cv2.INTER_AREA)
+        low = cv2.resize(cv2.GaussianBlur(small, (0, 0), 2.5 * size / 512.0), (size, size),
+                         interpolation=cv2.INTER_LINEAR)
+        np.subtract(grey, low, out=low)
+        low *= np.float32(exposure.sharpen)
+        grey += low
+        grey *= self.field
         if probes is None or not len(probes):
             return grey, np.zeros(0, np.float32)
-        size = grey.shape[0]
         cols = np.clip(np.round(probes[:, 0]).astype(int), 0, size - 1)
         rows = np.clip(np.round(probes[:, 1]).astype(int), 0, size - 1)
-        clean = exposure.offset + exposure.gain * expected[rows, cols] + darker
+        clean = exposure.offset - exposure.gain * expected[rows, cols] + darker
         if exposure.look != "dsa":
             clean = clean + self.vignette_shift[rows, cols]
         return grey, (clean * self.field[rows, cols]).astype(np.float32)

@@ -1,13 +1,15 @@
-"""Cardiac and respiratory motion of the scene.
+"""Cardiac and respiratory motion of the scene, and the table's pans.
 
 One smooth displacement field moves everything that lies on the heart (vessels, the
-guiding catheter's distal end, the guidewire) and, with less weight, the chest around it.
-Its shape follows what the real runs show: a sharp systolic contraction once per beat
-(about 1 to 1.3 Hz, so 12 to 15 frames a beat at 15 fps), a slower diastolic return with
-a pause before the next beat, beat-to-beat variation, and a slow respiratory drift of a
-few millimetres. The catheter-tip trajectory in the Ambrosini TACE run moves about
-4 px per frame (max 16 px at 512 px) from breathing and advancement alone; coronary
-runs add the heartbeat, which brings the tip to about 9 px per frame, up to ~22 px.
+guiding catheter's distal end, the guidewire and what rides it) and, with less weight,
+the chest around it. Its shape follows what the real runs show: a sharp systolic
+contraction once per beat (about 1 to 1.3 Hz), a slower diastolic return with a pause
+before the next beat, beat-to-beat variation, and a slow respiratory drift of a few
+millimetres. The catheter-tip trajectory in the Ambrosini TACE run moves about 4 px per
+frame (max 16 px at 512 px) from breathing and advancement alone; coronary runs add the
+heartbeat. The motion family scales the amplitudes: over the mix, the target moves about
+9 px a frame at 15 fps (99 % of steps under about 27 px), twice that at 7.5 fps. Some runs
+pan the table, sliding the whole patient under the field.
 
 Points are moved with the forward field; images are warped with ``cv2.remap`` using a
 two-step fixed-point inverse of that field, which is sub-pixel for fields this smooth.

@@ -166,9 +166,14 @@ class Scene:
                 cardiac.append(self.clutter.second_wire.reference_points(
                     float(self.clutter.second_schedule.lengths[frame]))[-1])
         points = self.move(frame, np.array(cardiac, np.float32).reshape(-1, 2))
-        clutter = [self.motion.move_points(frame, look.point[None], cardiac=look.cardiac)[0]
-                   for look in self.clutter.look_alikes]
-        return np.vstack([points, np.array(clutter, np.float32).reshape(-1, 2)]).astype(np.float32)
+        looks = self.clutter.look_alikes
+        if not looks:
+            return points.astype(np.float32)
+        reference = np.array([look.point for look in looks], np.float32)
+        on_heart = np.array([look.cardiac for look in looks])
+        clutter = np.where(on_heart[:, None], self.move(frame, reference),
+                           self.motion.move_points(frame, reference, cardiac=False))
+        return np.vstack([points, clutter]).astype(np.float32)
 
     # --- what is drawn ---
     def devices(self, frame: int, lumen_contrast: float) -> list[tuple[list[Stroke], bool]]:
