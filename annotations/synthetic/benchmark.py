@@ -6,8 +6,8 @@
   scene alone; beside it the real catheter-tip track of the Ambrosini TACE run
   (``../shared/real-xa/ambrosini_tace_centerlines``, first point of each file, 1024 px halved to
   512 px) when that folder is present beside the checkout;
-- the share of frames where the target is visible, and why it is not, per target and per value
-  of the families that decide it (rendered runs).
+- the share of frames where the target is visible, and why it is not, per target (as many runs
+  of each) and per value of the families that decide it (rendered runs).
 """
 
 from __future__ import annotations
@@ -34,10 +34,12 @@ def motion_row(name: str, steps: list[np.ndarray]) -> list[str]:
             f"{np.percentile(step, 99):.2f}", f"{step.max():.2f}", f"{np.mean(step < 1):.0%}"]
 
 
-def print_table(header: list[str], rows: list[list[str]]) -> None:
+def print_table(header: list[str], rows: list[list[str]], left: int = 1) -> None:
+    """Columns after the first ``left`` are right-aligned (numbers); the first ones read as text."""
     widths = [max(len(str(r[i])) for r in [header] + rows) for i in range(len(header))]
     for row in [header, ["-" * w for w in widths]] + rows:
-        print("  ".join(str(v).rjust(w) for v, w in zip(row, widths)))
+        print("  ".join(str(v).ljust(w) if i < left else str(v).rjust(w)
+                        for i, (v, w) in enumerate(zip(row, widths))).rstrip())
     print()
 
 
@@ -49,7 +51,7 @@ def family_table(runs: int) -> None:
         shares = ", ".join(f"{value} {counts[value] / runs:.0%}" for value in family.values)
         rows.append([name, shares, family.about])
     print(f"families: values and their shares over {runs} drawn runs")
-    print_table(["family", "values (share)", "what"], rows)
+    print_table(["family", "values (share)", "what"], rows, left=3)
 
 
 def speed_table(timed: int) -> None:
@@ -96,8 +98,11 @@ def motion_tables(cases: int) -> None:
 def visibility_tables(cases: int, frames: int) -> None:
     seen = defaultdict(list)
     reasons = defaultdict(Counter)
-    for seed in range(cases):
-        case = generate_case(seed, frames=frames, size=512)
+    targets = FAMILIES["target"].values
+    for index in range(cases):
+        # As many runs of each target; the other families drawn.
+        seed = index // len(targets)
+        case = generate_case(seed, frames=frames, size=512, families={"target": targets[index % len(targets)]})
         keys = ["all", f"target={case.target}"] + [f"{name}={case.families[name]}" for name in VISIBILITY_FAMILIES]
         for key in keys:
             seen[key] += case.visible

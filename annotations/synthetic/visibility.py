@@ -91,10 +91,12 @@ def target_visibility(*, look: TargetLook, frame: int, point: np.ndarray, refere
         return Seen(False, "behind_device", cover)
     if clutter_over > 1.2 * own:
         return Seen(False, "behind_clutter", cover)
+    if shown >= MIN_LEVELS and cnr >= MIN_CNR:
+        return Seen(True, None, cover)
+    if frame in exposure.low_dose_frames:
+        return Seen(False, "low_dose", cover)
     if shown < MIN_LEVELS:
         tones = chain.tone_curve(greys)
         clipped = tones[0] <= 0.0 or tones[1] >= 1.0 or levels[0] <= 0.5 or levels[1] >= 254.5
         return Seen(False, "clipped" if clipped else "faint", cover)
-    if cnr < MIN_CNR:
-        return Seen(False, "low_dose" if frame in exposure.low_dose_frames else "noise", cover)
-    return Seen(True, None, cover)
+    return Seen(False, "noise", cover)

@@ -106,8 +106,8 @@ def _darker_than_around(image: np.ndarray, point, margin: float = 3.0) -> bool:
 def test_each_target_is_drawn_dense_where_the_truth_says(target):
     """In visible frames, whatever the other families drew, the target is dark against its surround."""
     darker = []
-    for seed in range(5):
-        case = generate_case(seed, frames=12, size=256, families={"target": target})
+    for seed in range(6):
+        case = generate_case(seed, frames=16, size=256, families={"target": target})
         darker += [_darker_than_around(image.astype(float), point)
                    for image, point, seen in zip(case.frames, case.tip_points, case.visible) if seen]
     assert len(darker) >= 20 and np.mean(darker) > 0.85, (len(darker), np.mean(darker))
