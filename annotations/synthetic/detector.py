@@ -34,7 +34,7 @@ class DisplayChain:
     base: float  # stored level of tone 0
     window_kind: str  # "matched", "narrow" or "wide"
     window_factor: float  # window width over the content's width
-    window_shift: float  # -1..1: where the field's median sits in the window (30 % to 80 % of it)
+    window_shift: float  # -1..1: where the field's median sits in the window (40 % to 85 % of it)
     polarity: str  # "monochrome2" or "monochrome1", as the file stores it
     jpeg_quality: int  # 0: no JPEG export
     anchor: float = 0.5  # the field's median grey over 255, found by ``fit`` (the saturated curve's pivot)
@@ -90,8 +90,10 @@ class DisplayChain:
         # A flat subtracted background still has to show a device's full contrast below it.
         low, high = max(min(low, middle - _MIN_CONTENT), 0.0), min(max(high, middle + 0.1), 1.0)
         width = max((high - low) * self.window_factor, 2.0 / self.scale)
-        # The field's median lands at 30-80 % of the window: dark runs and bright ones.
-        centre = middle + (0.5 - (0.55 + 0.25 * self.window_shift)) * width
+        # The field's median lands at 40-85 % of the window (dark runs and bright ones), but the
+        # window never starts far below the unexposed level: outside the field stays dark.
+        lowest = max(middle - (0.625 + 0.225 * self.window_shift) * width, -0.03 * width)
+        centre = lowest + 0.5 * width
         centre, width = centre * self.scale + self.base, width * self.scale
         # Kept as a DICOM decimal string keeps it, so the file's reader maps exactly as here.
         self.window = Window(float(f"{centre:.2f}"), float(f"{width:.2f}"), LINEAR_EXACT)
