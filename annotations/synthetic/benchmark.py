@@ -100,9 +100,8 @@ def visibility_tables(cases: int, frames: int) -> None:
     reasons = defaultdict(Counter)
     targets = FAMILIES["target"].values
     for index in range(cases):
-        # As many runs of each target; the other families drawn.
-        seed = index // len(targets)
-        case = generate_case(seed, frames=frames, size=512, families={"target": targets[index % len(targets)]})
+        # As many runs of each target; the other families drawn, run by run.
+        case = generate_case(index, frames=frames, size=512, families={"target": targets[index % len(targets)]})
         keys = ["all", f"target={case.target}"] + [f"{name}={case.families[name]}" for name in VISIBILITY_FAMILIES]
         for key in keys:
             seen[key] += case.visible
