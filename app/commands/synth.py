@@ -15,7 +15,9 @@ DESCRIPTION = """\
 Generate N synthetic coronary X-ray runs into OUT/case_000, OUT/case_001, ... and an index
 OUT/dataset.json. Each case holds:
 
-  run.dcm              multi-frame XA DICOM (8-bit, calibrated, made-up patient identifiers)
+  run.dcm              multi-frame XA DICOM (calibrated, made-up patient identifiers), stored as
+                       the run's detector stores it: 8 bits, or 10-16 bits with a VOI window,
+                       MONOCHROME2 or MONOCHROME1
   frames/frame_0000.png ...   the frames a LabelMe user works on
   annotator_a/, annotator_b/  LabelMe files of two simulated readers (jitter, misses, gross errors)
   ground_truth.json    the true target boxes, their visibility, look-alikes, families, and
