@@ -23,7 +23,7 @@ import torch
 from annotations.boxes import Box
 from tracker.models.config import Config
 from tracker.models.fuse import fuse_batchnorm
-from tracker.models.siamese import build_model, normalise_crop, parameter_count
+from tracker.models.siamese import build_model, parameter_count
 from tracker.models.weights import DEFAULT_WEIGHTS
 
 
@@ -39,7 +39,7 @@ def _time(function, repeats: int) -> np.ndarray:
 
 
 def profile(backbone: str, threads: int, frames: int, device: str = "cpu", backend: str = "auto") -> dict:
-    from tracker.runtime import SearchPolicy, SiameseTracker
+    from tracker.runtime import SiameseTracker
     from tracker.training.trainer import save_weights
 
     torch.set_num_threads(threads)
@@ -52,12 +52,15 @@ def profile(backbone: str, threads: int, frames: int, device: str = "cpu", backe
         else:
             weights = str(Path(folder) / "untrained.pt")
             save_weights(Path(weights), build_model(config.model), config, half=False)
-        tracker = SiameseTracker(weights=weights, device=device, num_threads=threads, backend=backend)
-    network = tracker.inference  # the network, or its graph in onnxruntime
+        # Timed in the tracking state: untrained weights would otherwise count as lost and
+        # time the re-detection scan (its cost is the 9 search crops of the tiled scan).
+        tracker = SiameseTracker(weights=weights, device=device, num_threads=threads, backend=backend,
+                                 settings={"lost_score": 0.0, "max_jump_px": 1e9, "redetect_after": 10**9})
+    network = tracker._inference(tracker.settings.mirror_average)  # the network, or its graph in onnxruntime
     model = tracker.config.model
-    z = normalise_crop(torch.rand(1, 1, model.template_size, model.template_size, device=device) * 255)
+    z = torch.rand(1, 1, model.template_size, model.template_size, device=device) * 255
     size = tracker.search_size
-    x = normalise_crop(torch.rand(1, 1, size, size, device=device) * 255)
+    x = torch.rand(1, 1, size, size, device=device) * 255
     with torch.inference_mode():
         template_ms = _time(lambda: network.template(z), max(10, frames // 10))
         features = network.template(z)
@@ -65,14 +68,9 @@ def profile(backbone: str, threads: int, frames: int, device: str = "cpu", backe
     rng = np.random.default_rng(0)
     frame = rng.integers(60, 200, (512, 512), dtype=np.uint8)
     frame[250:262, 250:262] = 20
-    # Timed in the tracking state: untrained weights would otherwise count as lost and
-    # time the re-detection scan (its cost is the 9 search crops of the tiled scan).
-    tracker.policy = SearchPolicy(lost_score=0.0, max_jump_px=1e9, redetect_after=10**9)
     tracker.init(frame, Box(250.0, 250.0, 262.0, 262.0))
     update_ms = _time(lambda: tracker.update(frame), frames)
-    members = len(getattr(tracker.network, "members", [tracker.network]))  # the shipped weights are an ensemble
-    return {"config": backbone if members == 1 else f"{backbone} x{members}",
-            "parameters": members * parameter_count(build_model(config.model)),
+    return {"config": backbone, "parameters": parameter_count(build_model(config.model)),
             "template_ms": float(template_ms.mean()), "track_ms": float(track_ms.mean()),
             "update_ms": float(update_ms.mean()), "update_p95_ms": float(np.percentile(update_ms, 95)),
             "fps": float(1000.0 / update_ms.mean()), "threads": threads, "backend": tracker.backend}

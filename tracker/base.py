@@ -30,6 +30,14 @@ class Tracker(ABC):
         return self.name
 
 
+class TemplateMemory(ABC):
+    """A tracker that can be shown more views of its target: the trusted frames of the same
+    case, which ``tiptrack propose`` gives it after ``init``."""
+
+    @abstractmethod
+    def remember(self, frame: np.ndarray, box: Box) -> None: ...
+
+
 # --- the working scale ------------------------------------------------------------------
 WORKING_SIZE = 512  # px: the frame side the trackers' lengths are set for (a tip of ~12 px)
 

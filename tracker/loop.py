@@ -14,7 +14,7 @@ from typing import Sequence
 import numpy as np
 
 from annotations.boxes import Box
-from tracker.base import Tracker
+from tracker.base import TemplateMemory, Tracker
 
 
 @dataclass(frozen=True)
@@ -36,16 +36,21 @@ class TrackRun:
 
 
 def track_frames(tracker: Tracker, frames: Sequence[np.ndarray], box: Box,
-                 indices: Sequence[int] | None = None) -> TrackRun:
+                 indices: Sequence[int] | None = None,
+                 memory: Sequence[tuple[np.ndarray, Box]] = ()) -> TrackRun:
     """Init on ``frames[0]`` with ``box``, then update on every later frame in order.
 
     ``indices`` are the sequence's frame numbers of ``frames`` (default 0, 1, ...);
-    the result has one entry per frame after the first.
+    the result has one entry per frame after the first. ``memory``: other views of the
+    target (frame, box), given to a tracker that keeps a template memory.
     """
     indices = list(range(len(frames))) if indices is None else list(indices)
     if len(indices) != len(frames):
         raise ValueError("indices and frames differ in length")
     tracker.init(frames[0], box)
+    if isinstance(tracker, TemplateMemory):
+        for frame, remembered in memory:
+            tracker.remember(frame, remembered)
     tracked = []
     loop_start = time.perf_counter()
     for index, frame in zip(indices[1:], frames[1:]):

@@ -14,7 +14,9 @@ and run forward and backward until the next trusted frame in that direction:
   proposal; see ``_deviations`` for how the blame is put on one of two labels.
 
 Frames before the first and after the last trusted box are reached from one side
-only. A trusted "not visible" frame ends a run; tracking never starts from one.
+only. A trusted "not visible" frame ends a run; tracking never starts from one. A tracker
+with a template memory (tracker.base.TemplateMemory) is shown every other trusted box of
+the case after each init: they are views of this case's target.
 """
 
 from __future__ import annotations
@@ -65,8 +67,8 @@ class Propagation:
 
 
 def _run(make_tracker: Callable[[], Tracker], frames: Sequence[np.ndarray], box: Box,
-         indices: list[int]) -> list[TrackedFrame]:
-    return track_frames(make_tracker(), [frames[i] for i in indices], box, indices).frames
+         indices: list[int], memory: list[tuple[np.ndarray, Box]]) -> list[TrackedFrame]:
+    return track_frames(make_tracker(), [frames[i] for i in indices], box, indices, memory).frames
 
 
 def propagate(frames: Sequence[np.ndarray], anchors: Mapping[int, Box | None],
@@ -94,7 +96,9 @@ def propagate(frames: Sequence[np.ndarray], anchors: Mapping[int, Box | None],
             if len(indices) < 2:
                 continue
             runs += 1
-            for item in _run(make_tracker, frames, box, indices):
+            memory = [(frames[other], anchors[other]) for other in trusted
+                      if other != anchor and anchors[other] is not None]
+            for item in _run(make_tracker, frames, box, indices, memory):
                 reached.setdefault(item.frame, {})[direction] = item
                 origin[(item.frame, direction)] = anchor
             if on_run is not None:

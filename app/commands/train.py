@@ -78,10 +78,6 @@ def run(args: argparse.Namespace) -> int:
         import torch
         if not torch.cuda.is_available():
             raise BadInputError("CUDA is not available on this machine", "--device")
-    if args.data and config.train.label_offset_px:
-        raise BadInputError("train.label_offset_px moves the synthetic labels (it reproduces the networks "
-                            "trained before stop 37); the labels of --data stay where the readers put them",
-                            "--config")
     sequences = []
     for folder in args.data:
         sequences += read_got10k(folder)
@@ -90,25 +86,15 @@ def run(args: argparse.Namespace) -> int:
     if count:
         started = time.time()
         sequences += synthetic_sequences(count, config.train.synthetic_frames, config.train.synthetic_size,
-                                         SYNTHETIC_SEED_BASE + 1000 * config.train.seed, config.train.label_offset_px)
+                                         SYNTHETIC_SEED_BASE + 1000 * config.train.seed)
         print(f"generated {count} synthetic runs in {time.time() - started:.1f} s", file=sys.stderr)
     if not sequences:
         raise BadInputError("nothing to train on: give --data DIR or --synthetic N", "command line")
     if args.init and not Path(args.init).is_file():
         raise BadInputError("weights not found", args.init)
-    if config.train.captured_fraction > 0:
-        if not args.init:
-            raise BadInputError("train.captured_fraction needs --init: the weights whose track is mined", "--init")
-        from tracker.training.mining import mine_captures
-
-        started = time.time()
-        sequences = mine_captures(sequences, args.init)
-        captured = sum(len(s.captured_frames()) for s in sequences)
-        print(f"mined {captured} frames where {args.init}'s track missed the tip in "
-              f"{time.time() - started:.1f} s", file=sys.stderr)
     try:
         trainer = Trainer(config, args.out, sequences, device=args.device, progress=not args.no_progress,
-                          log=lambda line: print(line, file=sys.stderr, flush=True))
+                          log=lambda line: print(line, file=sys.stderr, flush=True), data=args.data)
     except ValueError as exc:  # e.g. no sequence with two labelled frames
         raise BadInputError(str(exc), ", ".join(args.data) or "--synthetic") from None
     if args.init:

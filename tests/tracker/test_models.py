@@ -125,28 +125,8 @@ def test_batchnorm_folding_keeps_the_outputs():
         torch.testing.assert_close(after[key], before[key], atol=1e-4, rtol=1e-4)
 
 
-def test_an_ensemble_answers_with_the_mean_of_its_members_raw_outputs():
-    from tracker.models.ensemble import SiameseEnsemble
-
-    torch.manual_seed(2)
-    first, second = build_model(tiny_model_config()).eval(), build_model(tiny_model_config()).eval()
-    ensemble = SiameseEnsemble([first, second]).eval()
-    z, x = torch.randn(1, 1, 32, 32), torch.randn(1, 1, 64, 64)
-    with torch.no_grad():
-        features = ensemble.template(z)
-        answer, one, other = ensemble.track(features, x), first(z, x), second(z, x)
-        assert features.shape[1] == 2 * first.template(z).shape[1]  # one tensor: the network's interface
-        torch.testing.assert_close(ensemble(z, x)["cls"], answer["cls"])
-    for key in answer:
-        torch.testing.assert_close(answer[key], (one[key] + other[key]) / 2)
-    assert not torch.allclose(one["cls"], other["cls"])  # two different networks, not one twice
-    with pytest.raises(ValueError, match="one model config"):
-        SiameseEnsemble([first, build_model(tiny_model_config(head_channels=8))])
-
-
-def _ensemble_file(tmp_path, seed: int):
-    """Two tiny networks, their weights files m0.pt and m1.pt, and both joined in both.pt."""
-    from tracker.models.weights import save_ensemble
+def _two_networks(tmp_path, seed: int):
+    """Two tiny networks and their weights files m0.pt and m1.pt."""
     from tracker.training.trainer import save_weights
 
     torch.manual_seed(seed)
@@ -154,54 +134,7 @@ def _ensemble_file(tmp_path, seed: int):
     paths = [tmp_path / f"m{index}.pt" for index in range(2)]
     for network, path in zip(members, paths):
         save_weights(path, network, Config(model=tiny_model_config()), half=False)
-    save_ensemble(tmp_path / "both.pt", paths)
     return members, paths
-
-
-def test_an_ensemble_file_loads_as_its_members_and_refuses_mixed_configs(tmp_path):
-    from annotations.errors import BadInputError
-    from tracker.models.ensemble import SiameseEnsemble
-    from tracker.models.weights import load_weights, save_ensemble
-    from tracker.training.trainer import save_weights
-
-    members, paths = _ensemble_file(tmp_path, seed=3)
-    loaded = load_weights(tmp_path / "both.pt")
-    assert isinstance(loaded.network, SiameseEnsemble) and len(loaded.network.members) == 2
-    z, x = torch.randn(1, 1, 32, 32), torch.randn(1, 1, 64, 64)
-    with torch.no_grad():
-        for network, member in zip(members, loaded.network.members):
-            torch.testing.assert_close(member(z, x)["cls"], network(z, x)["cls"])
-    other = tmp_path / "other.pt"
-    narrow = tiny_model_config(head_channels=8)
-    save_weights(other, build_model(narrow), Config(model=narrow))
-    with pytest.raises(BadInputError, match="configs differ"):
-        save_ensemble(tmp_path / "mixed.pt", [paths[0], other])
-    state = torch.load(tmp_path / "both.pt", weights_only=True)
-    state["members"] = []
-    torch.save(state, tmp_path / "empty.pt")
-    with pytest.raises(BadInputError, match="no members"):
-        load_weights(tmp_path / "empty.pt")
-
-
-def test_a_member_is_written_back_out_alone_and_a_missing_one_is_refused(tmp_path):
-    from annotations.errors import BadInputError
-    from tracker.models.siamese import SiameseNet
-    from tracker.models.weights import load_weights, save_member
-
-    members, paths = _ensemble_file(tmp_path, seed=4)
-    save_member(tmp_path / "second.pt", tmp_path / "both.pt", 1)
-    second = load_weights(tmp_path / "second.pt").network
-    assert isinstance(second, SiameseNet)
-    z, x = torch.randn(1, 1, 32, 32), torch.randn(1, 1, 64, 64)
-    with torch.no_grad():
-        torch.testing.assert_close(second(z, x)["cls"], members[1](z, x)["cls"])
-        assert not torch.allclose(second(z, x)["cls"], members[0](z, x)["cls"])
-    for index in (2, -1):
-        with pytest.raises(BadInputError, match=f"no member {index}"):
-            save_member(tmp_path / "none.pt", tmp_path / "both.pt", index)
-    with pytest.raises(BadInputError, match="no member 0"):  # one network's file has no members
-        save_member(tmp_path / "none.pt", paths[0], 0)
-    assert not (tmp_path / "none.pt").exists()
 
 
 def test_an_average_of_networks_is_one_network_holding_the_mean_of_their_weights(tmp_path):
@@ -210,10 +143,10 @@ def test_an_average_of_networks_is_one_network_holding_the_mean_of_their_weights
     from tracker.models.weights import load_weights, save_average
     from tracker.training.trainer import save_weights
 
-    members, paths = _ensemble_file(tmp_path, seed=5)
+    members, paths = _two_networks(tmp_path, seed=5)
     save_average(tmp_path / "mean.pt", paths)
     loaded = load_weights(tmp_path / "mean.pt")
-    assert isinstance(loaded.network, SiameseNet)  # one network, not an ensemble
+    assert isinstance(loaded.network, SiameseNet)
     written = torch.load(tmp_path / "mean.pt", weights_only=True)["state_dict"]
     first, second = (network.state_dict() for network in members)
     for key, value in first.items():

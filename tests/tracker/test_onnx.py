@@ -51,20 +51,3 @@ def test_shipped_model_exports_and_matches(tmp_path):
     session = onnxruntime.InferenceSession(str(tmp_path / "default.template.onnx"), providers=["CPUExecutionProvider"])
     features = session.run(None, {"template": np.zeros((1, 1, 32, 32), np.float32)})[0]
     assert features.ndim == 4
-
-
-def test_an_ensemble_exports_as_one_pair_of_graphs(tmp_path, capsys):
-    from tracker.models.weights import save_ensemble
-
-    paths = []
-    for seed in (0, 1):
-        torch.manual_seed(seed)
-        paths.append(tmp_path / f"m{seed}.pt")
-        save_weights(paths[-1], build_model(tiny_model_config()), Config(model=tiny_model_config()))
-    save_ensemble(tmp_path / "both.pt", paths)
-    assert main(["export-model", "--onnx", str(tmp_path / "both.onnx"), "--weights", str(tmp_path / "both.pt"),
-                 "--search-size", "64"]) == 0
-    assert "max |onnxruntime - torch|" in capsys.readouterr().out
-    session = onnxruntime.InferenceSession(str(tmp_path / "both.template.onnx"), providers=["CPUExecutionProvider"])
-    features = session.run(None, {"template": np.zeros((1, 1, 32, 32), np.float32)})[0]
-    assert features.shape[1] == 2 * tiny_model_config().neck_channels  # both members' features, stacked

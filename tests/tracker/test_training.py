@@ -178,7 +178,7 @@ def test_a_fine_tune_records_the_weights_it_started_from_and_keeps_them_on_resum
     tuned = Trainer(tiny_config(**{"train.epochs": 2}), tmp_path / "tuned", sequences, progress=False,
                     log=lambda *a: None)
     tuned.initialise_from(start)
-    for key, value in base.evaluated.state_dict().items():  # the fine-tune starts from those weights
+    for key, value in base.network.state_dict().items():  # the fine-tune starts from those weights
         if value.is_floating_point():
             assert torch.allclose(tuned.network.state_dict()[key], value, atol=1e-2, rtol=1e-2), key
     tuned.fit(until_epoch=1)
@@ -221,68 +221,9 @@ def test_a_run_names_each_kind_of_machine_it_trained_on_and_the_card_carries_it(
     assert _member(run, history)["trained_on"] == [elsewhere, here]
 
 
-def test_moving_average_is_what_is_written_and_it_resumes_exactly(tmp_path):
-    torch.set_num_threads(1)
-    sequences = _toy_sequences()
-    settings = {"train.epochs": 2, "train.ema_decay": 0.9}
-    whole = Trainer(tiny_config(**settings), tmp_path / "whole", sequences, progress=False, log=lambda *a: None)
-    whole.fit()
-    written = torch.load(tmp_path / "whole" / "model.pt", weights_only=True)["state_dict"]
-    average = whole.ema.module.state_dict()
-    last = whole.network.state_dict()
-    floating = [k for k, v in last.items() if v.is_floating_point()]
-    # fp16 storage: the file matches the average to half precision, and the average is not the last step
-    assert all(torch.allclose(written[k].float(), average[k], atol=1e-3, rtol=1e-3) for k in floating)
-    assert any(not torch.allclose(average[k], last[k], atol=1e-3, rtol=1e-3) for k in floating)
-    interrupted = Trainer(tiny_config(**settings), tmp_path / "part", sequences, progress=False, log=lambda *a: None)
-    interrupted.fit(until_epoch=1)
-    resumed = Trainer(tiny_config(**settings), tmp_path / "part", sequences, progress=False, log=lambda *a: None)
-    resumed.resume(tmp_path / "part" / "checkpoint_last.pt")
-    resumed.fit()
-    for key, value in average.items():
-        assert torch.equal(value, resumed.ema.module.state_dict()[key]), key
-    assert [h["val_center_error_px"] for h in whole.history] == [h["val_center_error_px"] for h in resumed.history]
-
-
-def test_a_checkpoint_without_a_moving_average_is_refused_by_a_run_with_one(tmp_path):
-    sequences = _toy_sequences()
-    plain = Trainer(tiny_config(**{"train.epochs": 1}), tmp_path, sequences, progress=False, log=lambda *a: None)
-    plain.fit()
-    averaged = Trainer(tiny_config(**{"train.epochs": 2, "train.ema_decay": 0.9}), tmp_path / "b", sequences,
-                       progress=False, log=lambda *a: None)
-    with pytest.raises(ValueError, match="without a moving average"):
-        averaged.resume(tmp_path / "checkpoint_last.pt")
-
-
 def test_config_from_a_checkpoint_round_trips(tmp_path):
     config = tiny_config()
     assert Config.from_dict(config.to_dict()).model == config.model
-
-
-def test_hard_negative_term_picks_the_strongest_wrong_cells():
-    from tracker.training.losses import hard_negative_bce
-
-    logits = torch.full((1, 4, 4), -5.0)
-    target = torch.zeros(1, 4, 4)
-    target[0, 0, 0] = 1.0
-    logits[0, 0, 0] = 9.0  # a confident positive is not a negative
-    logits[0, 3, 3] = 4.0  # a distractor
-    loss = hard_negative_bce(logits, target, 1)
-    assert float(loss) == pytest.approx(float(torch.nn.functional.softplus(torch.tensor(4.0))), rel=1e-5)
-
-
-def test_hard_negative_margin_leaves_out_the_flanks_of_the_target_peak():
-    from tracker.training.losses import hard_negative_bce
-
-    logits = torch.full((1, 8, 8), -5.0)
-    target = torch.zeros(1, 8, 8)
-    target[0, 2, 2] = 1.0
-    logits[0, 2, 4] = 6.0  # the peak's flank, two cells from the positive
-    logits[0, 6, 7] = 3.0  # a look-alike farther away
-    flank = float(torch.nn.functional.softplus(torch.tensor(6.0)))
-    look_alike = float(torch.nn.functional.softplus(torch.tensor(3.0)))
-    assert float(hard_negative_bce(logits, target, 1)) == pytest.approx(flank, rel=1e-5)
-    assert float(hard_negative_bce(logits, target, 1, margin=2)) == pytest.approx(look_alike, rel=1e-5)
 
 
 def _two_tips_frame(apart: int = 40) -> tuple[np.ndarray, Box, tuple[float, float]]:
@@ -326,179 +267,14 @@ def test_distractor_pairs_centre_the_search_crop_on_a_look_alike(apart, tip_in_c
         assert rows.size == 0
 
 
-def test_named_look_alikes_take_the_search_crop_when_the_data_has_them():
-    from tracker.training.data import TrackingSequence
-    from tracker.training.sampler import PairSampler
-
-    frame, box, twin = _two_tips_frame(70)
-    named = np.array([[[box.center[0] + 3, box.center[1]], [60.0, 20.0]]] * 4)  # one too near the tip
-    sequence = TrackingSequence("named", np.stack([frame] * 4), (box,) * 4, named)
-    config = tiny_config().merge({"train.distractor_fraction": 1.0, "train.negative_fraction": 0.0,
-                                  "train.known_look_alike_share": 1.0})
-    sampler = PairSampler([sequence], config.train)
-    centres = {sampler.sample(np.random.default_rng(seed)).search_center for seed in range(20)}
-    assert centres == {(60.0, 20.0)}
-    # share 0: the correlation peak (the twin), as without named look-alikes
-    config.train.known_look_alike_share = 0.0
-    pair = PairSampler([sequence], config.train).sample(np.random.default_rng(0))
-    assert math.dist(pair.search_center, twin) <= 2.0
-
-
-def test_look_alike_target_pairs_track_a_named_look_alike_and_leave_the_tip_unlabelled():
-    from tracker.training.data import TrackingSequence
-    from tracker.training.sampler import PairSampler, make_sample
-
-    frame, box, twin = _two_tips_frame(30)
-    frames = np.stack([frame] * 4)
-    frames[:, 0, 0] = np.arange(4)  # to tell the frames apart
-    # per frame: the twin (as if it moved 1 px a frame), one too near the tip, one outside the field
-    named = np.array([[[twin[0] + i, twin[1]], [box.center[0] + 3, box.center[1]], [200.0, 60.0]] for i in range(4)])
-    sequence = TrackingSequence("named", frames, (box,) * 4, named)
-    config = tiny_config().merge({"train.look_alike_target_fraction": 1.0, "train.negative_fraction": 0.0})
-    sampler = PairSampler([sequence], config.train)
-    for seed in range(10):
-        pair = sampler.sample(np.random.default_rng(seed))
-        template_index, search_index = int(pair.template_frame[0, 0]), int(pair.search_frame[0, 0])
-        assert template_index != search_index and pair.search_center is None
-        assert pair.template_box.center == pytest.approx(tuple(named[template_index, 0]))
-        assert pair.search_box.center == pytest.approx(tuple(named[search_index, 0]))
-        assert (pair.search_box.width, pair.search_box.height) == (box.width, box.height)
-    sample = make_sample(pair, np.random.default_rng(1), config.train, config.model, augment=False)
-    x1, y1, x2, y2 = sample["box"].tolist()
-    stride = config.model.fuse_stride
-    rows, cols = np.nonzero(sample["cls"].numpy())
-    # one positive patch, on the twin; the tip 30 px to its left is not labelled
-    assert float(sample["has_target"]) == 1.0 and rows.size
-    assert np.abs(cols * stride - (x1 + x2) / 2).max() <= 3 * stride and np.abs(rows * stride - (y1 + y2) / 2).max() <= 3 * stride
-    # fraction 0 (the default): the pairs track the tip
-    config.train.look_alike_target_fraction = 0.0
-    assert PairSampler([sequence], config.train).sample(np.random.default_rng(0)).search_box == box
-    # without named look-alikes a drawn pair tracks the tip
-    config.train.look_alike_target_fraction = 1.0
-    bare = TrackingSequence("bare", frames, (box,) * 4)
-    assert PairSampler([bare], config.train).sample(np.random.default_rng(0)).template_box == box
-
-
-def test_synthetic_runs_name_the_coil_end_on_the_wire_and_the_catheter_tip():
-    from annotations.synthetic import generate_case
-    from annotations.synthetic.scene import build_scene
-    from tracker.training.data import synthetic_sequences
-
-    seed, frames = 10003, 6
-    case = generate_case(seed, frames=frames, size=512)
-    scene = build_scene(seed, frames, 512)
-    assert case.look_alikes.shape == (frames, 2, 2)
-    assert np.array_equal(case.look_alikes[:, 0], case.distractors)
-    for frame in range(frames):
-        reference = scene.reference_wire(frame)  # ostium .. tip, before the heart moves it
-        wire = scene.motion.move_points(frame, reference)
-        nearest = int(np.argmin(np.hypot(*(wire - case.look_alikes[frame, 1]).T)))
-        assert np.hypot(*(wire[nearest] - case.look_alikes[frame, 1])) <= 1.5
-        along = np.hypot(*np.diff(reference[nearest:], axis=0).T).sum()  # coil end to tip, on the wire
-        assert abs(along - scene.wire.tip_segment) <= 2.0
-    sequence = synthetic_sequences(1, frames, 512, seed)[0]
-    assert np.array_equal(sequence.look_alikes, case.look_alikes)
-
-
-def test_hidden_pairs_crop_where_the_tip_is_covered_and_label_no_target():
-    from tracker.training.data import TrackingSequence
-    from tracker.training.sampler import PairSampler, make_sample
-
-    frame, box, twin = _two_tips_frame(20)
-    covered = (40.0, 30.0)
-    hidden = (None, None, covered, None)  # frame 2: the tip is there but cannot be seen
-    boxes = (box, box, None, box)
-    frames = np.stack([frame] * 4)
-    frames[:, 0, 0] = np.arange(4)  # to tell the frames apart
-    sequence = TrackingSequence("covered", frames, boxes, None, hidden)
-    assert sequence.hidden_frames() == [2]
-    config = tiny_config().merge({"train.hidden_fraction": 1.0, "train.negative_fraction": 0.0})
-    sampler = PairSampler([sequence], config.train)
-    pairs = [sampler.sample(np.random.default_rng(seed)) for seed in range(30)]
-    assert all(pair.search_box is None and pair.search_frame[0, 0] == 2 for pair in pairs)
-    shifts = np.array([np.subtract(pair.search_center, covered) for pair in pairs])
-    # shifted as the tracker's crop is from the tip, within the search shift's bound
-    assert np.abs(shifts).max() <= config.train.search_shift_max + 1e-6 and np.abs(shifts).max() > 1.0
-    sample = make_sample(pairs[0], np.random.default_rng(1), config.train, config.model, augment=False)
-    assert float(sample["has_target"]) == 0.0 and sample["cls"].sum() == 0  # the twin in the crop is no target
-    # share 0 (the default) draws no hidden pair, and the sequence's other pairs are unchanged
-    config.train.hidden_fraction = 0.0
-    plain = PairSampler([sequence], config.train).sample(np.random.default_rng(0))
-    assert plain.search_box is not None
-
-
-def test_covered_pairs_search_where_the_tip_lies_under_a_band():
-    from tracker.training.data import TrackingSequence
-    from tracker.training.sampler import PairSampler
-
-    frame, box, _ = _two_tips_frame(20)
-    frames = np.stack([frame] * 6)
-    frames[:, 0, 0] = np.arange(6)  # to tell the frames apart
-    cover = np.array([0.0, 0.1, 0.7, 0.2, 0.5, 0.0], np.float32)  # frames 2 and 4 lie under a band
-    sequence = TrackingSequence("banded", frames, (box,) * 6, None, None, cover)
-    assert sequence.covered(0.5) == [2, 4]
-    config = tiny_config().merge({"train.covered_fraction": 1.0, "train.negative_fraction": 0.0,
-                                  "train.distractor_fraction": 0.0})
-    pairs = [PairSampler([sequence], config.train).sample(np.random.default_rng(seed)) for seed in range(40)]
-    searched = {int(pair.search_frame[0, 0]) for pair in pairs}
-    templates = {int(pair.template_frame[0, 0]) for pair in pairs}
-    assert searched == {2, 4} and len(templates) >= 4  # the template may be any frame
-    assert all(pair.search_box == box for pair in pairs)
-    # share 0 (the default) draws exactly the pairs it drew before the option existed
-    config.train.covered_fraction = 0.0
-    plain = [PairSampler([sequence], config.train).sample(np.random.default_rng(seed)) for seed in range(40)]
-    bare = TrackingSequence("banded", frames, (box,) * 6)
-    before = [PairSampler([bare], config.train).sample(np.random.default_rng(seed)) for seed in range(40)]
-    assert [int(p.search_frame[0, 0]) for p in plain] == [int(p.search_frame[0, 0]) for p in before]
-    assert {int(p.search_frame[0, 0]) for p in plain} - {2, 4}
-
-
-def test_synthetic_sequences_know_where_the_hidden_tip_is():
-    from annotations.synthetic import generate_case
-    from tracker.training.data import synthetic_sequences
-
-    seed, frames = 10013, 40
-    case = generate_case(seed, frames=frames, size=512)
-    sequence = synthetic_sequences(1, frames, 512, seed)[0]
-    hidden = [i for i, seen in enumerate(case.visible) if not seen]
-    assert hidden, "this run was chosen because its tip is hidden in some frames"
-    assert sequence.hidden_frames() == hidden
-    for index in hidden:
-        assert sequence.boxes[index] is None
-        assert sequence.hidden[index] == pytest.approx(case.boxes[index].center)
-
-
-def test_the_trainer_puts_the_synthetic_labels_where_the_config_says_and_no_other_labels(tmp_path, capsys):
-    """``train.label_offset_px`` = 0.5 trains on the synthetic labels of before stop 37 (the first two steps
-    of ``make weights``); it does not move labels a reader made, so with ``--data`` it is refused."""
-    from annotations.synthetic import generate_case
-    from app.cli import main
-    from tracker.training.data import synthetic_sequences
-
-    seed, frames = 10013, 12
-    case = generate_case(seed, frames=frames, size=256)
-    corners = synthetic_sequences(1, frames, 256, seed)[0]
-    legacy = synthetic_sequences(1, frames, 256, seed, label_offset_px=0.5)[0]
-    for box, here, there in zip(case.boxes, corners.boxes, legacy.boxes):
-        if here is not None:
-            assert here.as_list() == box.as_list()
-            assert np.allclose(there.translated(0.5, 0.5).as_list(), box.as_list(), atol=1e-4)
-    data = tmp_path / "data"
-    data.mkdir()
-    assert main(["train", "--out", str(tmp_path / "run"), "--data", str(data),
-                 "--config", "train.label_offset_px=0.5"]) != 0
-    error = capsys.readouterr().err.strip().splitlines()
-    assert len(error) == 1 and "label_offset_px" in error[0] and "--config" in error[0]
-    assert not (tmp_path / "run").exists()
-
-
 def test_fine_tunes_of_one_network_release_as_the_mean_of_their_weights_and_others_are_refused(tmp_path):
-    """``benchmarks.release --average`` averages fine-tunes of the same weights; runs trained from
-    scratch, or fine-tuned from different weights, are refused before anything is written, and a
-    fine-tune's card names how the weights it started from were trained."""
+    """``benchmarks.release --average`` averages fine-tunes of the same weights, with the settings and
+    the confidence fitted under them in the file and the card; runs trained from scratch, fine-tuned
+    from different weights, or not training runs are refused before anything is written."""
     import json
 
     from benchmarks.release import _member, main
+    from tracker.models.weights import load_weights
 
     sequences = _toy_sequences()
     quiet = dict(progress=False, log=lambda *a: None)
@@ -521,68 +297,12 @@ def test_fine_tunes_of_one_network_release_as_the_mean_of_their_weights_and_othe
         with pytest.raises(SystemExit) as exit_:
             main(["--average", *[a for run in refused for a in ("--run", str(run))], "--out", str(out)])
         assert exit_.value.code == 2 and not out.exists()
-    with pytest.raises(SystemExit) as exit_:
-        main(["--average", "--members", "2", "--run", str(tuned[0]), "--run", str(tuned[1]), "--out", str(out)])
-    assert exit_.value.code == 2 and not out.exists()
     member = _member(tuned[0], json.loads((tuned[0] / "history.json").read_text()))
     assert f"--init {tmp_path / 'base' / 'model.pt'}" in member["training_command"]
-    parent = member["initialised_from"]
-    assert parent["training_command"].startswith(f"tiptrack train --out {tmp_path / 'base'} ")
-    assert "--init" not in parent["training_command"]
-    # weights released with their card beside them (default.pt, default.json): the card names the
-    # parent's training when it is the card of those very bytes, and nothing when it is not
-    released = tmp_path / "released"
-    released.mkdir()
-    (released / "default.pt").write_bytes((tmp_path / "base" / "model.pt").read_bytes())
-    history = json.loads((tuned[1] / "history.json").read_text())
-    history["initialised_from"] = {**history["initialised_from"], "weights": str(released / "default.pt")}
-    card = {"sha256": history["initialised_from"]["sha256"], "model_version": "siamese-tiny-0",
-            "release_command": "python -m benchmarks.release --run runs/base",
-            "members": [{"training_command": "tiptrack train --out runs/base --synthetic 4 --epochs 1 --seed 0"}]}
-    (released / "default.json").write_text(json.dumps(card))
-    parent = _member(tuned[1], history)["initialised_from"]
-    assert parent["release_command"] == card["release_command"]
-    assert parent["training_commands"] == [card["members"][0]["training_command"]]
-    (released / "default.json").write_text(json.dumps({**card, "sha256": "0" * 64}))
-    assert "training_commands" not in _member(tuned[1], history)["initialised_from"]
-
-
-def test_captured_pairs_centre_the_search_crop_where_the_track_stood():
-    from tracker.training.data import TrackingSequence
-    from tracker.training.sampler import PairSampler, make_sample
-
-    frame, box, twin = _two_tips_frame(20)
-    frames = np.stack([frame] * 4)
-    frames[:, 0, 0] = np.arange(4)  # to tell the frames apart
-    captures = (None, None, twin, None)  # frame 2: the track stood on the twin
-    sequence = TrackingSequence("captured", frames, (box,) * 4, captures=captures)
-    assert sequence.captured_frames() == [2]
-    config = tiny_config().merge({"train.captured_fraction": 1.0})
-    sampler = PairSampler([sequence], config.train)
-    pairs = [sampler.sample(np.random.default_rng(seed)) for seed in range(20)]
-    assert all(pair.search_frame[0, 0] == 2 and pair.search_center == twin and pair.search_box == box
-               and pair.template_frame[0, 0] != 2 for pair in pairs)
-    sample = make_sample(pairs[0], np.random.default_rng(1), config.train, config.model, augment=False)
-    rows, cols = np.nonzero(sample["cls"].numpy())  # the tip, left of the crop's centre, is the target
-    assert float(sample["has_target"]) == 1.0 and cols.mean() * config.model.fuse_stride < 32 - 10
-    # share 0 (the default) draws none: the crop follows the tip (no correlation look-alikes either here)
-    config.train.captured_fraction, config.train.distractor_fraction = 0.0, 0.0
-    assert all(PairSampler([sequence], config.train).sample(np.random.default_rng(seed)).search_center is None
-               for seed in range(20))
-
-
-def test_mining_keeps_the_frames_where_the_track_left_the_label():
-    from annotations.synthetic import generate_case
-    from tracker.training.data import TrackingSequence
-    from tracker.training.mining import mine_captures
-
-    case = generate_case(9000, frames=30, size=512)
-    assert all(case.visible)
-    truth = list(case.boxes)
-    moved = {12, 13, 14}  # labels 30 px off the tip: the track, on the tip, "misses" them
-    boxes = tuple(Box.from_center(b.center[0] + 30, b.center[1], b.width, b.height) if i in moved else b
-                  for i, b in enumerate(truth))
-    sequence = TrackingSequence("run", np.asarray(case.frames, np.uint8), boxes)
-    (mined,) = mine_captures([sequence], "tracker/weights/default.pt")
-    assert mined.captured_frames() == sorted(moved)
-    assert all(math.dist(mined.captures[i], truth[i].center) <= 3.0 for i in moved)
+    assert main(["--average", "--run", str(tuned[0]), "--run", str(tuned[1]), "--out", str(out),
+                 "--setting", "window_influence=0.3", "--calibration-seeds", "880000:880002"]) == 0
+    loaded = load_weights(out)
+    assert loaded.settings.window_influence == 0.3 and loaded.calibration["method"] == "platt"
+    card = json.loads(out.with_suffix(".json").read_text())
+    assert card["sha256"] == loaded.sha256 and card["settings"]["window_influence"] == 0.3
+    assert card["combined"] == "weights averaged: one network" and len(card["members"]) == 2

@@ -1,7 +1,7 @@
 """ONNX export of the network as two graphs: template and track.
 
-- ``<stem>.template.onnx``: ``template`` (1, 1, T, T) float crop, normalised as
-  ``normalise_crop`` does -> ``template_features`` (1, C, T/4, T/4). Run once per init.
+- ``<stem>.template.onnx``: ``template`` (1, 1, T, T) float crop of grey values (0-255; the
+  graph normalises it) -> ``template_features`` (1, C, T/4, T/4). Run once per init.
 - ``FILE`` (the tracking graph): ``template_features`` and ``search`` (1, 1, S, S) ->
   ``cls``, ``ctr`` (1, 1, S/4, S/4), ``offset``, ``size`` (1, 2, S/4, S/4): the same maps as
   ``SiameseNet.track``; decode them as ``tracker.models.siamese.decode`` does.
@@ -69,7 +69,7 @@ def export_onnx(network: SiameseNet, path: str | Path, opset: int = 17, search_s
 
 
 def track_graph(network, search_size: int, target: str | Path | io.BytesIO, opset: int = 17) -> None:
-    """The tracking graph of ``network`` (a ``SiameseNet`` or an ensemble of them) for
+    """The tracking graph of ``network`` (a ``SiameseNet``, or its mirror average) for
     ``search_size`` px crops, written to ``target`` (a path, or a buffer: the runtime tracker
     builds its graphs in memory, ``tracker/models/onnx_runtime.py``)."""
     if network.config.correlation != "dft":

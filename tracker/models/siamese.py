@@ -1,8 +1,9 @@
 """The Siamese network: shared backbone, neck and DEAN for template and search crops.
 
 ``template(z)`` computes the template's features once; ``track(template_features, x)``
-answers for each search crop; ``forward(z, x)`` does both (training). Crops are grey,
-float, shaped (B, 1, size, size) and normalised by ``normalise_crop``.
+answers for each search crop; ``forward(z, x)`` does both (training). Crops are grey
+values as the frames hold them (0-255, float), shaped (B, 1, size, size); the network
+normalises them itself (``ModelConfig.input_norm``), so its exported graph does too.
 """
 
 from __future__ import annotations
@@ -19,8 +20,17 @@ from tracker.models.neck import build_neck
 from tracker.models.transformer import build_encoder
 
 
-def normalise_crop(pixels: torch.Tensor) -> torch.Tensor:
-    """uint8-range grey values to roughly zero mean, unit spread."""
+CROP_STD_FLOOR = 8.0  # grey levels: a flat crop is not stretched into noise
+
+
+def normalise_crop(pixels: torch.Tensor, input_norm: str = "fixed") -> torch.Tensor:
+    """Grey values (0-255) to roughly zero mean, unit spread: "fixed", the same map for every crop;
+    "crop", each crop by its own mean and spread, so that the gain, offset and window of the run
+    (the display mapping, the dose) do not reach the network."""
+    if input_norm == "crop":
+        mean = pixels.mean(dim=(-2, -1), keepdim=True)
+        spread = pixels.std(dim=(-2, -1), keepdim=True).clamp(min=CROP_STD_FLOOR)
+        return (pixels - mean) / spread
     return (pixels - 128.0) / 64.0
 
 
@@ -38,6 +48,7 @@ class SiameseNet(nn.Module):
 
     def features(self, crop: torch.Tensor) -> torch.Tensor:
         size = (crop.shape[-2] // self.stride, crop.shape[-1] // self.stride)
+        crop = normalise_crop(crop, self.config.input_norm)
         return self.attention(self.neck(self.backbone(crop), size))
 
     def template(self, z: torch.Tensor) -> torch.Tensor:

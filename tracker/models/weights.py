@@ -2,11 +2,10 @@
 
 A weights file (``tracker/weights/default.pt``) is a torch-saved dict: ``format``,
 ``config`` (Config.to_dict()), ``state_dict`` (fp16 or fp32) and optionally
-``calibration`` (Platt parameters fitted on held-out data) and ``history``.
-An ensemble's file (``ENSEMBLE_FORMAT``) holds ``members``, one state dict per network of
-the one config, in place of ``state_dict``; an average of networks (``save_average``) is one
-network's file. Training checkpoints (``checkpoint_last.pt``)
-load too.
+``calibration`` (Platt parameters fitted on held-out data), ``settings`` (the runtime's
+TrackerSettings the calibration was fitted under) and ``history``.
+An average of networks (``save_average``) is one network's file. Training checkpoints
+(``checkpoint_last.pt``) load too.
 """
 
 from __future__ import annotations
@@ -21,21 +20,21 @@ import torch
 from annotations.atomic import write_bytes_atomic
 from annotations.errors import BadInputError
 from tracker.models.config import Config
-from tracker.models.ensemble import SiameseEnsemble
 from tracker.models.siamese import SiameseNet, build_model
+from tracker.settings import TrackerSettings
 
 DEFAULT_WEIGHTS = Path(__file__).resolve().parent.parent / "weights" / "default.pt"
 FORMAT = "tiptrack-siamese-1"  # one network's weights file (tracker.training.trainer.save_weights)
-ENSEMBLE_FORMAT = "tiptrack-siamese-ensemble-1"
 
 
 @dataclass
 class LoadedWeights:
-    network: SiameseNet | SiameseEnsemble
+    network: SiameseNet
     config: Config
     sha256: str
     calibration: dict | None
     path: Path
+    settings: TrackerSettings  # the run-time settings the calibration was fitted under
 
 
 def load_weights(path: str | Path | None = None, device: str | torch.device = "cpu") -> LoadedWeights:
@@ -47,20 +46,19 @@ def load_weights(path: str | Path | None = None, device: str | torch.device = "c
         state = torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises several types for a file that is not a checkpoint
         raise BadInputError(f"not a tiptrack weights file ({type(exc).__name__})", str(path)) from None
-    if not isinstance(state, dict) or "config" not in state or not ({"state_dict", "model", "members"} & set(state)):
+    if not isinstance(state, dict) or "config" not in state or not ({"state_dict", "model"} & set(state)):
         raise BadInputError("not a tiptrack weights file (no config and state_dict)", str(path))
     try:
         config = Config.from_dict(state["config"])
     except (KeyError, ValueError) as exc:
         raise BadInputError(f"weights file has an invalid config: {exc}", str(path)) from None
-    if "members" in state:
-        if not isinstance(state["members"], list) or not state["members"]:
-            raise BadInputError("ensemble weights file has no members", str(path))
-        network = SiameseEnsemble([_network(config, weights, path) for weights in state["members"]])
-    else:
-        network = _network(config, state.get("state_dict", state.get("model")), path)
+    network = _network(config, state.get("state_dict", state.get("model")), path)
     network.to(device).eval()
-    return LoadedWeights(network, config, hashlib.sha256(data).hexdigest(), state.get("calibration"), path)
+    try:
+        settings = TrackerSettings.from_dict(state.get("settings"), f"{path}")
+    except (KeyError, ValueError) as exc:
+        raise BadInputError(f"weights file has invalid tracker settings: {exc.args[0]}", str(path)) from None
+    return LoadedWeights(network, config, hashlib.sha256(data).hexdigest(), state.get("calibration"), path, settings)
 
 
 def _network(config: Config, weights: dict, path: Path) -> SiameseNet:
@@ -72,18 +70,11 @@ def _network(config: Config, weights: dict, path: Path) -> SiameseNet:
     return network
 
 
-def save_ensemble(path: str | Path, members: list[str | Path]) -> bytes:
-    """One weights file holding the networks of ``members`` (weights files of one model
-    config; fp16 as they are) as an ensemble; returns the file's bytes."""
-    config, weights = _members(members)
-    return _write(path, {"format": ENSEMBLE_FORMAT, "config": config, "members": weights})
-
-
 def save_average(path: str | Path, members: list[str | Path]) -> bytes:
     """One network whose every weight is the mean of ``members``' (weights files of one model
     config); returns the file's bytes. Meant for fine-tunes of one network (a "weight soup"): they
     stay near the weights they started from, so their mean is a network too, and it loses the
-    tip less often than each while costing one network a frame (an ensemble costs one per member).
+    tip less often than each while costing one network a frame.
     The mean is taken in fp32 and stored like the members (fp16 as trained). BatchNorm's running
     statistics are averaged like the weights; integer counters are the first member's."""
     config, weights = _members(members)
@@ -100,16 +91,6 @@ def _members(members: list[str | Path]) -> tuple[dict, list[dict]]:
     if any(config.model != configs[0].model for config in configs[1:]):
         raise BadInputError("the members' model configs differ", ", ".join(str(m) for m in members))
     return states[0]["config"], [state.get("state_dict", state.get("model")) for state in states]
-
-
-def save_member(path: str | Path, ensemble: str | Path, index: int) -> bytes:
-    """Member ``index`` of the ensemble file ``ensemble`` alone, as a one-network weights file
-    (to measure what a mechanism does for one network, or how much the ensemble adds)."""
-    state = torch.load(ensemble, map_location="cpu", weights_only=True)
-    members = state.get("members")
-    if not isinstance(members, list) or not 0 <= index < len(members):
-        raise BadInputError(f"no member {index} in this weights file", str(ensemble))
-    return _write(path, {"format": FORMAT, "config": state["config"], "state_dict": members[index]})
 
 
 def _write(path: str | Path, state: dict) -> bytes:

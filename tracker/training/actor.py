@@ -6,7 +6,7 @@ import torch
 from torch import nn
 
 from tracker.models.config import Config
-from tracker.models.siamese import decode, normalise_crop
+from tracker.models.siamese import decode
 from tracker.training.losses import tracking_loss
 
 
@@ -17,10 +17,9 @@ class TrackingActor:
         self.stride = config.model.fuse_stride
 
     def __call__(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
-        outputs = self.network(normalise_crop(batch["template"]), normalise_crop(batch["search"]))
+        outputs = self.network(batch["template"], batch["search"])
         train = self.config.train
-        return tracking_loss(outputs, batch, self.stride, (train.lambda_giou, train.lambda_bce, train.lambda_l1),
-                             train.hard_negatives, train.hard_negative_weight, train.hard_negative_margin)
+        return tracking_loss(outputs, batch, self.stride, (train.lambda_giou, train.lambda_bce, train.lambda_l1))
 
 
 def peak_estimate(outputs: dict[str, torch.Tensor], stride: int) -> dict[str, torch.Tensor]:

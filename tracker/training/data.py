@@ -22,14 +22,6 @@ class TrackingSequence:
     name: str
     frames: np.ndarray  # (N, H, W) uint8
     boxes: tuple[Box | None, ...]  # None where the target is absent or unlabelled
-    look_alikes: np.ndarray | None = None  # (N, K, 2) known look-alikes per frame (synthetic runs:
-    # the catheter tip and the coil's proximal end), used as search-crop centres in training
-    hidden: tuple[tuple[float, float] | None, ...] | None = None  # per frame, where the target is
-    # while it cannot be seen (synthetic runs know it); None where it is visible or not known
-    cover: np.ndarray | None = None  # (N,) per frame, how dense what lies over the tip is, as a share
-    # of the coil's density (synthetic runs: ``SyntheticCase.tip_cover``); None where not known
-    captures: tuple[tuple[float, float] | None, ...] | None = None  # per frame, where a network's track
-    # stood when it missed the tip (tracker/training/mining.py); None where it did not or not mined
 
     def __len__(self) -> int:
         return len(self.frames)
@@ -37,33 +29,16 @@ class TrackingSequence:
     def labelled(self) -> list[int]:
         return [i for i, box in enumerate(self.boxes) if box is not None]
 
-    def covered(self, min_cover: float) -> list[int]:
-        """Labelled frames whose tip lies under a band (a filled vessel, the catheter) at least
-        ``min_cover`` as dense as the coil."""
-        if self.cover is None:
-            return []
-        return [i for i in self.labelled() if self.cover[i] >= min_cover]
 
-    def captured_frames(self) -> list[int]:
-        return [] if self.captures is None else [i for i, where in enumerate(self.captures) if where is not None]
-
-    def hidden_frames(self) -> list[int]:
-        return [] if self.hidden is None else [i for i, where in enumerate(self.hidden) if where is not None]
-
-
-def synthetic_sequences(count: int, frames: int, size: int, seed: int,
-                        label_offset_px: float = 0.0) -> list[TrackingSequence]:
-    """``count`` cases of the synthetic generator, seeds ``seed .. seed + count - 1``, labelled
-    ``label_offset_px`` up and left of the tip (``train.label_offset_px``)."""
+def synthetic_sequences(count: int, frames: int, size: int, seed: int) -> list[TrackingSequence]:
+    """``count`` cases of the synthetic generator, seeds ``seed .. seed + count - 1``."""
     from annotations.synthetic import generate_case
 
     sequences = []
     for index in range(count):
-        case = generate_case(seed + index, frames=frames, size=size, label_offset_px=label_offset_px)
+        case = generate_case(seed + index, frames=frames, size=size)
         boxes = tuple(box if visible else None for box, visible in zip(case.boxes, case.visible))
-        hidden = tuple(None if visible else box.center for box, visible in zip(case.boxes, case.visible))
-        sequences.append(TrackingSequence(f"synthetic_{seed + index}", np.asarray(case.frames, np.uint8), boxes,
-                                          case.look_alikes, hidden, case.tip_cover))
+        sequences.append(TrackingSequence(f"synthetic_{seed + index}", np.asarray(case.frames, np.uint8), boxes))
     return sequences
 
 

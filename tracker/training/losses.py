@@ -38,26 +38,11 @@ def balanced_bce(logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     return negative_loss
 
 
-def hard_negative_bce(logits: torch.Tensor, target: torch.Tensor, count: int, margin: int = 0) -> torch.Tensor:
-    """Mean BCE of the ``count`` highest-scoring negative cells of each pair, leaving out the
-    positives and the ``margin`` cells around them (the peak's own flanks are not look-alikes)."""
-    loss = F.binary_cross_entropy_with_logits(logits, torch.zeros_like(logits), reduction="none")
-    near = (target > 0.5).float()
-    if margin > 0:
-        near = F.max_pool2d(near[:, None], 2 * margin + 1, stride=1, padding=margin)[:, 0]
-    loss = loss.masked_fill(near > 0.5, 0.0).flatten(1)
-    return loss.topk(min(count, loss.shape[1]), dim=1).values.mean()
-
-
 def tracking_loss(outputs: dict[str, torch.Tensor], batch: dict[str, torch.Tensor], stride: int,
-                  weights: tuple[float, float, float], hard_negatives: int = 0,
-                  hard_negative_weight: float = 0.0, hard_negative_margin: int = 0) -> tuple[torch.Tensor, dict[str, float]]:
+                  weights: tuple[float, float, float]) -> tuple[torch.Tensor, dict[str, float]]:
     cls_target = batch["cls"]
     positive = cls_target > 0.5  # (B, H, W)
     bce_cls = balanced_bce(outputs["cls"][:, 0], cls_target)
-    if hard_negative_weight > 0 and hard_negatives > 0:
-        bce_cls = bce_cls + hard_negative_weight * hard_negative_bce(outputs["cls"][:, 0], cls_target, hard_negatives,
-                                                                 hard_negative_margin)
     zero = outputs["cls"].sum() * 0.0  # keeps the graph (and DDP's buckets) when no cell is positive
     if positive.any():
         bce_ctr = F.binary_cross_entropy_with_logits(outputs["ctr"][:, 0][positive], batch["ctr"][positive])

@@ -6,7 +6,6 @@ and a resumed run, draws exactly the same pairs.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,11 +36,8 @@ class PairSampler:
         self.config = config
         weights = np.array([len(s.labelled()) for s in self.sequences], np.float64)
         self.weights = weights / weights.sum()
-        self.captured = [(s, i) for s in self.sequences for i in s.captured_frames()]
 
     def sample(self, rng: np.random.Generator) -> Pair:
-        if self.captured and self.config.captured_fraction > 0 and rng.random() < self.config.captured_fraction:
-            return self._captured(rng)
         sequence = self.sequences[rng.choice(len(self.sequences), p=self.weights)]
         labelled = sequence.labelled()
         template_index = labelled[rng.integers(len(labelled))]
@@ -50,47 +46,13 @@ class PairSampler:
         template = (sequence.frames[template_index], sequence.boxes[template_index])
         if rng.random() < self.config.negative_fraction:
             return self._negative(rng, sequence, template)
-        if self.config.hidden_fraction > 0 and rng.random() < self.config.hidden_fraction:
-            hidden = [i for i in sequence.hidden_frames() if abs(i - template_index) <= self.config.max_gap]
-            if hidden:
-                return self._hidden(rng, sequence, template, hidden[rng.integers(len(hidden))])
-        if self.config.covered_fraction > 0 and rng.random() < self.config.covered_fraction:
-            covered = [i for i in sequence.covered(self.config.covered_min)
-                       if 0 < abs(i - template_index) <= self.config.max_gap]
-            if covered:
-                search_index = covered[rng.integers(len(covered))]
         search = (sequence.frames[search_index], sequence.boxes[search_index])
-        if self.config.look_alike_target_fraction > 0 and rng.random() < self.config.look_alike_target_fraction:
-            swapped = look_alike_target(sequence, template_index, search_index, self.config.distractor_min_px, rng)
-            if swapped is not None:
-                return swapped
         if rng.random() < self.config.distractor_fraction:
-            known = (known_look_alikes(sequence, search_index, self.config.distractor_min_px)
-                     if self.config.known_look_alike_share > 0 else [])
-            if known and rng.random() < self.config.known_look_alike_share:
-                return Pair(*template, *search, search_center=known[rng.integers(len(known))])
             peaks = look_alikes(template[0], template[1], search[0], search[1].center,
                                 self.config.distractor_peaks, self.config.distractor_min_px)
             if peaks:
                 return Pair(*template, *search, search_center=peaks[rng.integers(len(peaks))])
         return Pair(*template, *search)
-
-    def _captured(self, rng: np.random.Generator) -> Pair:
-        """A frame where a network's track was captured, the crop centred where the track stood; the
-        template from a labelled frame within ``max_gap`` (the tracker's is from further back)."""
-        sequence, index = self.captured[rng.integers(len(self.captured))]
-        near = [i for i in sequence.labelled() if 0 < abs(i - index) <= self.config.max_gap] or [index]
-        template_index = near[rng.integers(len(near))]
-        return Pair(sequence.frames[template_index], sequence.boxes[template_index], sequence.frames[index],
-                    sequence.boxes[index], search_center=sequence.captures[index])
-
-    def _hidden(self, rng: np.random.Generator, sequence: TrackingSequence, template, index: int) -> Pair:
-        """A crop around where the tip is hidden in frame ``index``, shifted as the tracker's crop
-        is from the tip: nothing in it is the target."""
-        shift = search_shift(rng, self.config)
-        x, y = sequence.hidden[index]
-        return Pair(template[0], template[1], sequence.frames[index], None,
-                    search_center=(float(x + shift[0]), float(y + shift[1])))
 
     def _negative(self, rng: np.random.Generator, sequence: TrackingSequence, template) -> Pair:
         """Search in another sequence (or, with one sequence only, a frame far from the tip)."""
@@ -103,45 +65,6 @@ class PairSampler:
 def search_shift(rng: np.random.Generator, config: TrainConfig) -> np.ndarray:
     """How far (x, y) from the tip a search crop is centred, as the tracker's crop is from it."""
     return np.clip(rng.normal(0.0, config.search_shift_sigma, 2), -config.search_shift_max, config.search_shift_max)
-
-
-def known_look_alikes(sequence: TrackingSequence, index: int, min_px: float) -> list[tuple[float, float]]:
-    """The sequence's named look-alikes in frame ``index``, at least ``min_px`` from the tip."""
-    box = sequence.boxes[index]
-    if sequence.look_alikes is None or box is None:
-        return []
-    return [(float(x), float(y)) for x, y in sequence.look_alikes[index] if _clear_of_tip((x, y), box, min_px)]
-
-
-def _clear_of_tip(point, box: Box, min_px: float) -> bool:
-    return math.hypot(point[0] - box.center[0], point[1] - box.center[1]) >= min_px
-
-
-def look_alike_target(sequence: TrackingSequence, template_index: int, search_index: int, min_px: float,
-                      rng: np.random.Generator) -> Pair | None:
-    """A pair that tracks one of the sequence's named look-alikes (the same one in both frames,
-    with the tip's box size) instead of the tip; None when the sequence names none clear of the tip."""
-    if sequence.look_alikes is None:
-        return None
-    template_box, search_box = sequence.boxes[template_index], sequence.boxes[search_index]
-    height, width = sequence.frames.shape[1:3]
-
-    def usable(index: int, box: Box, k: int) -> bool:  # in the field and clear of the tip
-        x, y = sequence.look_alikes[index][k]
-        return 0 <= x < width and 0 <= y < height and _clear_of_tip((x, y), box, min_px)
-
-    clear = [k for k in range(sequence.look_alikes.shape[1])
-             if usable(template_index, template_box, k) and usable(search_index, search_box, k)]
-    if not clear:
-        return None
-    k = clear[rng.integers(len(clear))]
-
-    def box_at(index: int, size: Box) -> Box:
-        x, y = sequence.look_alikes[index][k]
-        return Box.from_center(float(x), float(y), size.width, size.height)
-
-    return Pair(sequence.frames[template_index], box_at(template_index, template_box),
-                sequence.frames[search_index], box_at(search_index, search_box))
 
 
 def look_alikes(template_frame: np.ndarray, template_box: Box, frame: np.ndarray, target: tuple[float, float],
@@ -207,7 +130,7 @@ def make_sample(pair: Pair, rng: np.random.Generator, train: TrainConfig, model:
     search_size = train.search_size or model.search_size
     search_box = pair.search_box
     if pair.search_center is not None:
-        # A look-alike near the crop centre, as a captured track would see it; the tip stays
+        # A look-alike near the crop centre, as a track that strayed would see it; the tip stays
         # labelled when it lies in the crop too.
         shift = np.clip(rng.normal(0.0, 4.0, 2), -8.0, 8.0)
         center = (float(round(pair.search_center[0] + shift[0])), float(round(pair.search_center[1] + shift[1])))

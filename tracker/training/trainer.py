@@ -27,12 +27,11 @@ from pathlib import Path
 import numpy as np
 import torch
 import torch.distributed as dist
-from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
 from torch.utils.data import DataLoader, DistributedSampler
 
 from annotations.atomic import write_bytes_atomic, write_json_atomic
 from tracker.models.config import Config
-from tracker.models.siamese import build_model, normalise_crop, parameter_count
+from tracker.models.siamese import build_model, parameter_count
 from tracker.models.weights import FORMAT
 from tracker.training.actor import TrackingActor, pair_metrics
 from tracker.training.data import TrackingSequence, split_by_sequence
@@ -87,8 +86,10 @@ def save_weights(path: Path, network: torch.nn.Module, config: Config, extra: di
 
 class Trainer:
     def __init__(self, config: Config, out_dir: str | Path, sequences: list[TrackingSequence], device: str = "cpu",
-                 progress: bool = True, log=print) -> None:
+                 progress: bool = True, log=print, data: list[str] | None = None) -> None:
+        """``data``: the --data folders among ``sequences``, named in history.json."""
         self.config = config
+        self.data = [str(folder) for folder in data or []]
         self.out_dir = Path(out_dir)
         self.distributed = Distributed.from_environment(device)
         if device.startswith("cuda") and self.distributed.world_size > 1:
@@ -123,9 +124,6 @@ class Trainer:
         self.scheduler = torch.optim.lr_scheduler.LambdaLR(
             self.optimizer, lambda step: cosine_factor(step, total, train.warmup_steps))
         self.actor = TrackingActor(self.model, config)
-        # The moving average is what validation sees and what the weights file holds.
-        self.ema = (AveragedModel(self.network, multi_avg_fn=get_ema_multi_avg_fn(train.ema_decay), use_buffers=True)
-                    if train.ema_decay > 0 else None)
         self.epoch = 0
         self.history: list[dict] = []
         self.initialised_from: dict | None = None  # the weights a fine-tune started from
@@ -137,7 +135,6 @@ class Trainer:
         return {"format": "tiptrack-checkpoint-1", "config": self.config.to_dict(), "epoch": self.epoch,
                 "model": self.network.state_dict(), "optimizer": self.optimizer.state_dict(),
                 "scheduler": self.scheduler.state_dict(), "history": self.history,
-                "ema": self.ema.state_dict() if self.ema is not None else None,
                 "train_sequences": self.train_names, "validation_sequences": self.validation_names,
                 "initialised_from": self.initialised_from, "trained_on": self.trained_on}
 
@@ -146,13 +143,13 @@ class Trainer:
             return
         self.out_dir.mkdir(parents=True, exist_ok=True)
         write_bytes_atomic(self.out_dir / CHECKPOINT_NAME, state_dict_bytes(self.checkpoint_state()))
-        sha = save_weights(self.out_dir / WEIGHTS_NAME, self.evaluated, self.config,
+        sha = save_weights(self.out_dir / WEIGHTS_NAME, self.network, self.config,
                            {"epoch": self.epoch, "history": self.history})
         write_json_atomic(self.out_dir / "history.json", {
             "config": self.config.to_dict(), "epochs_done": self.epoch, "history": self.history,
             "weights_sha256": sha, "parameters": parameter_count(self.network),
             "train_sequences": self.train_names, "validation_sequences": self.validation_names,
-            "initialised_from": self.initialised_from, "trained_on": self.trained_on})
+            "initialised_from": self.initialised_from, "trained_on": self.trained_on, "data": self.data})
 
     def initialise_from(self, path: str | Path) -> None:
         """Start from trained weights (a fine-tune): the optimiser and schedule start afresh."""
@@ -170,21 +167,12 @@ class Trainer:
         self.initialised_from = state.get("initialised_from")
         self.optimizer.load_state_dict(state["optimizer"])
         self.scheduler.load_state_dict(state["scheduler"])
-        if self.ema is not None:
-            if state.get("ema") is None:
-                raise ValueError(f"{path} was trained without a moving average, and this run has train.ema_decay > 0")
-            self.ema.load_state_dict(state["ema"])
         self.epoch = int(state["epoch"])
         self.history = list(state["history"])
         here = machine()
-        self.trained_on = list(state.get("trained_on") or [])  # a checkpoint of before stop 39 names none
+        self.trained_on = list(state.get("trained_on") or [])
         if here not in self.trained_on:
             self.trained_on.append(here)
-
-    @property
-    def evaluated(self) -> torch.nn.Module:
-        """The network that validation measures and the weights file holds."""
-        return self.ema.module if self.ema is not None else self.network
 
     # --- loop ---------------------------------------------------------------------------
     def train_epoch(self) -> dict[str, float]:
@@ -209,8 +197,6 @@ class Trainer:
                 torch.nn.utils.clip_grad_norm_(self.network.parameters(), self.config.train.grad_clip)
             self.optimizer.step()
             self.scheduler.step()
-            if self.ema is not None:
-                self.ema.update_parameters(self.network)
             for key, value in stats.items():
                 totals[key] = totals.get(key, 0.0) + value
             count += 1
@@ -225,14 +211,14 @@ class Trainer:
     def validate(self) -> dict[str, float]:
         if self.validation is None:
             return {}
-        network = self.evaluated
+        network = self.network
         network.eval()
         loader = DataLoader(self.validation, batch_size=64, shuffle=False, num_workers=0)
         errors: list[float] = []
         ious: list[float] = []
         for batch in loader:
             batch = {key: value.to(self.device) for key, value in batch.items()}
-            outputs = network(normalise_crop(batch["template"]), normalise_crop(batch["search"]))
+            outputs = network(batch["template"], batch["search"])
             metrics = pair_metrics(outputs, batch, self.config.model.fuse_stride)
             errors += metrics["center_error"]
             ious += metrics["iou"]
@@ -274,7 +260,7 @@ def machine() -> dict:
     """The machine a network was trained or measured on, as far as its floating-point results go. The
     same command on the same data trains the same weights to the bit on one kind of CPU; on another
     (another model, other vector units) the numerical kernels round differently from the first epoch
-    on, and the run ends in another network (tracker/weights/HISTORY.md, stop 39)."""
+    on, and the run ends in another network."""
     return {"machine": platform.machine(), "cpu": _cpu_model(),
             "cpu_capability": str(torch.backends.cpu.get_cpu_capability()), "torch": str(torch.__version__)}
 
