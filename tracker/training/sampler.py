@@ -14,7 +14,7 @@ from torch.utils.data import Dataset
 
 from annotations.boxes import Box
 from tracker.models.config import ModelConfig, TrainConfig
-from tracker.training.augment import Geometry, photometric, sample_geometry
+from tracker.training.augment import Geometry, photometric_pair, sample_geometry
 from tracker.training.data import TrackingSequence
 from tracker.training.processing import apply_transform, assign_labels, crop_transform, warp_crop
 
@@ -152,8 +152,7 @@ def make_sample(pair: Pair, rng: np.random.Generator, train: TrainConfig, model:
         if not (margin <= x <= search_size - margin and margin <= y <= search_size - margin):
             search_box = None  # the tip is outside this crop: a pair without the target
     if augment:
-        template = photometric(template, rng, train)
-        search = photometric(search, rng, train)
+        template, search = photometric_pair(template, search, rng, train)
 
     grid = search_size // model.fuse_stride
     target_center = None
