@@ -7,6 +7,23 @@ command line can print one line, ``tiptrack: error: WHAT (WHERE)``, and exit 2.
 from __future__ import annotations
 
 import os
+import unicodedata
+
+# Characters a terminal or a log would act on instead of showing: controls (newline, ESC of
+# an ANSI sequence), invisible format characters (bidi overrides, zero-width), separators.
+_UNSHOWN = frozenset({"Cc", "Cf", "Zl", "Zp"})
+
+
+def printable(text: object) -> str:
+    """``text`` with every control or invisible character written as an escape (``\\n``,
+    ``\\x1b``, ``\\u202e``), so that a file name cannot rewrite a terminal line or a log."""
+    text = str(text)
+    if all(unicodedata.category(character) not in _UNSHOWN for character in text):
+        return text
+    return "".join(
+        character if unicodedata.category(character) not in _UNSHOWN else character.encode("unicode_escape").decode("ascii")
+        for character in text
+    )
 
 
 class TiptrackError(Exception):
@@ -20,7 +37,8 @@ class TiptrackError(Exception):
         super().__init__(str(self))
 
     def __str__(self) -> str:
-        return self.reason if self.where is None else f"{self.reason} ({self.where})"
+        text = self.reason if self.where is None else f"{self.reason} ({self.where})"
+        return printable(text)
 
 
 class BadInputError(TiptrackError):
@@ -33,3 +51,7 @@ class UnsupportedEncodingError(BadInputError):
 
 class ConflictError(TiptrackError):
     """Another actor changed the state this action was based on."""
+
+
+class StorageError(TiptrackError):
+    """The workspace database could not be written or read (read-only, disk full, locked, damaged)."""

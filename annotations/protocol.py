@@ -33,9 +33,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, fields
+from typing import Sequence
 
 from annotations.boxes import Box, mean_box
 from annotations.errors import BadInputError
+from annotations.names import same_person
 from annotations.readings import Reading
 
 # --- states and flags -------------------------------------------------------------
@@ -63,9 +65,12 @@ FLAG_LOW_CONFIDENCE = "low_confidence"
 FLAG_TRACKER_DEVIATION = "tracker_deviation"
 FLAG_FORWARD_BACKWARD = "forward_backward_disagreement"
 FLAG_NEEDS_REREVIEW = "needs_rereview"
+# One annotator's file is the other's (a link) or a byte-identical copy: read once, not twice.
+FLAG_COPIED_READING = "copied_reading"
 
 FLAG_WEIGHTS = {
     FLAG_DISAGREEMENT: 100.0,
+    FLAG_COPIED_READING: 95.0,
     FLAG_NEEDS_REREVIEW: 90.0,
     FLAG_SINGLE_READER: 60.0,
     FLAG_TRACKER_DEVIATION: 50.0,
@@ -384,10 +389,6 @@ class ReviewOutcome:
     source: str  # consensus, annotator_a, annotator_b, proposal, reviewer
 
 
-def same_person(left: str | None, right: str | None) -> bool:
-    return bool(left) and bool(right) and left.strip().casefold() == right.strip().casefold()
-
-
 def review_outcome(
     comparison: FrameComparison,
     action: str,
@@ -395,12 +396,23 @@ def review_outcome(
     *,
     box: Box | None = None,
     proposal: Proposal | None = None,
-    annotator_a: str | None = None,
-    annotator_b: str | None = None,
+    annotator_a: str | Sequence[str] | None = None,
+    annotator_b: str | Sequence[str] | None = None,
     height: int | None = None,
     width: int | None = None,
+    roles: frozenset[str] | None = None,
 ) -> ReviewOutcome:
-    """What a reviewer's action makes of a frame; BadInputError when the action is impossible."""
+    """What a reviewer's action makes of a frame; BadInputError when the action is impossible
+    or not this reviewer's to take.
+
+    ``annotator_a``/``annotator_b`` name the case's readers (a name, or every name that made
+    that reading); ``roles`` are the reviewer's roles
+    on the case from the roster (None: a workspace without a roster, where only the names
+    are checked). A reader of this frame may not decide it, except by taking the other
+    reader's box (agreeing with them): no one adjudicates, confirms, accepts a consensus on
+    or marks "not visible" their own reading. Where the readings are copies of each other
+    (``copied_reading``), both annotators count as its reader.
+    """
     where = f"frame {comparison.frame}"
     if not reviewer or not reviewer.strip():
         raise BadInputError("a review decision needs the reviewer's name", where)
@@ -408,10 +420,10 @@ def review_outcome(
         raise BadInputError(f"unknown review action {action!r}; known: {', '.join(REVIEW_ACTIONS)}", where)
     if action != DRAW and box is not None:
         raise BadInputError(f"action {action} takes no box (use draw)", where)
+    _check_not_own_reading(comparison, action, reviewer, annotator_a, annotator_b, roles or frozenset(), where)
+    if roles is not None:
+        _check_role(comparison, reviewer, roles, where)
 
-    own = {ACCEPT_A: annotator_a, ACCEPT_B: annotator_b}.get(action)
-    if own is not None and same_person(reviewer, own):  # accepting the other reader's box is agreeing
-        raise BadInputError(f"{reviewer} drew this box and cannot adjudicate for it: another reviewer must", where)
     if action == ACCEPT_A:
         if comparison.a is None:
             raise BadInputError("annotator A drew no box on this frame", where)
@@ -442,15 +454,62 @@ def review_outcome(
 
     # confirm: a second, different person confirms the one reading there is.
     if comparison.status == SINGLE_A:
-        reader, annotator, confirmed_box = "annotator_a", annotator_a, comparison.a
+        reader, confirmed_box = "annotator_a", comparison.a
     elif comparison.status == SINGLE_B:
-        reader, annotator, confirmed_box = "annotator_b", annotator_b, comparison.b
+        reader, confirmed_box = "annotator_b", comparison.b
     elif comparison.status == UNLABELED and comparison.a_file != comparison.b_file:
         reader = "annotator_a" if comparison.a_file else "annotator_b"
-        annotator = annotator_a if comparison.a_file else annotator_b
         confirmed_box = None
     else:
         raise BadInputError(f"confirm needs exactly one reading; this frame is {comparison.status}", where)
-    if same_person(reviewer, annotator):
-        raise BadInputError(f"{reviewer} made this reading and cannot confirm it: a second reader must", where)
     return ReviewOutcome(SECOND_READER, confirmed_box, confirmed_box is not None, reader)
+
+
+def disputed(comparison: FrameComparison) -> bool:
+    """Whether deciding this frame overrules an agreement or settles a disagreement (an adjudicator's call)."""
+    return comparison.status in (CONFIRMED, CONFIRMED_ABSENT, DISAGREEMENT) or FLAG_DISAGREEMENT in comparison.flags
+
+
+def _check_role(comparison: FrameComparison, reviewer: str, roles: frozenset[str], where: str) -> None:
+    if "adjudicator" in roles:
+        return
+    if disputed(comparison):
+        raise BadInputError(
+            f"{reviewer} is not an adjudicator: only an adjudicator decides a frame whose readers "
+            f"{'disagree' if comparison.status not in (CONFIRMED, CONFIRMED_ABSENT) else 'agreed'}", where)
+    if "reviewer" not in roles:
+        raise BadInputError(f"{reviewer} has no reviewer or adjudicator role in this workspace", where)
+
+
+def _is_one_of(reviewer: str, names) -> bool:
+    names = (names,) if names is None or isinstance(names, str) else names
+    return any(same_person(reviewer, name) for name in names)
+
+
+def _check_not_own_reading(comparison: FrameComparison, action: str, reviewer: str, annotator_a, annotator_b,
+                           roles: frozenset[str], where: str) -> None:
+    is_a = _is_one_of(reviewer, annotator_a) or "annotator_a" in roles
+    is_b = _is_one_of(reviewer, annotator_b) or "annotator_b" in roles
+    copied = FLAG_COPIED_READING in comparison.flags
+    read_a = is_a and (comparison.a_file or copied)
+    read_b = is_b and (comparison.b_file or copied)
+    if not (read_a or read_b):
+        return
+    # Taking the other reader's box is agreeing with them: two people, as double confirmation wants.
+    if not copied and ((read_a and not read_b and action == ACCEPT_B) or (read_b and not read_a and action == ACCEPT_A)):
+        return
+    side = "A" if read_a else "B"
+    if action in (ACCEPT_A, ACCEPT_B) and not copied:
+        raise BadInputError(f"{reviewer} drew this box and cannot adjudicate for it: another reviewer must", where)
+    if action == CONFIRM:
+        raise BadInputError(f"{reviewer} made this reading and cannot confirm it: a second reader must", where)
+    what = {
+        ACCEPT_CONSENSUS: "accept the consensus of",
+        NOT_VISIBLE: "mark the tip not visible on",
+        DRAW: "draw the label of",
+        ACCEPT_PROPOSAL: "accept a proposal on",
+    }.get(action, "adjudicate")
+    copy_note = " (the two readings are copies of each other)" if copied else ""
+    raise BadInputError(
+        f"{reviewer} made reading {side} of this frame{copy_note} and cannot {what} their own reading: "
+        "another reviewer must", where)

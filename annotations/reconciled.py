@@ -45,3 +45,5 @@ class ReconciledCase:
     frame_time_ms: float | None
     labels: tuple[FrameLabel, ...]
     thresholds: dict = field(default_factory=dict)
+    a_dir: str = ""  # the annotators' source folders (never modified)
+    b_dir: str = ""

@@ -105,8 +105,34 @@ CREATE TRIGGER audit_log_no_delete BEFORE DELETE ON audit_log
 BEGIN SELECT RAISE(ABORT, 'audit_log is append-only'); END;
 """
 
+# The roster (annotations.roster): who may act in this workspace, in which roles. A secret
+# is never stored, only its SHA-256 (secrets are 192 random bits: no hash can be reversed
+# by guessing). Roles: reviewer and adjudicator for the whole workspace (case_name ''),
+# annotator_a and annotator_b for one case each.
+# cases.revision counts the changes to what a case's labels are made from (readings,
+# thresholds, decisions); tracker proposals do not count, so that ``propose`` can tell
+# whether the labels it tracked from are still those in force.
+_V2 = """
+CREATE TABLE reviewers (
+    id INTEGER PRIMARY KEY,
+    name TEXT NOT NULL,
+    name_key TEXT NOT NULL UNIQUE,     -- annotations.names.name_key(name)
+    secret_sha256 TEXT NOT NULL UNIQUE,
+    created_at TEXT NOT NULL
+);
+
+CREATE TABLE reviewer_roles (
+    reviewer_id INTEGER NOT NULL REFERENCES reviewers(id) ON DELETE CASCADE,
+    role TEXT NOT NULL CHECK (role IN ('annotator_a', 'annotator_b', 'reviewer', 'adjudicator')),
+    case_name TEXT NOT NULL DEFAULT '',
+    UNIQUE (reviewer_id, role, case_name)
+);
+
+ALTER TABLE cases ADD COLUMN revision INTEGER NOT NULL DEFAULT 0;
+"""
+
 # One entry per schema version; never edit a released entry, append a new one.
-MIGRATIONS: tuple[str, ...] = (_V1,)
+MIGRATIONS: tuple[str, ...] = (_V1, _V2)
 SCHEMA_VERSION = len(MIGRATIONS)
 
 

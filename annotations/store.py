@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import json
 import os
+import sqlite3
 import threading
 from contextlib import contextmanager
 from pathlib import Path
@@ -34,38 +35,36 @@ from typing import Iterable, Sequence
 
 from annotations.boxes import Box
 from annotations.case_files import CaseFiles, SequenceFacts, read_case_files
-from annotations.errors import BadInputError, ConflictError
+from annotations import roster
+from annotations.errors import BadInputError, ConflictError, StorageError
+from annotations.names import same_person
 from annotations.protocol import (
-    ACCEPT_PROPOSAL,
-    DRAW,
     FrameComparison,
     Thresholds,
     order_flags,
-    review_outcome,
-    same_person,
     summarize,
 )
 from annotations.readings import Problem, Reading
 from annotations.reconciled import FrameLabel, ReconciledCase
 from annotations.schema import DATABASE_NAME, connect, migrate
+from annotations.roster import Reviewer, Role
 from annotations.store_import import import_into
 from annotations.store_records import (
     AuditEntry,
     CaseInfo,
     FrameState,
     ImportResult,
-    box_json,
-    basis_of,
-    boxes_json,
     case_thresholds,
     current_decision,
     default_user,
     now,
     write_audit,
 )
+from annotations.store_review import acting_person, bump_case, decide_in, save_reading_in
 from annotations.store_state import comparison_of, frame_rows, one_frame, state_of, state_record
 
-__all__ = ["Workspace", "CaseInfo", "FrameState", "AuditEntry", "ImportResult", "SequenceFacts", "ConflictError"]
+__all__ = ["Workspace", "CaseInfo", "FrameState", "AuditEntry", "ImportResult", "SequenceFacts", "ConflictError",
+           "Reviewer", "Role"]
 
 
 # --- the workspace ------------------------------------------------------------------
@@ -115,27 +114,41 @@ class Workspace:
 
     @contextmanager
     def _transaction(self):
-        """One user action: BEGIN IMMEDIATE ... COMMIT, rolled back on any error."""
-        with self._lock:
+        """One user action: BEGIN IMMEDIATE ... COMMIT, rolled back on any error.
+
+        A database that cannot take the write (read-only, disk full, locked past the busy
+        timeout, damaged) raises StorageError naming it: nothing of the action is kept, and
+        the caller can say so instead of reporting it saved.
+        """
+        with self._lock, self._storage_errors("cannot save to the workspace"):
             connection = self._connection
             connection.execute("BEGIN IMMEDIATE")
             try:
                 yield connection
             except BaseException:
-                connection.execute("ROLLBACK")
+                if connection.in_transaction:
+                    connection.execute("ROLLBACK")
                 raise
             connection.execute("COMMIT")
 
     @contextmanager
     def _reading(self):
         """A consistent snapshot for a read-only query."""
-        with self._lock:
+        with self._lock, self._storage_errors("cannot read the workspace"):
             connection = self._connection
             connection.execute("BEGIN")
             try:
                 yield connection
             finally:
-                connection.execute("COMMIT")
+                if connection.in_transaction:
+                    connection.execute("COMMIT")
+
+    @contextmanager
+    def _storage_errors(self, what: str):
+        try:
+            yield
+        except sqlite3.Error as exc:
+            raise StorageError(f"{what} ({exc})", self.path) from exc
 
     # --- cases --------------------------------------------------------------------
     def cases(self) -> list[CaseInfo]:
@@ -146,6 +159,12 @@ class Workspace:
     def case(self, name: str) -> CaseInfo:
         with self._reading() as connection:
             return self._case_info(self._case_row(connection, name))
+
+    def case_revision(self, name: str) -> int:
+        """A counter of the changes to what the case's labels are made from: readings, thresholds,
+        decisions, undos and redos (tracker proposals do not count)."""
+        with self._reading() as connection:
+            return self._case_row(connection, name)["revision"]
 
     @staticmethod
     def _case_info(row) -> CaseInfo:
@@ -210,7 +229,15 @@ class Workspace:
         annotator_b: str | None = None,
         imported_by: str | None = None,
     ) -> ImportResult:
-        """``import_case`` for files already read with ``case_files.read_case_files``."""
+        """``import_case`` for files already read with ``case_files.read_case_files``.
+
+        Without a name given, annotator A (B) is the roster's annotator A (B) of the case,
+        else the folder's name.
+        """
+        with self._reading() as connection:
+            holders = [roster.annotator_of(connection, name, side) for side in (roster.ANNOTATOR_A, roster.ANNOTATOR_B)]
+        annotator_a = annotator_a or (holders[0].name if holders[0] else None)
+        annotator_b = annotator_b or (holders[1].name if holders[1] else None)
         return self.import_readings(
             name,
             files.sequence,
@@ -264,6 +291,13 @@ class Workspace:
             thresholds = case_thresholds(case_row)
             return [state_of(case_row, thresholds, *item) for item in frame_rows(connection, case_row)]
 
+    def frame_states_at(self, case: str) -> tuple[int, list[FrameState]]:
+        """``frame_states`` and the ``case_revision`` they were read at, in one snapshot."""
+        with self._reading() as connection:
+            case_row = self._case_row(connection, case)
+            thresholds = case_thresholds(case_row)
+            return case_row["revision"], [state_of(case_row, thresholds, *item) for item in frame_rows(connection, case_row)]
+
     def frame_state(self, case: str, frame: int) -> FrameState:
         with self._reading() as connection:
             return self._frame_state_in(connection, case, frame)
@@ -303,57 +337,32 @@ class Workspace:
         ConflictError when ``expected_revision`` is given and the frame changed since;
         BadInputError when the action is impossible on this frame.
         """
-        reviewer = (reviewer or "").strip()
         if box is not None and not isinstance(box, Box):
             try:
                 box = Box.from_list(list(box))
-            except (TypeError, ValueError) as exc:
+            except (TypeError, ValueError, OverflowError) as exc:
                 raise BadInputError(f"not a box: {exc}", f"frame {frame}") from None
         with self._transaction() as connection:
             case_row = self._case_row(connection, case)
-            thresholds = case_thresholds(case_row)
-            frame_row, readings, decision = one_frame(connection, case_row, frame)
-            state = state_of(case_row, thresholds, frame_row, readings, decision)
-            if expected_revision is not None and expected_revision != state.revision:
-                raise ConflictError(
-                    f"frame {frame} changed since you saw it (revision {expected_revision}, now {state.revision}: "
-                    f"{state.status}{', by ' + state.decided_by if state.decided_by else ''})",
-                    f"case {case}",
-                )
-            outcome = review_outcome(
-                comparison_of(case_row, thresholds, frame, readings), action, reviewer, box=box, proposal=state.proposal,
-                annotator_a=case_row["annotator_a"], annotator_b=case_row["annotator_b"],
-                height=case_row["height"], width=case_row["width"],
-            )
-            frame_id = frame_row["id"]
-            stamp = now()
-            reading_id = None
-            if action == DRAW:
-                reading_id = connection.execute(
-                    "INSERT INTO readings (frame_id, source, boxes, reviewer, created_at) VALUES (?, 'reviewer', ?, ?, ?)",
-                    (frame_id, boxes_json([outcome.box]), reviewer, stamp),
-                ).lastrowid
-            elif action == ACCEPT_PROPOSAL:
-                reading_id = readings["tracker"]["id"]  # review_outcome refused a frame without a proposal
-            # A new decision ends the reviewer's redo chain in this case.
-            connection.execute(
-                "UPDATE decisions SET redo_closed = 1 WHERE reviewer = ? AND undone_at IS NOT NULL AND redo_closed = 0 "
-                "AND frame_id IN (SELECT id FROM frames WHERE case_id = ?)",
-                (reviewer, case_row["id"]),
-            )
-            connection.execute(
-                "INSERT INTO decisions (frame_id, reviewer, action, status, box, visible, source, reason, reading_id, basis, "
-                "created_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-                (
-                    frame_id, reviewer, action, outcome.status, box_json(outcome.box), int(outcome.visible), outcome.source,
-                    reason, reading_id, json.dumps(basis_of(readings)), stamp,
-                ),
-            )
-            connection.execute("UPDATE frames SET revision = revision + 1 WHERE id = ?", (frame_id,))
+            state, who = decide_in(connection, case_row, frame, reviewer, action, box, reason, expected_revision)
             new_state = self._frame_state_in(connection, case, frame)
-            write_audit(connection, reviewer, "decide", case, frame, state_record(state),
+            write_audit(connection, who, "decide", case, frame, state_record(state),
                         dict(state_record(new_state), action=action, reason=reason))
         return new_state
+
+    def save_reading(self, case: str, frame: int, reader: str, side: str, boxes: Sequence[Box],
+                     expected_revision: int | None = None) -> FrameState:
+        """Store annotator A's or B's reading of a frame, drawn in the browser (``side``:
+        ``annotator_a`` or ``annotator_b``; ``boxes`` empty for "no tip here").
+
+        The reader must be that annotator of the case (the roster's role). The reading
+        supersedes the current one of that side, as a changed file would; an import keeps it
+        while the annotator's folder has no file for that frame. Returns the new state.
+        """
+        with self._transaction() as connection:
+            case_row = self._case_row(connection, case)
+            save_reading_in(connection, case_row, frame, reader, side, boxes, expected_revision)
+            return self._frame_state_in(connection, case, frame)
 
     def undo(self, case: str, reviewer: str) -> FrameState | None:
         """Take back the reviewer's latest decision in force in this case (None: nothing to undo).
@@ -362,6 +371,7 @@ class Workspace:
         """
         with self._transaction() as connection:
             case_row = self._case_row(connection, case)
+            reviewer = acting_person(connection, reviewer, case).name
             decision = connection.execute(
                 "SELECT d.*, f.frame AS frame FROM decisions d JOIN frames f ON f.id = d.frame_id "
                 "WHERE f.case_id = ? AND d.reviewer = ? AND d.undone_at IS NULL ORDER BY d.id DESC LIMIT 1",
@@ -378,6 +388,7 @@ class Workspace:
                 )
             before = self._frame_state_in(connection, case, frame)
             connection.execute("UPDATE frames SET revision = revision + 1 WHERE id = ?", (decision["frame_id"],))
+            bump_case(connection, case_row["id"])
             sequence = connection.execute("SELECT COALESCE(MAX(undo_seq), 0) + 1 FROM decisions").fetchone()[0]
             connection.execute(
                 "UPDATE decisions SET undone_at = ?, undo_seq = ?, undo_revision = ? WHERE id = ?",
@@ -395,6 +406,7 @@ class Workspace:
         """
         with self._transaction() as connection:
             case_row = self._case_row(connection, case)
+            reviewer = acting_person(connection, reviewer, case).name
             decision = connection.execute(
                 "SELECT d.*, f.frame AS frame, f.revision AS revision FROM decisions d JOIN frames f ON f.id = d.frame_id "
                 "WHERE f.case_id = ? AND d.reviewer = ? AND d.undone_at IS NOT NULL AND d.redo_closed = 0 "
@@ -414,6 +426,7 @@ class Workspace:
                 before = self._frame_state_in(connection, case, frame)
                 connection.execute("UPDATE decisions SET undone_at = NULL, undo_seq = NULL WHERE id = ?", (decision["id"],))
                 connection.execute("UPDATE frames SET revision = revision + 1 WHERE id = ?", (decision["frame_id"],))
+                bump_case(connection, case_row["id"])
                 after = self._frame_state_in(connection, case, frame)
                 write_audit(connection, reviewer, "redo", case, frame, state_record(before),
                             dict(state_record(after), redone_decision=decision["id"]))
@@ -421,18 +434,61 @@ class Workspace:
             raise conflict
         return after
 
+    # --- the roster (annotations.roster) --------------------------------------------
+    def reviewers(self) -> list[Reviewer]:
+        with self._reading() as connection:
+            return roster.reviewers(connection)
+
+    def reviewer(self, name: str) -> Reviewer | None:
+        """The roster's reviewer of that name (compared after normalisation), or None."""
+        with self._reading() as connection:
+            return roster.find_reviewer(connection, name)
+
+    def add_reviewer(self, name: str, roles: Iterable[Role], added_by: str | None = None) -> tuple[Reviewer, str]:
+        """Add a reviewer; returns the reviewer and their secret, which is not kept: show it once."""
+        with self._transaction() as connection:
+            return roster.add_reviewer(connection, name, roles, added_by or default_user())
+
+    def remove_reviewer(self, name: str, removed_by: str | None = None) -> Reviewer:
+        with self._transaction() as connection:
+            return roster.remove_reviewer(connection, name, removed_by or default_user())
+
+    def replace_secret(self, name: str, by: str | None = None) -> tuple[Reviewer, str]:
+        """A new secret for a reviewer (the old one stops working); show it once."""
+        with self._transaction() as connection:
+            return roster.replace_secret(connection, name, by or default_user())
+
+    def reviewer_by_secret(self, secret: str) -> Reviewer | None:
+        """Who signs in with this secret (None: nobody)."""
+        with self._reading() as connection:
+            return roster.reviewer_by_secret(connection, secret)
+
+    def roles_on(self, name: str, case: str) -> frozenset[str]:
+        """The roles the reviewer ``name`` holds on ``case`` (annotator_a / annotator_b of it,
+        reviewer, adjudicator); empty for someone not on the roster."""
+        reviewer = self.reviewer(name)
+        return frozenset() if reviewer is None else reviewer.roles_on(case)
+
     # --- tracker proposals --------------------------------------------------------
-    def store_proposals(self, case: str, model_version: str, proposals: Iterable) -> int:
+    def store_proposals(self, case: str, model_version: str, proposals: Iterable,
+                        expected_case_revision: int | None = None) -> int:
         """Store tracker proposals ``(frame, Box | None, confidence, flags)``; returns how many changed.
 
         Each replaces the frame's previous proposal; flags (low_confidence, tracker_deviation,
         forward_backward_disagreement, ...) join the frame's flags. Never a label.
+        ``expected_case_revision`` is the ``case_revision`` the proposals were tracked from:
+        when the case changed since (a re-import, a decision), nothing is stored and
+        ConflictError says so.
         """
         if not model_version:
             raise BadInputError("proposals need the tracker's model version", "proposals")
         stored = 0
         with self._transaction() as connection:
             case_row = self._case_row(connection, case)
+            if expected_case_revision is not None and case_row["revision"] != expected_case_revision:
+                raise ConflictError(
+                    f"case {case!r} changed while the tracker ran (revision {expected_case_revision}, now "
+                    f"{case_row['revision']}); its proposals were not stored", f"case {case}")
             frame_ids = {
                 row["frame"]: row["id"]
                 for row in connection.execute("SELECT id, frame FROM frames WHERE case_id = ?", (case_row["id"],))
@@ -503,6 +559,8 @@ class Workspace:
                 frame_time_ms=info.frame_time_ms,
                 labels=tuple(labels),
                 thresholds=info.thresholds.to_dict(),
+                a_dir=info.a_dir,
+                b_dir=info.b_dir,
             ))
         return result
 

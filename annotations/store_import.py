@@ -52,6 +52,7 @@ def import_into(
     labels_json = json.dumps(list(labels))
     row = connection.execute("SELECT * FROM cases WHERE name = ?", (name,)).fetchone()
     created = row is None
+    case_changed = False
     stamp = now()
     if created:
         used = thresholds or Thresholds()
@@ -79,7 +80,7 @@ def import_into(
                 facts.path,
             )
         used = thresholds or case_thresholds(row)
-        _update_case(connection, row, who, dict(
+        case_changed = _update_case(connection, row, who, dict(
             sequence_path=facts.path, a_dir=a_dir, b_dir=b_dir, annotator_a=annotator_a, annotator_b=annotator_b,
             pixel_spacing_mm=facts.pixel_spacing_mm, spacing_source=facts.spacing_source,
             frame_time_ms=facts.frame_time_ms, thresholds=json.dumps(used.to_dict()), labels=labels_json,
@@ -105,6 +106,8 @@ def import_into(
         )
     for frame_row in frame_rows:
         _import_frame(connection, name, frame_row, readings_a, readings_b, who, result, stamp)
+    if created or case_changed or result.changed:
+        connection.execute("UPDATE cases SET revision = revision + 1 WHERE id = ?", (case_id,))
     if created:
         write_audit(connection, who, "import_case", name, None, None, {
             "sequence_path": facts.path, "a_dir": a_dir, "b_dir": b_dir, "frames": facts.frames,
@@ -118,16 +121,19 @@ def import_into(
     return result
 
 
-def _update_case(connection, row, who: str, values: dict) -> None:
+def _update_case(connection, row, who: str, values: dict) -> bool:
+    """Write the case row's changed values; whether any changed."""
     changed = {key: value for key, value in values.items() if row[key] != value}
     if not changed:
-        return
+        return False
     assignments = ", ".join(f"{key} = ?" for key in changed)
     connection.execute(f"UPDATE cases SET {assignments}, updated_at = ? WHERE id = ?", (*changed.values(), now(), row["id"]))
     if set(changed) - {"problems"}:
         write_audit(connection, who, "update_case", row["name"], None,
                     {key: row[key] for key in changed if key != "problems"},
                     {key: value for key, value in changed.items() if key != "problems"})
+    return True
+
 
 def _import_frame(connection, case: str, frame_row, readings_a, readings_b, who, result: ImportResult, stamp) -> None:
     frame_id, frame = frame_row["id"], frame_row["frame"]
@@ -137,6 +143,8 @@ def _import_frame(connection, case: str, frame_row, readings_a, readings_b, who,
         current = connection.execute(
             "SELECT * FROM readings WHERE frame_id = ? AND source = ? AND superseded_at IS NULL", (frame_id, source)
         ).fetchone()
+        if new is None and current is not None and current["file"] is None:
+            continue  # drawn in the browser (Workspace.save_reading): kept while the folder has no file for it
         new_record = None if new is None else {
             "file": new.file, "checksum": new.checksum, "boxes": [b.as_list() for b in new.boxes], "flags": list(new.flags),
         }
