@@ -12,28 +12,64 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Sequence
 
-from annotations.labelme_io import SIZE_MISMATCH, read_annotator_folder
-from annotations.protocol import FLAG_IMAGE_SIZE_MISMATCH
+from annotations.labelme_io import SIZE_MISMATCH, AnnotatorFolder, read_annotator_folder
+from annotations.protocol import FLAG_COPIED_READING, FLAG_IMAGE_SIZE_MISMATCH
 from annotations.readings import Problem, Reading
 
-_LAST_NUMBER = re.compile(r"(\d+)(?!.*\d)")
+_LAST_NUMBER = re.compile(r"(\d{1,9})(?!.*\d)")
+# In the Problem of a file that is the other annotator's; stored problems are matched by it.
+NOT_A_SECOND_READING = "not a second reading"
 
 
 def problem_frame_flags(problems, frames: int) -> dict[int, tuple[str, ...]]:
     """Flags for frames whose file was rejected for a reason a reviewer should see.
 
     A LabelMe file drawn on an image of another size is not used (it is a Problem), so
-    its frame shows ``image_size_mismatch``; the frame is taken from the last number in
-    the file name (``annotator_b/frame_0031.json`` -> 31), as the files are named.
+    its frame shows ``image_size_mismatch``; a file that is a copy of the other annotator's
+    shows ``copied_reading``. The frame is the problem's own where it has one, else the
+    last number in the file name (``annotator_b/frame_0031.json`` -> 31), as the files are named.
     """
     flags: dict[int, set[str]] = {}
     for problem in problems:
-        if SIZE_MISMATCH not in problem.message:
+        if SIZE_MISMATCH in problem.message:
+            flag = FLAG_IMAGE_SIZE_MISMATCH
+        elif NOT_A_SECOND_READING in problem.message:
+            flag = FLAG_COPIED_READING
+        else:
             continue
-        match = _LAST_NUMBER.search(Path(problem.file).stem)
-        if match and 0 <= int(match.group(1)) < frames:
-            flags.setdefault(int(match.group(1)), set()).add(FLAG_IMAGE_SIZE_MISMATCH)
+        frame = problem.frame
+        if frame is None:
+            match = _LAST_NUMBER.search(Path(problem.file).stem)
+            frame = int(match.group(1)) if match else None
+        if frame is not None and 0 <= frame < frames:
+            flags.setdefault(frame, set()).add(flag)
     return {frame: tuple(sorted(values)) for frame, values in flags.items()}
+
+
+def drop_copied_readings(folder_a: AnnotatorFolder, folder_b: AnnotatorFolder) -> list[Problem]:
+    """Take out of B every reading that is A's own file or a byte-identical copy of it.
+
+    Two readers are two people: a file reached from both folders (a symlink, a hard link)
+    or copied byte for byte is one reading, whichever folder it was copied from. Two
+    independent "no tip here" files can be byte-identical (the same labelme writes the same
+    empty file), so a copy counts only when the file holds a tip; the same file always does.
+    Returns one Problem per dropped file; its frame is then flagged ``copied_reading``.
+    """
+    problems = []
+    for frame, reading_b in sorted(folder_b.readings.items()):
+        reading_a = folder_a.readings.get(frame)
+        if reading_a is None:
+            continue
+        identity = folder_a.file_ids.get(frame)
+        if identity is not None and identity == folder_b.file_ids.get(frame):
+            why = f"the same file as {reading_a.file} (a link)"
+        elif reading_a.checksum == reading_b.checksum and reading_a.boxes:
+            why = f"a byte-identical copy of {reading_a.file}"
+        else:
+            continue
+        del folder_b.readings[frame]
+        problems.append(Problem(reading_b.file, f"{why}: one reading, {NOT_A_SECOND_READING}", frame=frame))
+    return problems
 
 
 @dataclass(frozen=True)
@@ -89,11 +125,12 @@ def read_case_files(
         )
         for folder in (a_dir, b_dir)
     ]
+    copies = drop_copied_readings(*folders)
     return CaseFiles(
         sequence=facts,
         a_dir=Path(a_dir).resolve(),
         b_dir=Path(b_dir).resolve(),
         readings_a=folders[0].readings,
         readings_b=folders[1].readings,
-        problems=list(folders[0].problems) + list(folders[1].problems),
+        problems=list(folders[0].problems) + list(folders[1].problems) + copies,
     )

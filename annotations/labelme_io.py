@@ -8,7 +8,12 @@ points and image size agree with ``LabelFile.load``), plus stricter checks of ou
 coordinates must be finite numbers inside ten times the image, and ``imagePath`` must not
 leave the annotator folder's parent. The image file itself is never opened or even looked
 at; imageHeight/imageWidth come from the JSON, and embedded imageData is only asked for
-its header size.
+its header size. Files of the labelme 3 era carry neither (nor ``shape_type``: their
+rectangles are four-point polygons); read against a sequence, they take its frame size.
+
+One file is never more than one problem: a number too long or too large for its place, a
+name with control characters (shown escaped), anything the file holds that cannot be
+read becomes a Problem naming that file, and the folder's other files are read on.
 
 Writing goes through labelme's own ``LabelFile().save`` (into a temporary file, then a
 rename), so synthetic annotators and the LabelMe exporter write what LabelMe writes.
@@ -34,10 +39,12 @@ from annotations.atomic import atomic_replace
 from annotations.boxes import Box
 from annotations.errors import BadInputError
 from annotations.readings import Problem, Reading
-from annotations.safe_paths import is_within, read_bytes_within, unsafe_relative_path_reason
+from annotations.safe_paths import is_within, read_bytes_within, resolve_within, unsafe_relative_path_reason
 
 MAX_FILE_BYTES = 256 * 1024 * 1024  # a 1024x1024 frame embedded as PNG is a few MiB
 HUGE_FACTOR = 10.0  # coordinates beyond ten image sizes are garbage, not a tip
+MAX_IMAGE_SIDE = 65535  # DICOM's Rows/Columns cannot say more; a larger size is garbage
+MAX_FRAME_DIGITS = 18  # a frame index in a name with more digits is no frame index
 
 FLAG_SEVERAL_TIP_BOXES = "several_tip_boxes"
 FLAG_BOX_OUTSIDE_IMAGE = "box_outside_image"
@@ -87,6 +94,7 @@ class AnnotatorFolder:
     folder: Path
     readings: dict[int, Reading] = field(default_factory=dict)
     problems: list[Problem] = field(default_factory=list)
+    file_ids: dict[int, tuple[int, int]] = field(default_factory=dict)  # frame -> (device, inode) of its file
 
 
 # --- reading one file ---------------------------------------------------------------------
@@ -128,7 +136,7 @@ def _parse(
     checksum = hashlib.sha256(data).hexdigest()
     raw = _decode_json(data, path)
     image_path = _checked_image_path(raw, path, folder_real, root_real)
-    image_height, image_width, has_image_data = _image_size(raw, path)
+    image_height, image_width, has_image_data = _image_size(raw, path, height, width)
     _check_sequence_size(image_height, image_width, height, width, path)
     shapes_json = raw.get("shapes", _MISSING)
     if shapes_json is _MISSING:
@@ -165,6 +173,8 @@ def _decode_json(data: bytes, path: Path) -> dict:
         raise BadInputError(f"not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}", path) from None
     except RecursionError:
         raise BadInputError("not usable JSON: nested too deeply", path) from None
+    except ValueError as exc:  # an integer of thousands of digits (Python's int_max_str_digits)
+        raise BadInputError(f"not usable JSON: {_one_line(exc)}", path) from None
     if not isinstance(raw, dict):
         raise BadInputError(f"the top level must be a JSON object, got {_type_name(raw)}", path)
     return raw
@@ -182,7 +192,7 @@ def _checked_image_path(raw: dict, path: Path, folder_real: Path, root_real: Pat
     return value.replace("\\", "/")
 
 
-def _image_size(raw: dict, path: Path) -> tuple[int, int, bool]:
+def _image_size(raw: dict, path: Path, height: int | None, width: int | None) -> tuple[int, int, bool]:
     image_data = raw.get("imageData")
     if image_data is not None and not isinstance(image_data, str):
         raise BadInputError(f"'imageData' must be base64 text or null, got {_type_name(image_data)}", path)
@@ -193,6 +203,8 @@ def _image_size(raw: dict, path: Path) -> tuple[int, int, bool]:
             continue
         if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
             raise BadInputError(f"'{key}' must be a positive integer, got {_shown(value)}", path)
+        if value > MAX_IMAGE_SIDE:
+            raise BadInputError(f"'{key}' {_shown(value)} is not an image size (at most {MAX_IMAGE_SIDE})", path)
         declared[key] = value
     embedded = _embedded_image_size(image_data, path) if image_data else None
     if embedded is not None:
@@ -201,6 +213,9 @@ def _image_size(raw: dict, path: Path) -> tuple[int, int, bool]:
             if key in declared and declared[key] != actual:
                 raise BadInputError(f"{key} {declared[key]} does not match the embedded imageData ({actual})", path)
             declared.setdefault(key, actual)
+    if not declared and height is not None and width is not None:
+        # labelme 3: the size lived in the image file only; the frame it annotates has it.
+        declared = {"imageHeight": height, "imageWidth": width}
     for key in ("imageHeight", "imageWidth"):
         if key not in declared:
             raise BadInputError(f"missing key '{key}' (and no imageData to take the size from)", path)
@@ -252,6 +267,8 @@ def _parse_shape(shape: Any, number: int, path: Path) -> Shape:
         for value in point:
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise BadInputError(f"{where}: coordinate {_shown(value)} is not a number", path)
+            if isinstance(value, int) and abs(value) > 2 ** 53:
+                raise BadInputError(f"{where}: coordinate {_shown(value)} is too large to be a position", path)
             if not math.isfinite(value):
                 raise BadInputError(f"{where}: coordinate {value} is not a finite number", path)
         parsed_points.append((float(point[0]), float(point[1])))
@@ -412,6 +429,10 @@ def read_annotator_folder(
         except BadInputError as exc:
             result.problems.append(Problem(relative, exc.reason))
             continue
+        except (ValueError, TypeError, OverflowError, RecursionError, UnicodeError) as exc:
+            # Whatever else one file holds that cannot be read, it is that file's problem.
+            result.problems.append(Problem(relative, f"cannot be read: {type(exc).__name__}: {_one_line(exc)[:200]}"))
+            continue
         if frame is None:
             result.problems.append(Problem(relative, f"no frame index in imagePath {_shown(record.image_path)} or the file name"))
             continue
@@ -427,7 +448,19 @@ def read_annotator_folder(
         result.readings[frame] = Reading(
             frame=frame, file=relative, checksum=record.checksum, boxes=record.boxes, flags=record.flags
         )
+        identity = _file_identity(folder_real / name, root_real)
+        if identity is not None:
+            result.file_ids[frame] = identity
     return result
+
+
+def _file_identity(path: Path, root: Path) -> tuple[int, int] | None:
+    """(device, inode) of the file a name leads to (through links inside ``root``), or None."""
+    try:
+        info = os.stat(resolve_within(path, root))
+    except (BadInputError, OSError):
+        return None
+    return info.st_dev, info.st_ino
 
 
 def _is_label_file_name(name: str) -> bool:
@@ -457,7 +490,7 @@ class _FrameLookup:
                 return self.by_stem[stem]
         for stem in (image_stem, json_stem):
             numbers = _INTEGER.findall(stem)
-            if numbers:
+            if numbers and len(numbers[-1].lstrip("0")) <= MAX_FRAME_DIGITS:
                 return int(numbers[-1])
         return None
 
@@ -545,6 +578,12 @@ def _type_name(value: Any) -> str:
 
 
 def _shown(value: Any, limit: int = 80) -> str:
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) >= 10 ** 60:
+        return f"a number of {len(str(abs(value)))} digits"
     text = repr(value)
     return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
 

@@ -13,9 +13,13 @@ class Problem:
 
     file: str  # relative to the annotator folder's parent, e.g. "annotator_b/frame_0031.json"
     message: str
+    frame: int | None = None  # the frame it would have been a reading of, where known
 
     def to_dict(self) -> dict:
-        return {"file": self.file, "message": self.message}
+        record = {"file": self.file, "message": self.message}
+        if self.frame is not None:
+            record["frame"] = self.frame
+        return record
 
 
 @dataclass(frozen=True)

@@ -77,8 +77,10 @@ def check_two_readers(a_dir: str, b_dir: str) -> None:
 
 
 def print_problems(problems) -> None:
-    for problem in problems:
-        print(f"tiptrack: warning: {problem.message} ({problem.file})", file=sys.stderr)
+    from annotations.errors import printable
+
+    for problem in problems:  # a file name may hold a newline or a terminal escape: shown escaped
+        print(f"tiptrack: warning: {printable(problem.message)} ({printable(problem.file)})", file=sys.stderr)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -356,7 +356,7 @@ def test_frame_outside_the_sequence_is_a_problem(case):
         (labelme_json([])[:-1] + ', "imagePath": 5}', "'imagePath' must be a string"),
         (json.dumps({"shapes": [], "imageHeight": HEIGHT, "imageWidth": WIDTH}), "missing key 'imagePath'"),
         (json.dumps({"imagePath": "frame_0001.png", "imageHeight": HEIGHT, "imageWidth": WIDTH}), "missing key 'shapes'"),
-        (json.dumps({"imagePath": "frame_0001.png", "shapes": []}), "missing key 'imageHeight'"),
+        (json.dumps({"imagePath": "frame_0001.png", "imageHeight": HEIGHT, "shapes": []}), "missing key 'imageWidth'"),
         (labelme_json({"label": "tip"}), "'shapes' must be a list"),
         (labelme_json(["tip"]), "shape 1 must be an object"),
         (labelme_json([], imageHeight="48"), "'imageHeight' must be a positive integer"),

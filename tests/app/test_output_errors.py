@@ -20,9 +20,9 @@ def case(tmp_path) -> dict[str, Path]:
     frames.mkdir()
     for frame in range(3):
         cv2.imwrite(str(frames / f"frame_{frame:04d}.png"), np.zeros((32, 32), np.uint8))
-        for reader in ("a", "b"):
+        for reader, shift in (("a", 0.0), ("b", 0.5)):  # two readers' files are never byte for byte the same
             write_labelme_file(tmp_path / reader / f"frame_{frame:04d}.json", image_path=f"../frames/frame_{frame:04d}.png",
-                               height=32, width=32, shapes=[rectangle_shape(Box(10, 10, 16, 16))])
+                               height=32, width=32, shapes=[rectangle_shape(Box(10, 10, 16, 16).translated(shift, 0))])
     blocker = tmp_path / "a_file"
     blocker.write_text("not a folder")
     return {"frames": frames, "a": tmp_path / "a", "b": tmp_path / "b", "file": blocker, "root": tmp_path}
