@@ -3,11 +3,18 @@
 Frames are decoded one at a time with ``pydicom.pixels.pixel_array(file, index=i)``,
 which reads only that frame's bytes (or fragments) from disk; the whole pixel data of
 a long run is never loaded.
+
+Before any frame is decoded, the header's claims are checked against the pixel data
+element (its length, or its fragments when encapsulated): a file whose NumberOfFrames
+or size disagrees with its data is refused, rather than read as fewer frames than it
+holds, and one frame's declared size must fit ``MAX_FRAME_BYTES`` (a header of a few
+bytes can claim 40000 x 40000 pixels).
 """
 
 from __future__ import annotations
 
 import os
+import struct
 import warnings
 from contextlib import contextmanager
 from pathlib import Path
@@ -27,6 +34,11 @@ from annotations.sources.display import DisplayMapping, percentile_window
 # in little- and big-endian byte order.
 _PIXEL_TAGS = {bytes.fromhex(tag) for tag in ("e07f1000", "e07f0800", "e07f0900", "7fe00010", "7fe00008", "7fe00009")}
 _LUMA = np.array([0.299, 0.587, 0.114])
+# The largest frame decoded: 16384 x 16384 at 8 bits, 8192 x 8192 at 16 bits x 2 (RGB at 8 bits: 9459 x 9459).
+MAX_FRAME_BYTES = 256 * 1024 * 1024
+_UNDEFINED_LENGTH = 0xFFFFFFFF
+_ITEM, _SEQUENCE_END = (0xFFFE, 0xE000), (0xFFFE, 0xE0DD)
+_RLE = "1.2.840.10008.1.2.5"
 
 
 @contextmanager
@@ -42,25 +54,27 @@ class DicomHeader:
 
     def __init__(self, path: Path):
         self.path = path
-        self.dataset, has_pixels = _read_header(path)
+        self.dataset, extent = _read_header(path)
         with _quiet():
             try:
-                self._describe(self.dataset, has_pixels)
-            except (TypeError, ValueError, AttributeError) as exc:
+                self._describe(self.dataset, extent)
+            except (TypeError, ValueError, AttributeError, OverflowError) as exc:
                 raise BadInputError(f"malformed DICOM image header: {_one_line(exc)}", path) from None
 
-    def _describe(self, ds: Dataset, has_pixels: bool) -> None:
+    def _describe(self, ds: Dataset, extent: "_PixelExtent | None") -> None:
         path = self.path
-        if not has_pixels:
+        if extent is None:
             raise BadInputError("DICOM file has no pixel data (or its header is truncated)", path)
         if "Rows" not in ds or "Columns" not in ds:
             raise BadInputError("DICOM image has no Rows/Columns", path)
         _check_decoder(ds, path)
         self.rows = int(ds.Rows)
         self.columns = int(ds.Columns)
-        self.frames = int(ds.get("NumberOfFrames") or 1)
+        declared = ds.get("NumberOfFrames")
+        self.frames = 1 if declared is None or str(declared).strip() == "" else int(declared)
         if self.rows <= 0 or self.columns <= 0 or self.frames <= 0:
             raise BadInputError(f"DICOM image has {self.frames} frames of {self.rows}x{self.columns}", path)
+        _check_extent(ds, extent, self.frames, self.rows, self.columns, path)
         self.bits_stored = int(ds.get("BitsStored") or ds.get("BitsAllocated") or 8)
         self.signed = int(ds.get("PixelRepresentation") or 0) == 1
         self.photometric = str(ds.get("PhotometricInterpretation", "MONOCHROME2")).strip().upper()
@@ -96,12 +110,22 @@ class DicomHeader:
         return DisplayMapping(window=window, slope=slope, intercept=intercept, invert=invert)
 
 
-def _read_header(path: Path) -> tuple[Dataset, bool]:
+class _PixelExtent:
+    """What the pixel data element holds, read from its element and item headers only."""
+
+    def __init__(self, length: int | None, fragment_starts: list[bytes] | None, offset_table_frames: int | None):
+        self.length = length  # bytes of native pixel data; None when encapsulated
+        self.fragment_starts = fragment_starts  # the first bytes of each fragment (encapsulated)
+        self.offset_table_frames = offset_table_frames  # frames in a non-empty Basic Offset Table
+
+
+def _read_header(path: Path) -> tuple[Dataset, "_PixelExtent | None"]:
     try:
         with _quiet(), open(path, "rb") as handle:
             ds = pydicom.dcmread(handle, stop_before_pixels=True)
             # dcmread stops at the pixel data element's tag, if there is one.
-            has_pixels = handle.read(4) in _PIXEL_TAGS
+            tag = handle.read(4)
+            extent = _read_extent(handle, ds) if tag in _PIXEL_TAGS else None
     except InvalidDicomError:
         raise BadInputError("not a DICOM file (no DICM marker)", path) from None
     except OSError as exc:
@@ -110,7 +134,89 @@ def _read_header(path: Path) -> tuple[Dataset, bool]:
         raise BadInputError(f"malformed or truncated DICOM header: {_one_line(exc)}", path) from None
     if "TransferSyntaxUID" not in getattr(ds, "file_meta", {}):
         raise BadInputError("DICOM file meta has no TransferSyntaxUID", path)
-    return ds, has_pixels
+    return ds, extent
+
+
+def _read_extent(handle, ds: Dataset) -> "_PixelExtent | None":
+    """The pixel data element's length, or its fragments' first bytes, from ``handle`` (just past
+    the element's tag). None when the element is cut off (a truncated file)."""
+    syntax = ds.file_meta.get("TransferSyntaxUID") if hasattr(ds, "file_meta") else None
+    if syntax is None:
+        return None
+    endian = "<" if syntax.is_little_endian else ">"
+    if syntax.is_implicit_VR:
+        header = handle.read(4)
+        if len(header) < 4:
+            return None
+        (length,) = struct.unpack(f"{endian}L", header)
+    else:
+        header = handle.read(8)  # VR, two reserved bytes, 32-bit length (OB, OW, OF, OD)
+        if len(header) < 8:
+            return None
+        (length,) = struct.unpack(f"{endian}L", header[4:])
+    if length != _UNDEFINED_LENGTH:
+        return _PixelExtent(length, None, None)
+    starts: list[bytes] = []
+    offset_table = None
+    first = True
+    while True:
+        item = handle.read(8)
+        if len(item) < 8:
+            break  # cut off: the decoder says which frame is missing
+        group, element, item_length = struct.unpack(f"{endian}HHL", item)
+        if (group, element) == _SEQUENCE_END or (group, element) != _ITEM or item_length == _UNDEFINED_LENGTH:
+            break
+        if first:  # the Basic Offset Table: one 32-bit offset per frame, or empty
+            offset_table = item_length // 4 if item_length else None
+            handle.seek(item_length, os.SEEK_CUR)
+            first = False
+            continue
+        head = handle.read(min(item_length, 12))
+        starts.append(head)
+        handle.seek(item_length - len(head), os.SEEK_CUR)
+    return _PixelExtent(None, starts, offset_table)
+
+
+def _check_extent(ds: Dataset, extent: _PixelExtent, frames: int, rows: int, columns: int, path: Path) -> None:
+    """Refuse a header that claims more or fewer frames, or another size, than the pixel data holds."""
+    samples = int(ds.get("SamplesPerPixel") or 1)
+    bits_allocated = int(ds.get("BitsAllocated") or 8)
+    decoded_bytes = rows * columns * samples * max(8, bits_allocated) // 8
+    if decoded_bytes > MAX_FRAME_BYTES:
+        raise BadInputError(
+            f"declares frames of {columns}x{rows} pixels x {samples} sample(s) at {bits_allocated} bits "
+            f"({decoded_bytes / 2**20:.0f} MiB a frame), more than the {MAX_FRAME_BYTES // 2**20} MiB a frame may take",
+            path,
+        )
+    if extent.length is not None:
+        frame_bits = rows * columns * samples * bits_allocated
+        expected = (frame_bits * frames + 7) // 8
+        held = extent.length * 8 // frame_bits
+        if extent.length < expected or held > frames:
+            raise BadInputError(
+                f"declares {frames} frame(s) of {columns}x{rows}, {expected} bytes of pixel data; the data has "
+                f"{extent.length} bytes ({held} frame(s) of that size)",
+                path,
+            )
+        return
+    found = _encapsulated_frames(ds, extent)
+    if found is not None and found != frames:
+        raise BadInputError(f"declares {frames} frame(s); its compressed pixel data holds {found}", path)
+
+
+def _encapsulated_frames(ds: Dataset, extent: _PixelExtent) -> int | None:
+    """Frames in encapsulated pixel data: the offset table's entries, else the fragments that
+    start a frame (an image's first marker; every RLE fragment is one frame)."""
+    if extent.offset_table_frames:
+        return extent.offset_table_frames
+    if "ExtendedOffsetTable" in ds:
+        return len(ds.ExtendedOffsetTable) // 8
+    starts = extent.fragment_starts or []
+    if str(ds.file_meta.TransferSyntaxUID) == _RLE:
+        return len(starts)
+    markers = (b"\xff\xd8", b"\xff\x4f\xff\x51", b"\x00\x00\x00\x0cjP  ")  # JPEG SOI, JPEG 2000 codestream, JP2
+    counted = sum(1 for head in starts if head.startswith(markers))
+    return counted or None
 
 
 def _check_decoder(ds: Dataset, path: Path) -> None:
