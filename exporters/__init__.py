@@ -22,7 +22,9 @@ FORMATS = {
 __all__ = ["FORMATS", "ExportOptions", "ExportResult", "export"]
 
 
-def export(cases, out, format_name: str, options: ExportOptions = ExportOptions()) -> ExportResult:
+def export(cases, out, format_name: str, options: ExportOptions = ExportOptions(), protected=()) -> ExportResult:
+    """Export ``cases`` to the folder ``out``; ``protected`` names (what, path) pairs besides the
+    cases' sources that ``out`` must not be, contain or lie inside (the workspace folder)."""
     if format_name not in FORMATS:
         raise BadInputError(f"unknown export format {format_name!r}; choose one of {', '.join(FORMATS)}", "--format")
-    return importlib.import_module(FORMATS[format_name]).export(cases, out, options)
+    return importlib.import_module(FORMATS[format_name]).export(cases, out, options, protected)

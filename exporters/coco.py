@@ -24,8 +24,8 @@ FORMAT = "coco"
 CATEGORIES = [{"id": 1, "name": CATEGORY_NAME, "supercategory": "guidewire"}]
 
 
-def export(cases, out, options: ExportOptions = ExportOptions()) -> ExportResult:
-    return run_export(cases, out, options, FORMAT, write)
+def export(cases, out, options: ExportOptions = ExportOptions(), protected=()) -> ExportResult:
+    return run_export(cases, out, options, FORMAT, write, protected)
 
 
 def write(context: ExportContext) -> None:

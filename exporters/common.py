@@ -17,7 +17,9 @@ Selection rule (the same for every format):
 Export folder: everything is written into a hidden sibling folder
 ``.OUT.partial-XXXX`` and renamed to ``OUT`` only when complete, so ``OUT`` is either
 the whole export or absent. An existing, non-empty ``OUT`` is refused unless
-``overwrite`` is set; then the old folder is replaced only after the new one is complete.
+``overwrite`` is set and it holds an earlier tiptrack export and nothing else
+(``exporters.destination``); then the old folder is replaced only after the new one is
+complete. ``OUT`` must not be, contain or lie inside the workspace or a case's sources.
 """
 
 from __future__ import annotations
@@ -35,6 +37,7 @@ from annotations.atomic import write_json_atomic
 from annotations.errors import BadInputError, TiptrackError
 from annotations.reconciled import FrameLabel, ReconciledCase
 from exporters.deidentify import Deidentifier, find_leaks, identifying_values
+from exporters.destination import check_destination, check_replaceable
 from exporters.manifest import ABSENT, BOX, CATEGORY_NAME, UNCONFIRMED, build_manifest, decisions_csv
 from exporters.splits import SPLITS, assign_splits, parse_split_argument
 
@@ -50,6 +53,7 @@ class ExportOptions:
     seed: int = 0
     overwrite: bool = False
     pseudonym_key: str | None = None  # same key -> same pseudonyms; never written out
+    keep_free_text: bool = False  # de-identified: scrub reasons instead of dropping them
 
     def __post_init__(self) -> None:
         fractions = tuple(float(f) for f in self.split_fractions)
@@ -136,7 +140,7 @@ class ExportContext:
             "source": label.source,
             "reviewer": self.deid.reviewer(label.reviewer),
             "reason": self.deid.free_text(label.reason, planned.identifying),
-            "flags": list(label.flags),
+            "flags": list(self.deid.flags(label.flags)),
         }
 
     def frame_key(self, label: FrameLabel) -> str:
@@ -244,26 +248,46 @@ class ExportResult:
 FormatWriter = Callable[[ExportContext], None]
 
 
+def protected_paths(cases: Sequence[ReconciledCase], workspace: str | os.PathLike | None = None) -> list[tuple[str, str]]:
+    """(what, path) of everything an export must not write over: the workspace and every
+    case's sequence and annotator folders."""
+    protected = [] if workspace is None else [("the workspace", str(workspace))]
+    for case in cases:
+        protected.append((f"the sequence of case {case.name!r}", case.sequence_path))
+        for what, folder in (("annotator A's folder", case.a_dir), ("annotator B's folder", case.b_dir)):
+            if folder:
+                protected.append((f"{what} of case {case.name!r}", folder))
+    return protected
+
+
 def run_export(
     cases: Sequence[ReconciledCase],
     out: str | os.PathLike,
     options: ExportOptions,
     format_name: str,
     write_format: FormatWriter,
+    protected: Sequence[tuple[str, str | os.PathLike]] = (),
 ) -> ExportResult:
-    """Plan, let ``write_format`` fill a temporary folder, add the shared files, rename."""
+    """Plan, let ``write_format`` fill a temporary folder, add the shared files, rename.
+
+    ``protected`` adds (what, path) pairs to the cases' own sources that ``out`` must keep
+    clear of (the workspace folder).
+    """
+    check_destination(out, [*protected, *protected_paths(cases)], "--out")
     out = Path(out).absolute()
     if out.exists() and not out.is_dir():
         raise BadInputError("the export path exists and is not a folder", out)
-    if out.exists() and any(out.iterdir()) and not options.overwrite:
-        raise BadInputError("the export folder already exists; choose a new --out or pass --overwrite", out)
+    if out.exists() and any(out.iterdir()):
+        if not options.overwrite:
+            raise BadInputError("the export folder already exists; choose a new --out or pass --overwrite", out)
+        check_replaceable(out)
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         temporary = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=out.parent))
     except OSError as exc:
         raise BadInputError(f"cannot create the export folder ({exc.strerror or exc})", out.parent) from None
     try:
-        deid = Deidentifier(options.deidentify, options.pseudonym_key)
+        deid = Deidentifier(options.deidentify, options.pseudonym_key, keep_free_text=options.keep_free_text)
         context = ExportContext(
             root=temporary,
             final_path=out,

@@ -13,6 +13,11 @@ What a de-identified export holds, and why it cannot leak:
   be reversed by hashing guessed patient IDs.
 - Source paths are never written (a path often carries the patient's name or ID).
 - Images are written as pixel-only PNGs (no text chunks), see ``common.write_png``.
+- Free text (a reviewer's reason) can hold anything: a birth date, a street, a hospital
+  that no header names. It is dropped, unless the caller keeps it (``--keep-free-text``);
+  then every identifying value of the header is scrubbed from it, which cannot catch what
+  the header does not hold. Flags outside the protocol's vocabulary are dropped too. The
+  manifest says which (``options.free_text``: dropped or scrubbed).
 """
 
 from __future__ import annotations
@@ -103,8 +108,9 @@ class Deidentifier:
     safe as file names), so exporters call it unconditionally.
     """
 
-    def __init__(self, enabled: bool, key: str | bytes | None = None):
+    def __init__(self, enabled: bool, key: str | bytes | None = None, *, keep_free_text: bool = False):
         self.enabled = enabled
+        self.keep_free_text = keep_free_text
         if key is None:
             key = os.urandom(32)
         self._key = key.encode("utf-8") if isinstance(key, str) else bytes(key)
@@ -125,13 +131,31 @@ class Deidentifier:
             return name
         return self.pseudonym("reviewer", name, length=8)
 
+    @property
+    def free_text_policy(self) -> str:
+        """What happens to free text: ``kept`` (not de-identified), ``dropped`` or ``scrubbed``."""
+        if not self.enabled:
+            return "kept"
+        return "scrubbed" if self.keep_free_text else "dropped"
+
     def free_text(self, text: str | None, identifying: Iterable[str]) -> str | None:
-        """``text`` with every identifying value (any case) replaced by ``[removed]``."""
+        """``text`` as the export may hold it: dropped (None) when de-identifying, or with every
+        identifying value (any case) replaced by ``[removed]`` when free text is kept."""
         if text is None or not self.enabled:
             return text
+        if not self.keep_free_text:
+            return None
         for value in sorted(set(identifying), key=len, reverse=True):
             text = re.sub(re.escape(value), REMOVED, text, flags=re.IGNORECASE)
         return text
+
+    def flags(self, flags: Iterable[str]) -> tuple[str, ...]:
+        """A label's flags; de-identified, only the protocol's own names (a flag is no place for a note)."""
+        if not self.enabled:
+            return tuple(flags)
+        from annotations.protocol import KNOWN_FLAGS
+
+        return tuple(flag for flag in flags if flag in KNOWN_FLAGS)
 
 
 def find_leaks(root: str | os.PathLike, identifying: Iterable[str]) -> list[str]:

@@ -29,8 +29,8 @@ FULLY_VISIBLE = 8  # GOT-10k's cover.label scale: 0 (fully occluded) .. 8 (fully
 NO_BOX = "0,0,0,0"
 
 
-def export(cases, out, options: ExportOptions = ExportOptions()) -> ExportResult:
-    return run_export(cases, out, options, FORMAT, write)
+def export(cases, out, options: ExportOptions = ExportOptions(), protected=()) -> ExportResult:
+    return run_export(cases, out, options, FORMAT, write, protected)
 
 
 def write(context: ExportContext) -> None:

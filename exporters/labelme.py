@@ -21,8 +21,8 @@ from exporters.common import ABSENT, BOX, CATEGORY_NAME, ExportContext, ExportOp
 FORMAT = "labelme"
 
 
-def export(cases, out, options: ExportOptions = ExportOptions()) -> ExportResult:
-    return run_export(cases, out, options, FORMAT, write)
+def export(cases, out, options: ExportOptions = ExportOptions(), protected=()) -> ExportResult:
+    return run_export(cases, out, options, FORMAT, write, protected)
 
 
 def write(context: ExportContext) -> None:

@@ -49,7 +49,7 @@ def decisions_csv(context: ExportContext) -> str:
                 label.source,
                 attributes["reviewer"] or "",
                 attributes["reason"] or "",
-                ";".join(label.flags),
+                ";".join(attributes["flags"]),
                 context.exported.get((planned.name, frame), ""),
             ])
     return buffer.getvalue()
@@ -88,6 +88,7 @@ def build_manifest(context: ExportContext) -> dict:
         "options": {
             "include_unconfirmed": context.options.include_unconfirmed,
             "deidentify": context.options.deidentify,
+            "free_text": context.deid.free_text_policy,
             "split_fractions": list(context.options.split_fractions),
             "seed": context.options.seed,
         },

@@ -24,8 +24,8 @@ FORMAT = "yolo"
 CLASS_ID = 0
 
 
-def export(cases, out, options: ExportOptions = ExportOptions()) -> ExportResult:
-    return run_export(cases, out, options, FORMAT, write)
+def export(cases, out, options: ExportOptions = ExportOptions(), protected=()) -> ExportResult:
+    return run_export(cases, out, options, FORMAT, write, protected)
 
 
 def write(context: ExportContext) -> None:

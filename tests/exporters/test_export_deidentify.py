@@ -53,9 +53,11 @@ def test_deidentified_export_holds_no_identifier_anywhere(identified_case, tmp_p
 
 
 def test_scrubbed_reason_keeps_the_rest_of_the_text(identified_case, tmp_path):
-    result = export([identified_case], tmp_path / "out", "coco", ExportOptions(deidentify=True))
+    options = ExportOptions(deidentify=True, keep_free_text=True)
+    result = export([identified_case], tmp_path / "out", "coco", options)
     text = (result.path / "decisions.csv").read_text()
     assert "B is right; [removed] moved" in text
+    assert result.manifest["options"]["free_text"] == "scrubbed"
 
 
 def test_identifying_values_come_from_the_basic_profile(identified_case):

@@ -54,4 +54,8 @@ def test_synthetic_case_exports_without_its_identifiers(synthetic_workspace, tmp
     clean = export(cases, tmp_path / "clean", format_name, ExportOptions(deidentify=True, include_unconfirmed=True))
     assert found(clean.path, values) == set()
     assert clean.manifest["exported"]["box"] > 0
-    assert "[removed] breathed" in (clean.path / "decisions.csv").read_text()
+    assert "breathed" not in (clean.path / "decisions.csv").read_text()  # free text is dropped
+    kept = export(cases, tmp_path / "kept", format_name,
+                  ExportOptions(deidentify=True, include_unconfirmed=True, keep_free_text=True))
+    assert found(kept.path, values) == set()
+    assert "[removed] breathed" in (kept.path / "decisions.csv").read_text()
