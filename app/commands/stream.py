@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import json
-import re
+import os
 import signal
 import sys
 from pathlib import Path
@@ -20,7 +20,14 @@ DESCRIPTION = """Track SOURCE (a SEQUENCE, or camera:N) and publish one JSON mes
 When tracking is slower than the source, the newest frame wins and the dropped frames
 are counted. A REQ/REP control socket takes {"cmd": "set_box", "box": [...]},
 {"cmd": "pause"}, {"cmd": "resume"}, {"cmd": "status"} and {"cmd": "stop"}.
-SIGINT and SIGTERM stop the stream cleanly and print a summary."""
+SIGINT and SIGTERM stop the stream cleanly and print a summary.
+
+The control socket binds to loopback (tcp://127.0.0.1:<publish port + 1>) whatever
+interface --publish uses. --control ADDRESS binds it elsewhere; off loopback every request
+must then carry the shared secret ({"cmd": ..., "secret": ...}), read from the file given
+with --control-secret-file or from $TIPTRACK_CONTROL_SECRET, else generated and printed.
+set_box takes a box inside the frame of a tip's size; any other request is refused with an
+answer, and the stream goes on."""
 
 
 def add_arguments(parser) -> None:
@@ -30,8 +37,12 @@ def add_arguments(parser) -> None:
     parser.add_argument(
         "--control",
         metavar="ADDRESS",
-        help="ZeroMQ REP address for control (default: the publish port + 1; 'none' disables it)",
+        help="ZeroMQ REP address for control (default: tcp://127.0.0.1 on the publish port + 1; 'none' disables it); "
+             "off loopback it requires a shared secret",
     )
+    parser.add_argument("--control-secret-file", metavar="FILE",
+                        help="file holding the control socket's shared secret (at least 16 characters; default: "
+                             "$TIPTRACK_CONTROL_SECRET, else generated and printed when --control is off loopback)")
     parser.add_argument("--fps", type=float, help="replay a file at this many frames per second (default: as fast as possible)")
     parser.add_argument("--rgb-preprocess", action="store_true", help="map camera images towards the look of X-ray")
     parser.add_argument("--tracker", default="siamese", help="tracker name (default siamese; see tiptrack track --help)")
@@ -48,15 +59,27 @@ def add_arguments(parser) -> None:
     parser.add_argument("--stats-json", metavar="FILE", help="write the timing summary here at the end")
 
 
-def default_control_address(publish: str) -> str | None:
-    match = re.fullmatch(r"(tcp://.+):(\d+)", publish)
-    if not match:
-        return None
-    return f"{match.group(1)}:{int(match.group(2)) + 1}"
+def control_secret(args, control: str | None) -> tuple[str | None, bool]:
+    """The control socket's secret (None: none needed) and whether it was generated here."""
+    from app.stream.control import SECRET_VARIABLE, checked_secret, control_needs_secret, generated_secret
+
+    if args.control_secret_file:
+        try:
+            text = Path(args.control_secret_file).read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            raise BadInputError(f"cannot read the control secret: {getattr(exc, 'strerror', None) or exc}",
+                                args.control_secret_file) from None
+        return checked_secret(text, args.control_secret_file), False
+    if os.environ.get(SECRET_VARIABLE):
+        return checked_secret(os.environ[SECRET_VARIABLE], f"${SECRET_VARIABLE}"), False
+    if control is not None and control_needs_secret(control):
+        return generated_secret(), True
+    return None, False
 
 
 def run(args) -> int:
     from app.proposals import build_checked_tracker
+    from app.stream.control import default_control_address, parse_address
     from app.stream.publisher import StreamPublisher
     from app.stream.sources import open_source
 
@@ -66,16 +89,21 @@ def run(args) -> int:
         raise BadInputError(str(exc), "--init") from None
     if args.stats_json and Path(args.stats_json).is_dir():  # found before streaming, not after
         raise BadInputError("is a folder; give a file name", args.stats_json)
+    parse_address(args.publish, "--publish")
     control = args.control if args.control is not None else default_control_address(args.publish)
     if control == "none":
         control = None
+    if control is not None:
+        parse_address(control, "--control")
+    secret, generated = control_secret(args, control)
     tracker = build_checked_tracker(args.tracker, args.weights, args.device)
     source = open_source(args.source, fps=args.fps, rgb_preprocess=args.rgb_preprocess)
     sequence = getattr(source, "sequence", None)  # a file: its frame size is known before streaming
     if sequence is not None and box.clipped(sequence.width, sequence.height) is None:
         source.close()
         raise BadInputError(f"box {box.as_list()} lies outside the {sequence.width}x{sequence.height} frame", "--init")
-    publisher = StreamPublisher(source, tracker, box, args.publish, control=control, lost_below=args.lost_below)
+    publisher = StreamPublisher(source, tracker, box, args.publish, control=control, lost_below=args.lost_below,
+                                control_secret=secret)
 
     def on_signal(signum, frame) -> None:
         publisher.stop()
@@ -83,6 +111,8 @@ def run(args) -> int:
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
     print(f"streaming {args.source} on {args.publish}" + (f", control on {control}" if control else ""), file=sys.stderr, flush=True)
+    if generated:
+        print(f"control secret (generated; every control request must carry it): {secret}", file=sys.stderr, flush=True)
     if args.wait_subscriber > 0 and not publisher.wait_for_subscriber(args.wait_subscriber):
         print("no subscriber joined; streaming anyway", file=sys.stderr, flush=True)
     summary = publisher.run()

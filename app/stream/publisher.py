@@ -3,7 +3,9 @@
 All sockets live in the tracking thread (ZeroMQ sockets are not thread-safe); a live
 source is read by a capture thread into a one-frame slot, so a slow tracker always works
 on the newest frame and never builds a queue. Control requests (set a new box, pause,
-resume, status, stop) are answered between frames on a REP socket.
+resume, status, stop) are answered between frames on a REP socket, guarded as
+``app.stream.control`` says: a secret where one is set, a checked box, an answer to any
+message.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import zmq
 
 from annotations.boxes import Box
 from annotations.errors import BadInputError
+from app.stream.control import MAX_REQUEST_BYTES, check_control_box, parse_request, secret_matches
 from app.stream.messages import TipMessage
 from app.stream.sources import CapturedFrame, LatestFrameSlot
 from tracker.base import Tracker
@@ -76,15 +79,21 @@ class StreamPublisher:
         control: str | None = None,
         lost_below: float = 0.25,
         context: zmq.Context | None = None,
+        control_secret: str | None = None,
     ):
         self.source = source
         self.tracker = tracker
         self.init_box = init_box
         self.lost_below = lost_below
+        self.control_secret = control_secret
+        self.refused_requests = 0
+        sequence = getattr(source, "sequence", None)
+        self._frame_size = None if sequence is None else (sequence.height, sequence.width)
         self.stats = StreamStats()
         self._stop = threading.Event()
         self._paused = False
         self._pending_box: Box | None = init_box
+        self._pending_unchecked = False  # a set_box that came before any frame: checked on the first
         self._last_box = init_box
         context = context or zmq.Context.instance()
         # XPUB behaves as PUB for subscribers and also tells us when one has joined.
@@ -94,6 +103,7 @@ class StreamPublisher:
         self.control = None
         if control:
             self.control = context.socket(zmq.REP)
+            self.control.setsockopt(zmq.MAXMSGSIZE, MAX_REQUEST_BYTES)
             try:
                 _bind(self.control, control, "--control")
             except BadInputError:
@@ -176,10 +186,18 @@ class StreamPublisher:
 
     def _process(self, captured: CapturedFrame) -> None:
         t0 = time.perf_counter()
-        if self._pending_box is not None:
-            self.tracker.init(captured.image, self._pending_box)
-            box, confidence = self._pending_box, 1.0
-            self._pending_box = None
+        self._frame_size = tuple(captured.image.shape[:2])
+        pending, self._pending_box = self._pending_box, None
+        if pending is not None and self._pending_unchecked:
+            self._pending_unchecked = False
+            try:
+                check_control_box(pending.as_list(), self._frame_size)
+            except ValueError:
+                self.refused_requests += 1
+                pending = None
+        if pending is not None:
+            self.tracker.init(captured.image, pending)
+            box, confidence = pending, 1.0
         else:
             box, confidence = self.tracker.update(captured.image)
         t1 = time.perf_counter()
@@ -205,18 +223,22 @@ class StreamPublisher:
             while self.pub.poll(0, zmq.POLLIN):
                 self.pub.recv()  # (un)subscription notices: nothing to do
         if self.control is not None and self.control in events:
+            data = self.control.recv()
             try:
-                request = json.loads(self.control.recv())
-                reply = self._handle(request)
-            except (ValueError, TypeError, KeyError) as exc:
-                reply = {"ok": False, "error": str(exc)}
-            self.control.send_json(reply)
+                reply = self._handle(parse_request(data))
+            except Exception as exc:  # any message gets an answer; none stops the stream
+                self.refused_requests += 1
+                reply = {"ok": False, "error": str(exc)[:300] or type(exc).__name__}
+            self.control.send(json.dumps(reply).encode("utf-8"))
 
     def _handle(self, request: dict) -> dict:
-        command = request.get("cmd") if isinstance(request, dict) else None
+        if self.control_secret is not None and not secret_matches(request.get("secret"), self.control_secret):
+            raise ValueError("this control socket needs its secret: {\"cmd\": ..., \"secret\": ...}")
+        command = request["cmd"]
         if command == "set_box":
-            self._pending_box = Box.from_list(request["box"])
-            return {"ok": True, "box": self._pending_box.as_list()}
+            box = check_control_box(request.get("box"), self._frame_size)
+            self._pending_box, self._pending_unchecked = box, self._frame_size is None
+            return {"ok": True, "box": box.as_list()}
         if command == "pause":
             self._paused = True
             return {"ok": True, "paused": True}
@@ -224,7 +246,8 @@ class StreamPublisher:
             self._paused = False
             return {"ok": True, "paused": False}
         if command == "status":
-            return {"ok": True, "paused": self._paused, "box": self._last_box.as_list(3), **self.stats.summary()}
+            return {"ok": True, "paused": self._paused, "box": self._last_box.as_list(3),
+                    "refused_requests": self.refused_requests, **self.stats.summary()}
         if command == "stop":
             self._stop.set()
             return {"ok": True, "stopping": True}

@@ -49,11 +49,13 @@ class TipSubscriber:
 
 
 class StreamControl:
-    """REQ client for the stream's control socket."""
+    """REQ client for the stream's control socket (``secret``: the stream's control secret, when it has one)."""
 
-    def __init__(self, address: str, timeout_ms: int = 3000, context: zmq.Context | None = None):
+    def __init__(self, address: str, timeout_ms: int = 3000, context: zmq.Context | None = None,
+                 secret: str | None = None):
         self.address = address
         self.timeout_ms = timeout_ms
+        self.secret = secret
         self._context = context or zmq.Context.instance()
         self._socket = self._new_socket()
 
@@ -64,6 +66,8 @@ class StreamControl:
         return socket
 
     def request(self, command: dict) -> dict:
+        if self.secret is not None and "secret" not in command:
+            command = {**command, "secret": self.secret}
         self._socket.send_json(command)
         if not self._socket.poll(self.timeout_ms, zmq.POLLIN):
             # A REQ socket that missed its reply is stuck: replace it.
