@@ -12,11 +12,15 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from annotations.errors import BadInputError
+from annotations.errors import BadInputError, ConflictError
 from annotations.reconciled import TRUSTED_STATES
 from annotations.store import Workspace
 from tracker.builder import build_tracker
 from tracker.propagate import TRACKER_FLAGS, FrameProposal, Propagation, PropagationSettings, propagate
+
+
+# A case that changed while the tracker ran is tracked again from its new labels, this often.
+PROPOSE_ATTEMPTS = 3
 
 
 @dataclass(frozen=True)
@@ -65,14 +69,27 @@ def propose_case(workspace: Workspace, case: str, frames: Sequence[np.ndarray], 
     Frames that had a proposal (or tracker flags) from an earlier run but get none now, e.g. a
     label corrected since, are cleared so that stale flags do not linger. ``on_run`` is given
     the provisional proposals after each tracker run (the UI shows them as they arrive).
+
+    The proposals are stored only if the case's labels are still those they were tracked from
+    (the store's case revision): a case re-imported or decided meanwhile is tracked again, up
+    to ``PROPOSE_ATTEMPTS`` times, then ConflictError and nothing stored.
     """
-    states = workspace.frame_states(case)
-    anchors = anchors_of(states)
-    trusted_boxes = sum(box is not None for box in anchors.values())
-    result = propagate(frames, anchors, make_tracker, settings, on_run=on_run)
-    proposed = {p.frame for p in result.proposals}
-    records = [(p.frame, p.box, p.confidence, p.flags) for p in result.proposals]
-    records += [(s.frame, None, None, ()) for s in states if s.frame not in proposed
-                and (s.proposal is not None or any(flag in s.flags for flag in TRACKER_FLAGS))]
-    changed = workspace.store_proposals(case, model_version, records)
-    return CaseProposals(case, model_version, trusted_boxes, result, changed)
+    for attempt in range(1, PROPOSE_ATTEMPTS + 1):
+        revision, states = workspace.frame_states_at(case)
+        anchors = anchors_of(states)
+        trusted_boxes = sum(box is not None for box in anchors.values())
+        result = propagate(frames, anchors, make_tracker, settings, on_run=on_run)
+        proposed = {p.frame for p in result.proposals}
+        records = [(p.frame, p.box, p.confidence, p.flags) for p in result.proposals]
+        records += [(s.frame, None, None, ()) for s in states if s.frame not in proposed
+                    and (s.proposal is not None or any(flag in s.flags for flag in TRACKER_FLAGS))]
+        try:
+            changed = workspace.store_proposals(case, model_version, records, expected_case_revision=revision)
+        except ConflictError:
+            if attempt == PROPOSE_ATTEMPTS:
+                raise ConflictError(
+                    f"case {case!r} changed under the tracker {PROPOSE_ATTEMPTS} times (re-imported or decided while "
+                    "it ran); no proposals were stored, propose again", f"case {case}") from None
+            continue
+        return CaseProposals(case, model_version, trusted_boxes, result, changed)
+    raise AssertionError("unreachable")

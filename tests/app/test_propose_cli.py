@@ -115,3 +115,59 @@ def test_propose_bad_input_exits_2(workspace, capsys, options, message):
 def test_propose_needs_a_workspace(tmp_path, capsys):
     assert main(["propose", str(tmp_path / "none"), "--tracker", "ncc"]) == 2
     assert "not a tiptrack workspace" in capsys.readouterr().err
+
+
+def test_a_case_that_changes_while_the_tracker_runs_is_tracked_again_from_its_new_labels(workspace, tmp_path):
+    """The probe: ``propose`` while the case is re-imported stored proposals built from the old
+    trusted boxes. Here the re-import happens during the first tracker run (a real import of
+    corrected files from another process's point of view: another Workspace on the same file)."""
+    from annotations.sequence import open_sequence
+    from app.proposals import propose_case
+    from tracker import build_tracker
+
+    case = tmp_path / "case"
+    corrected = Box.from_center(*tip_center(WRONG), 12.0)
+    with Workspace.open(workspace) as ws:
+        info = ws.case("run1")
+        with open_sequence(info.sequence_path) as sequence:
+            frames = [sequence.frame(i) for i in range(len(sequence))]
+        runs = []
+
+        def reimport_during_the_first_run(_provisional):
+            runs.append(ws.case_revision("run1"))
+            if len(runs) == 1:
+                save_labelme(case / "a", WRONG, corrected)
+                save_labelme(case / "b", WRONG, corrected.translated(0.3, 0))
+                assert main(["import", str(workspace), "--sequence", str(case / "frames"), "--a", str(case / "a"),
+                             "--b", str(case / "b"), "--case", "run1"]) == 0
+
+        tracker = build_tracker("ncc")
+        outcome = propose_case(ws, "run1", frames, lambda: tracker, "ncc", on_run=reimport_during_the_first_run)
+        assert runs[-1] > runs[0], "the case was tracked again after the re-import"
+        state = ws.frame_state("run1", WRONG)
+        assert state.box.center_distance(corrected) < 0.5
+        assert "tracker_deviation" not in state.flags  # the proposals come from the corrected label
+        assert [e.action for e in ws.audit_log("run1")].count("store_proposals") == 1
+        assert outcome.changed > 0
+
+
+def test_a_case_that_keeps_changing_gets_no_proposals(workspace):
+    from annotations.errors import ConflictError
+    from annotations.sequence import open_sequence
+    from app.proposals import PROPOSE_ATTEMPTS, propose_case
+    from tracker import build_tracker
+
+    with Workspace.open(workspace) as ws:
+        with open_sequence(ws.case("run1").sequence_path) as sequence:
+            frames = [sequence.frame(i) for i in range(len(sequence))]
+        def a_reviewer_keeps_deciding(_provisional):  # decides frame 1, undoes it, decides it again...
+            if ws.frame_state("run1", 1).decided_by is None:
+                ws.decide("run1", 1, "reviewer1", "not_visible")
+            else:
+                ws.undo("run1", "reviewer1")
+
+        tracker = build_tracker("ncc")
+        with pytest.raises(ConflictError, match=f"changed under the tracker {PROPOSE_ATTEMPTS} times"):
+            propose_case(ws, "run1", frames, lambda: tracker, "ncc", on_run=a_reviewer_keeps_deciding)
+        assert all(s.proposal is None for s in ws.frame_states("run1"))
+        assert "store_proposals" not in [e.action for e in ws.audit_log("run1")]
