@@ -12,7 +12,8 @@ HELP = "build (once) a demo workspace of synthetic runs with two simulated annot
 DESCRIPTION = """\
 Build a demo workspace of synthetic X-ray runs (made-up patients, two simulated
 annotators who mostly agree and sometimes do not) the first time, then serve it like
-`tiptrack serve`. A second run reuses the workspace and every decision made in it."""
+`tiptrack serve`. A second run reuses the workspace and every decision made in it. Its one
+reviewer (named after the login name) signs in with the link printed at each start."""
 
 DEMO_CASES = 3
 DEMO_FRAMES = 60
@@ -61,4 +62,4 @@ def run(args: argparse.Namespace) -> int:
     build_demo_workspace(folder, cases=args.cases, frames=args.frames)
     if not fresh:
         print(f"reusing the demo workspace in {folder}", flush=True)
-    return serve(folder, args.host, args.port, args.token)
+    return serve(folder, args.host, args.port, args.token, args.allow_origin)

@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from annotations.boxes import Box
-from annotations.errors import BadInputError, ConflictError
+from annotations.errors import ConflictError, TiptrackError
 from annotations.protocol import (
     ACCEPT_A,
     ACCEPT_B,
@@ -79,8 +79,10 @@ def decide(workspace, case: str, frame: int, reviewer: str, action: str, *, expe
         )
     except ConflictError as exc:
         return Outcome(False, f"Not saved: {exc.reason}. Showing the current state.", conflict=True, frame=frame)
-    except BadInputError as exc:
+    except TiptrackError as exc:  # refused by the protocol, or the workspace could not take the write
         return Outcome(False, f"Not saved: {exc.reason}", frame=frame)
+    except Exception as exc:  # nothing is ever reported saved that is not
+        return Outcome(False, f"Not saved: {type(exc).__name__}: {exc}", frame=frame)
     detail = f" {_box_text(state.box)}" if action == DRAW and state.box is not None else ""
     return Outcome(True, f"Saved: {spoken}, frame {frame}{detail}", state=state, frame=frame)
 
@@ -98,8 +100,10 @@ def _take_back(method, name: str, case: str, reviewer: str) -> Outcome:
         state = method(case, reviewer)
     except ConflictError as exc:
         return Outcome(False, f"Not saved: {exc.reason}", conflict=True)
-    except BadInputError as exc:
+    except TiptrackError as exc:
         return Outcome(False, f"Not saved: {exc.reason}")
+    except Exception as exc:
+        return Outcome(False, f"Not saved: {type(exc).__name__}: {exc}")
     if state is None:
         return Outcome(False, f"Nothing to {name} for {reviewer} in this case")
     return Outcome(True, f"Saved: {name}, frame {state.frame}", state=state, frame=state.frame)

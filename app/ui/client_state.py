@@ -1,15 +1,15 @@
 """One connected browser: its reviewer, its view state, its widgets.
 
-Each browser gets a ``ClientSession`` when it connects. The session asks for the
-access token (when the server requires one) and then for the reviewer's name
-before anything else is added to that browser's scene or panel. Afterwards it
-shows a case and a frame, and turns every button, hotkey and gesture into a
-call on the shared ``ReviewApp`` (which owns the workspace and the frames).
+Each browser gets a ``ClientSession`` when it connects. The session signs the browser
+in (``app.ui.sign_in``: the access token when the server requires one, then the
+reviewer's personal key) before anything else is added to that browser's scene or
+panel. Afterwards it shows a case and a frame, and turns every button, hotkey and
+gesture into a call on the shared ``ReviewApp`` (which owns the workspace and the
+frames). Names and messages are shown as plain text (``app.ui.plain_text``).
 """
 
 from __future__ import annotations
 
-import hmac
 import threading
 import time
 
@@ -21,7 +21,9 @@ from app.ui import actions
 from app.ui.export_panel import ExportPanel
 from app.ui.frame_view import BOX_STYLES, FrameView, render_inset
 from app.ui.frames import FULL_WINDOW
+from app.ui.plain_text import html_lines, html_text, name_html
 from app.ui.propose_panel import ProposePanel
+from app.ui.sign_in import KEY_ITEM, SignInGate, run_javascript
 from app.ui.stats_panel import StatsPanel
 from app.ui.timeline import legend_html, render_timeline, status_legend_html
 
@@ -42,62 +44,34 @@ class ClientSession:
         self.playing = False
         self.view: FrameView | None = None
         self._lock = threading.RLock()
-        self._gate: list = []
         self._direction = 1
 
-    # --- access: token, then reviewer name ----------------------------------------
+    # --- access: the sign-in gate, then the reviewer ---------------------------------
     def start(self) -> None:
         self.client.gui.configure_theme(control_width="large", show_share_button=False)
-        if self.app.token is not None:
-            self._ask_token()
-        else:
-            self._ask_name()
+        self.gate = SignInGate(self, self._signed_in)
+        self.gate.start()
 
-    def _clear_gate(self) -> None:
-        for handle in self._gate:
-            handle.remove()
-        self._gate = []
+    def _signed_in(self, reviewer) -> None:
+        self.reviewer = reviewer.name
+        self._build()
 
-    def _ask_token(self) -> None:
-        gui = self.client.gui
-        note = gui.add_markdown("**tiptrack review** - this server needs its access token.")
-        field = gui.add_text("Access token", initial_value="", hint="printed by tiptrack serve when it started")
-        button = gui.add_button("Enter")
-        message = gui.add_markdown("")
-        self._gate = [note, field, button, message]
+    def roles_on(self, case: str) -> frozenset[str]:
+        """The signed-in reviewer's roles on ``case`` (annotator_a / annotator_b, reviewer, adjudicator)."""
+        return frozenset() if self.reviewer is None else self.app.workspace.roles_on(self.reviewer, case)
 
-        @button.on_click
-        def _(_event) -> None:
-            if hmac.compare_digest(field.value.strip().encode(), self.app.token.encode()):
-                self._clear_gate()
-                self._ask_name()
-            else:
-                message.content = "Wrong token."
-
-    def _ask_name(self) -> None:
-        gui = self.client.gui
-        note = gui.add_markdown("**tiptrack review** - who is reviewing? Your name goes into every decision.")
-        field = gui.add_text("Reviewer name", initial_value="")
-        button = gui.add_button("Start review")
-        message = gui.add_markdown("")
-        self._gate = [note, field, button, message]
-
-        @button.on_click
-        def _(_event) -> None:
-            name = " ".join(field.value.split())
-            if not name:
-                message.content = "Enter your name first."
-                return
-            self.reviewer = name
-            self._clear_gate()
-            self._build()
+    def sign_out(self) -> None:
+        """Forget this browser's key and start again at the sign-in gate."""
+        self.client.local_storage.remove_item(KEY_ITEM)
+        run_javascript(self.client, "window.location.reload();")
 
     # --- the review screen --------------------------------------------------------
     def _build(self) -> None:
         gui = self.client.gui
         cases = self.app.case_names()
-        self.header = gui.add_markdown(f"Reviewer: **{self.reviewer}**")
-        self.status_line = gui.add_markdown("Ready.")
+        # HTML lines with escaped text, not markdown: names and messages are shown as written.
+        self.header = gui.add_html(html_lines(f"Reviewer: <b>{name_html(self.reviewer)}</b>"))
+        self.status_line = gui.add_html(html_lines("Ready."))
         self.case_picker = gui.add_dropdown("Case", options=cases or ["(no cases)"], initial_value=cases[0] if cases else None)
         self.slider = gui.add_slider("Frame", min=0, max=1, step=1, initial_value=0)
         self.timeline = gui.add_image(render_timeline([], [], 0), label=None, format="png")
@@ -129,6 +103,7 @@ class ClientSession:
             self.stats = StatsPanel(self, gui)
         with tabs.add_tab("Export"):
             self.export = ExportPanel(self, gui)
+        gui.add_button("Sign out", hint="forget your sign-in key in this browser").on_click(lambda _event: self.sign_out())
 
         self.view = FrameView(self.client, on_box_drawn=self._box_drawn, on_box_edited=self._box_edited)
         self._wire()
@@ -256,17 +231,17 @@ class ClientSession:
     def _render_header(self) -> None:
         state = self.state
         flags = ", ".join(state.flags) if state.flags else "none"
-        decided = f" by {state.decided_by}" if state.decided_by else ""
+        decided = f" by {name_html(state.decided_by)}" if state.decided_by else ""
         confidence = ""
         if state.proposal is not None and state.proposal.confidence is not None:
             confidence = f" | tracker confidence {state.proposal.confidence:.2f}"
         label = "none" if state.box is None else "[" + ", ".join(f"{v:.1f}" for v in state.box.as_list()) + "]"
         if not state.visible:
             label = "tip not visible"
-        self.header.content = (
-            f"Reviewer **{self.reviewer}** | case **{self.case}** | frame **{self.frame}** of {self.info.frames - 1}\n\n"
-            f"Status: **{state.status}**{decided} | severity {state.severity:.0f}{confidence}\n\n"
-            f"Flags: {flags} | label: {label}"
+        self.header.content = html_lines(
+            f"Reviewer <b>{name_html(self.reviewer)}</b> | case <b>{html_text(self.case)}</b> | frame <b>{self.frame}</b> of {self.info.frames - 1}",
+            f"Status: <b>{state.status}</b>{decided} | severity {state.severity:.0f}{confidence}",
+            f"Flags: {html_text(flags)} | label: {label}",
         )
 
     def step_flagged(self, direction: int) -> None:
@@ -314,7 +289,7 @@ class ClientSession:
 
     # --- review actions -----------------------------------------------------------
     def say(self, text: str) -> None:
-        self.status_line.content = text
+        self.status_line.content = html_lines(html_text(text))  # messages name people and cases: plain text
 
     def decide(self, action: str, box: Box | None = None) -> None:
         with self._lock:

@@ -4,26 +4,36 @@
 open case (decoded and encoded ahead, ``app.ui.frames``), and the tracker runs.
 Everything a browser sees or does goes through its own ``ClientSession``.
 
-Access: bound to loopback nothing more is asked; on any other host a token is
-required (``access_token``), and a browser sees nothing of the workspace until
-it has entered it.
+Access (docs/security.md): a browser sees nothing of the workspace until it has signed
+in with a reviewer's personal secret (``app.ui.sign_in``), on loopback too; on any other
+host it first enters the server's access token (``access_token``, at least 16 characters).
+The websocket is refused unless its Origin is one of this server's own addresses (or one
+given with ``allowed_origins``), so a web page elsewhere cannot drive a reviewer's browser
+against it, and failed sign-ins are delayed and rate-limited per address.
 """
 
 from __future__ import annotations
 
 import ipaddress
 import secrets
+import socket
 import threading
 from concurrent.futures import ThreadPoolExecutor
+from urllib.parse import urlsplit
 
 import viser
 
 from annotations.errors import BadInputError
+from annotations.roster import MIN_SECRET_LENGTH
 from annotations.store import Workspace
 from app.ui.client_state import ClientSession
 from app.ui.frames import FrameSource
+from app.ui.sign_in import SignInGuard, SignInLinks
 
 LOOPBACK_NAMES = {"localhost", "localhost.localdomain", "ip6-localhost"}
+MIN_TOKEN_LENGTH = MIN_SECRET_LENGTH
+# Close code for a websocket refused by policy (RFC 6455).
+POLICY_VIOLATION = 1008
 
 
 def is_loopback(host: str) -> bool:
@@ -38,19 +48,90 @@ def is_loopback(host: str) -> bool:
 def access_token(host: str, token: str | None) -> tuple[str | None, bool]:
     """The token browsers must enter (None: none needed) and whether it was generated here."""
     if token is not None:
-        if not token.strip():
-            raise BadInputError("the access token must not be empty", "--token")
-        return token.strip(), False
+        return checked_token(token), False
     if is_loopback(host):
         return None, False
-    return secrets.token_urlsafe(12), True
+    return secrets.token_urlsafe(24), True
+
+
+def checked_token(token: str) -> str:
+    token = token.strip()
+    if len(token) < MIN_TOKEN_LENGTH:
+        raise BadInputError(f"the access token must have at least {MIN_TOKEN_LENGTH} characters "
+                            f"(this one has {len(token)}); leave --token out to get a generated one", "--token")
+    return token
+
+
+def _origin_parts(origin: str) -> tuple[str, str, int] | None:
+    """(scheme, host, port) of an Origin header, or None when it is not one (``null``, garbage)."""
+    try:
+        parts = urlsplit(origin.strip())
+        port = parts.port
+    except ValueError:
+        return None
+    if parts.scheme not in ("http", "https") or not parts.hostname or parts.path not in ("", "/"):
+        return None
+    return parts.scheme, parts.hostname.lower(), port or (443 if parts.scheme == "https" else 80)
+
+
+def origin_allowed(origin: str | None, host_header: str | None, own_hosts: set[str], port: int,
+                   extra_origins: tuple[str, ...] = ()) -> bool:
+    """Whether a websocket from a page of ``origin`` may connect to this server.
+
+    Allowed: a page served from one of this server's own addresses (``own_hosts``, at its
+    ``port``), a page served from the IP address the browser connected to (an address
+    cannot be re-bound by DNS, unlike a name), and the origins given in ``extra_origins``
+    (a reverse proxy's). A missing Origin (no browser sends none) is refused.
+    """
+    if not origin:
+        return False
+    found = _origin_parts(origin)
+    if found is None:
+        return False
+    if any(_origin_parts(extra) == found for extra in extra_origins):
+        return True
+    _, host, origin_port = found
+    if origin_port != port:
+        return False
+    if host.strip("[]") in own_hosts:
+        return True
+    if host_header:
+        connected = _origin_parts(f"http://{host_header}")
+        if connected is not None and connected[1] == host and connected[2] == origin_port:
+            try:
+                ipaddress.ip_address(host.strip("[]"))
+                return True
+            except ValueError:
+                return False
+    return False
+
+
+def own_hosts(bound_host: str) -> set[str]:
+    """The names and addresses a browser may use for a server bound to ``bound_host``."""
+    hosts = {"127.0.0.1", "::1", "localhost", bound_host.strip("[]").lower()}
+    if bound_host in ("0.0.0.0", "::", ""):
+        for name in {socket.gethostname(), socket.getfqdn()}:
+            hosts.add(name.lower())
+            try:
+                hosts.update(info[4][0] for info in socket.getaddrinfo(name, None))
+            except OSError:
+                pass
+    return {host for host in hosts if host}
 
 
 class ReviewApp:
     def __init__(self, workspace_path, *, host: str = "127.0.0.1", port: int = 8080, token: str | None = None,
-                 verbose: bool = False):
+                 verbose: bool = False, allowed_origins: tuple[str, ...] = ()):
+        self.token = None if token is None else checked_token(token)
+        for origin in allowed_origins:
+            if _origin_parts(origin) is None:
+                raise BadInputError(f"not an origin: {origin!r} (expected e.g. https://review.example.org)",
+                                    "--allow-origin")
+        self.allowed_origins = tuple(allowed_origins)
         self.workspace = Workspace.open(workspace_path)
-        self.token = token
+        self.guard = SignInGuard()
+        self.links = SignInLinks()
+        self._refused: set[int] = set()  # websockets closed for their Origin: never given a session
         self.running = True
         self._lock = threading.RLock()
         self._sources: dict[str, FrameSource] = {}
@@ -61,6 +142,10 @@ class ReviewApp:
         # session's lock: two reviewers acting at once would otherwise wait on each other.
         self._notifier = ThreadPoolExecutor(max_workers=1, thread_name_prefix="notify")
         self.server = viser.ViserServer(host=host, port=port, label="tiptrack review", verbose=verbose)
+        self._own_hosts = own_hosts(host)
+        # Before viser's own connect handlers, so that a refused page is sent nothing at all.
+        self._websockets()._client_connect_cb.insert(0, self._check_origin)
+        self._websockets().on_client_disconnect(lambda handle: self._refused.discard(handle.client_id))
         self.server.on_client_connect(self._connected)
         self.server.on_client_disconnect(self._disconnected)
 
@@ -77,7 +162,55 @@ class ReviewApp:
             shown = f"[{shown}]"
         return f"http://{shown}:{self.port}/"
 
+    # --- access -------------------------------------------------------------------
+    def _websockets(self):
+        """viser's websocket server: the one place this module reaches into viser's internals
+        (the Origin header and the remote address are not in its public API)."""
+        return self.server._websock_server
+
+    def _connection(self, client_id: int):
+        return self._websockets()._live_connections.get(client_id)
+
+    async def _check_origin(self, handle) -> None:
+        connection = self._connection(handle.client_id)
+        if connection is None:
+            return
+        headers = connection.request.headers if connection.request is not None else {}
+        if origin_allowed(headers.get("Origin"), headers.get("Host"), self._own_hosts, self.port, self.allowed_origins):
+            return
+        self._refused.add(handle.client_id)
+        print(f"tiptrack: refused a browser connection from a page of {headers.get('Origin')!r} "
+              "(not this server's address)", flush=True)
+        await connection.close(code=POLICY_VIOLATION, reason="origin not allowed")
+
+    def remote_address(self, client_id: int) -> str:
+        connection = self._connection(client_id)
+        try:
+            return str(connection.remote_address[0])
+        except (AttributeError, TypeError, IndexError):
+            return "unknown"
+
+    def has_reviewers(self) -> bool:
+        return bool(self.workspace.reviewers())
+
+    def authenticate(self, secret: str):
+        """The roster's reviewer who signs in with ``secret`` (their own, or a link of this run), or None."""
+        secret = (secret or "").strip()
+        reviewer = self.workspace.reviewer_by_secret(secret)
+        if reviewer is None:
+            name = self.links.reviewer_name(secret)
+            reviewer = None if name is None else self.workspace.reviewer(name)
+        return reviewer
+
+    def issue_link_secret(self, reviewer_name: str) -> str:
+        """A secret that signs ``reviewer_name`` in while this server runs (for the printed link)."""
+        if self.workspace.reviewer(reviewer_name) is None:
+            raise BadInputError(f"no reviewer named {reviewer_name!r} in this workspace's roster", "reviewer")
+        return self.links.issue(reviewer_name)
+
     def _connected(self, client) -> None:
+        if client.client_id in self._refused:
+            return
         session = ClientSession(self, client)
         with self._lock:
             self.sessions[client.client_id] = session

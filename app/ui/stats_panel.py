@@ -7,6 +7,7 @@ import threading
 import numpy as np
 
 from annotations.stats import CaseData, case_statistics, frame_series
+from app.ui.plain_text import markdown_text
 from viser import uplot
 
 REFRESH_DELAY_S = 0.5
@@ -35,7 +36,7 @@ def summary_markdown(name: str, pixel_spacing_mm: float | None, states) -> str:
     alpha = result["krippendorff_alpha"]
     states_text = ", ".join(f"{key.replace('_', ' ')} {value}" for key, value in result["states"].items() if value)
     lines = [
-        f"**{name}**: {result['frames']} frames, {result['pairs']} with both readers, "
+        f"**{markdown_text(name)}**: {result['frames']} frames, {result['pairs']} with both readers, "
         f"{result['trusted_frames']} trusted, confirmation rate {figure(result, 'confirmation_rate')}",
         f"Centre distance px: mean {figure(distance_px, 'mean')}, median {figure(distance_px, 'median')}, "
         f"p95 {figure(distance_px, 'p95')}",

@@ -66,12 +66,13 @@ def test_access_token_is_required_off_loopback():
     assert not is_loopback("0.0.0.0") and not is_loopback("192.168.1.4") and not is_loopback("example.org")
     assert access_token("127.0.0.1", None) == (None, False)
     token, generated = access_token("0.0.0.0", None)
-    assert generated and len(token) >= 12
+    assert generated and len(token) >= 16
     assert access_token("0.0.0.0", None)[0] != token
-    assert access_token("0.0.0.0", " given ") == ("given", False)
-    assert access_token("127.0.0.1", "forced") == ("forced", False)
-    with pytest.raises(BadInputError):
-        access_token("0.0.0.0", "  ")
+    assert access_token("0.0.0.0", " given-given-given ") == ("given-given-given", False)
+    assert access_token("127.0.0.1", "forced-forced-forced") == ("forced-forced-forced", False)
+    for short in ("  ", "given", "fifteen-chars15"):  # tokens shorter than 16 characters are refused
+        with pytest.raises(BadInputError, match="at least 16 characters"):
+            access_token("0.0.0.0", short)
 
 
 def test_window_level():

@@ -22,7 +22,7 @@ CHROMIUM_ARGS = [
 VIEWPORT = {"width": 1280, "height": 800}
 TIMEOUT_MS = 60_000
 
-BROWSER_TEST_FILES = {"test_review.py", "test_access.py", "test_crash_restart.py"}
+BROWSER_TEST_FILES = {"test_review.py", "test_access.py", "test_crash_restart.py", "test_sign_in.py"}
 
 
 def pytest_collection_modifyitems(config, items):
@@ -35,11 +35,14 @@ def pytest_collection_modifyitems(config, items):
 
 @pytest.fixture(scope="session")
 def demo_template(tmp_path_factory) -> Path:
-    """A small demo workspace (2 synthetic cases x 16 frames of 256 px), built once per test run."""
+    """A small demo workspace (2 synthetic cases x 16 frames of 256 px), built once per test run,
+    with the test reviewers (tests/e2e/reviewers.py) on its roster."""
     from app.commands.demo import build_demo_workspace
+    from tests.e2e.reviewers import add_test_reviewers
 
     folder = tmp_path_factory.mktemp("demo-template") / "workspace"
     build_demo_workspace(folder, cases=2, frames=16, size=256)
+    add_test_reviewers(folder)
     return folder
 
 

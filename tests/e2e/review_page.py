@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from app.ui.pointer import CameraPose, image_to_screen
+from tests.e2e.reviewers import SECRETS
 
 
 class ReviewPage:
@@ -34,10 +35,11 @@ class ReviewPage:
     def expect_text(self, text: str, timeout: float = 60_000) -> None:
         self.page.get_by_text(text, exact=False).first.wait_for(timeout=timeout)
 
-    def sign_in(self, reviewer: str) -> None:
-        self.button("Start review").wait_for()
-        self.text_field("Reviewer name").fill(reviewer)
-        self.click("Start review")
+    def sign_in(self, reviewer: str, secret: str | None = None) -> None:
+        """Type the reviewer's personal key (a test reviewer's, unless given) and sign in."""
+        self.button("Sign in").wait_for()
+        self.text_field("Personal key").fill(secret or SECRETS[reviewer])
+        self.click("Sign in")
         self.button("Accept A").wait_for()
 
     def dismiss_notifications(self) -> None:
