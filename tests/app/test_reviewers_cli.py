@@ -62,3 +62,18 @@ def test_new_secret_and_remove(tmp_path, capsys):
     with Workspace.open(workspace) as opened:
         assert opened.reviewers() == []
         assert [e.action for e in opened.audit_log()] == ["reviewer_added", "reviewer_new_secret", "reviewer_removed"]
+
+
+def test_an_import_names_its_readers_after_the_roster(tmp_path, capsys):
+    from labelled_case import write_case
+
+    workspace = tmp_path / "ws"
+    assert main(["reviewers", "add", str(workspace), "Dr Smith", "--annotator-a", "run1"]) == 0
+    assert main(["reviewers", "add", str(workspace), "Dr Brown", "--annotator-b", "run1", "--reviewer"]) == 0
+    case = write_case(tmp_path / "case")
+    assert main(["import", str(workspace), "--sequence", str(case["sequence"]), "--a", str(case["a"]),
+                 "--b", str(case["b"]), "--case", "run1"]) == 0
+    with Workspace.open(workspace) as opened:
+        info = opened.case("run1")
+        assert (info.annotator_a, info.annotator_b) == ("Dr Smith", "Dr Brown")
+        assert opened.roles_on("dr brown", "run1") == {"annotator_b", "reviewer"}
