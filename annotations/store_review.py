@@ -31,7 +31,7 @@ from annotations.store_records import (
     reading_record,
     write_audit,
 )
-from annotations.store_state import comparison_of, one_frame, state_of, state_record
+from annotations.store_state import comparison_of, one_frame, state_of
 
 MAX_REASON_LENGTH = 2000
 
@@ -169,6 +169,3 @@ def save_reading_in(connection, case_row, frame: int, reader: str, side: str, bo
                 {side: {"boxes": [b.as_list() for b in boxes], "checksum": checksum}})
     return state, person.name
 
-
-__all__ = ["MAX_REASON_LENGTH", "Person", "acting_person", "bump_case", "check_revision", "decide_in",
-           "save_reading_in", "state_record"]

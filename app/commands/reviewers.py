@@ -24,25 +24,26 @@ DEFAULT_URL = "http://127.0.0.1:8080/"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    actions = parser.add_subparsers(dest="action", metavar="ACTION", parser_class=type(parser))
+    actions = parser.add_subparsers(dest="action", metavar="ACTION", parser_class=type(parser),
+                                    help="add, list, remove or new-secret (each has --help)")
     actions.required = True
     add = actions.add_parser("add", help="add a reviewer and print their sign-in key (once)")
-    add.add_argument("workspace", metavar="WORKSPACE")
-    add.add_argument("name", metavar="NAME")
+    add.add_argument("workspace", metavar="WORKSPACE", help="workspace folder (created if needed)")
+    add.add_argument("name", metavar="NAME", help="the reviewer's name, as decisions will carry it (at most 64 characters)")
     add.add_argument("--reviewer", action="store_true", help="may decide frames with one reading or none")
     add.add_argument("--adjudicator", action="store_true", help="may decide any frame")
     add.add_argument("--annotator-a", metavar="CASE", action="append", default=[], help="reads A of CASE (repeatable)")
     add.add_argument("--annotator-b", metavar="CASE", action="append", default=[], help="reads B of CASE (repeatable)")
     add.add_argument("--url", default=DEFAULT_URL, help=f"the review UI's address for the printed link (default {DEFAULT_URL})")
     listing = actions.add_parser("list", help="list the reviewers and their roles")
-    listing.add_argument("workspace", metavar="WORKSPACE")
+    listing.add_argument("workspace", metavar="WORKSPACE", help="workspace folder (holds tiptrack.sqlite)")
     listing.add_argument("--json", action="store_true", help="as JSON")
     remove = actions.add_parser("remove", help="take a reviewer off the roster (their decisions stay)")
-    remove.add_argument("workspace", metavar="WORKSPACE")
-    remove.add_argument("name", metavar="NAME")
+    remove.add_argument("workspace", metavar="WORKSPACE", help="workspace folder (holds tiptrack.sqlite)")
+    remove.add_argument("name", metavar="NAME", help="the reviewer's name")
     renew = actions.add_parser("new-secret", help="give a reviewer a new sign-in key (the old one stops working)")
-    renew.add_argument("workspace", metavar="WORKSPACE")
-    renew.add_argument("name", metavar="NAME")
+    renew.add_argument("workspace", metavar="WORKSPACE", help="workspace folder (holds tiptrack.sqlite)")
+    renew.add_argument("name", metavar="NAME", help="the reviewer's name")
     renew.add_argument("--url", default=DEFAULT_URL, help=f"the review UI's address for the printed link (default {DEFAULT_URL})")
 
 

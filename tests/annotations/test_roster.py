@@ -217,3 +217,11 @@ def test_a_case_revision_counts_label_changes_but_not_proposals(workspace):
     assert workspace.frame_state("case1", 5).proposal.box == BOX
     assert workspace.store_proposals("case1", "ncc-test", [(5, BOX.translated(1, 0), 0.9, ())],
                                      expected_case_revision=revision) == 1
+
+
+def test_a_reason_has_a_length_limit(workspace):
+    counts = workspace.row_counts()
+    with pytest.raises(BadInputError, match="a reason has at most 2000 characters"):
+        workspace.decide("case1", 2, "dr_c", "confirm", reason="x" * 2001)
+    assert workspace.row_counts() == counts
+    assert workspace.decide("case1", 2, "dr_c", "confirm", reason="x" * 2000).reason == "x" * 2000
