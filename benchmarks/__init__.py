@@ -1,0 +1,1 @@
+"""Benchmarks and evaluation data that are not part of the installed tool."""
