@@ -101,10 +101,10 @@ def _pixel_data(ds: FileDataset, stored: np.ndarray, compression: str, rng: np.r
         return
     ds.PixelData = np.ascontiguousarray(stored).tobytes()
     if compression == "rle":
-        ds.compress(RLELossless, encoding_plugin="pylibjpeg")
+        ds.compress(RLELossless, encoding_plugin="pylibjpeg", generate_instance_uid=False)
     elif compression == "j2k":
         ratio = float(rng.uniform(8, 25))
-        ds.compress(JPEG2000, np.ascontiguousarray(stored), j2k_cr=[ratio])
+        ds.compress(JPEG2000, np.ascontiguousarray(stored), j2k_cr=[ratio], generate_instance_uid=False)
         ds.LossyImageCompression = "01"
         ds.LossyImageCompressionMethod = "ISO_15444_1"
         ds.LossyImageCompressionRatio = f"{ratio:.2f}"
