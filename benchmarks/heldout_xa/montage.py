@@ -22,7 +22,7 @@ from annotations.sequence import open_sequence
 _GREEN, _RED = (60, 200, 60), (40, 40, 230)
 
 
-def contact_sheet(folder: Path, frames: int = 6, tile: int = 320, crop_px: int = 48) -> np.ndarray:
+def contact_sheet(folder: Path, frames: int = 6, tile: int = 320, crop_px: int = 32) -> np.ndarray:
     truth = json.loads((folder / "ground_truth.json").read_text(encoding="utf-8"))
     with open_sequence(folder / "run.dcm") as sequence:
         picks = np.linspace(0, len(sequence) - 1, frames).round().astype(int)

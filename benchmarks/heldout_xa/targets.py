@@ -277,7 +277,7 @@ def carrier_pieces(device: TargetDevice, wire: Guidewire, heart: Heart, state: M
         return pieces, target, alike
 
     body = along(0.0, distal)
-    pieces.append(Piece(hollow("microcatheter", device.radius, device.radius - 0.15, device.body_mu, "target"), body,
+    pieces.append(Piece(hollow("microcatheter", device.radius, device.radius - 0.15, device.body_mu, "carrier"), body,
                         arc_weights(body)))
     target = band(distal - 0.8, 0.35, "target", device.marker_mu, "microcatheter_marker", outer=device.radius + 0.02)
     return pieces, target, alike

@@ -11,9 +11,12 @@ A reader sees it when
   target itself (both seen through the detector's blur): a coil inside a densely filled vessel
   much wider than itself is lost in it;
 - its contrast survives the display (not clipped to black or white) and stands out of the
-  noise by the Rose criterion: its mean contrast over its area is four times the noise of that
+  noise by the Rose criterion: its mean contrast over its area is six times the noise of that
   mean (quantum noise, correlated by the blur, electronic noise, both lowered by the lag filter);
-  the contrast of a target that moved is smeared by the lag filter.
+  the contrast of a target that moved is smeared by the lag filter;
+- it stands out of the clutter round it: its mean contrast is at least 1.5 times the spread of
+  the rest of the box (vessel edges, other devices, bone), else the eye cannot tell which dark
+  thing it is.
 
 Frames that fail are marked ``visible: false`` with the reason; they are tracked through by
 the benchmark but not scored.
@@ -26,9 +29,10 @@ import numpy as np
 
 from benchmarks.heldout_xa.detector import LAG_NOISE_MULTIPLE, Exposure
 
-ROSE = 4.0
+ROSE = 6.0
 MIN_CONTRAST = 4.0 / 255.0
 MAX_COVER = 2.0
+MIN_CONTRAST_TO_CLUTTER = 1.5
 
 
 def check(exposure: Exposure, uv: np.ndarray, box_px: float, attenuation: np.ndarray, target: np.ndarray,
@@ -93,10 +97,17 @@ def check(exposure: Exposure, uv: np.ndarray, box_px: float, attenuation: np.nda
     sigma_display = float(np.mean(exposure.display_slope(values) * sigma_values))
     mean_contrast = float(contrast.mean())
     rose = mean_contrast / max(sigma_display, 1e-6)
-    info = {"contrast": round(mean_contrast * 255, 2), "rose": round(float(rose), 2), "cover": round(ratio, 3)}
+    # Clutter: what else varies in the box (vessel edges, other devices, bone) must not vary as
+    # much as the target stands out, or the eye cannot tell which dark thing is the target.
+    surround = in_box & ~core
+    clutter = float(shown_without[surround].std()) if surround.sum() > 4 else 0.0
+    info = {"contrast": round(mean_contrast * 255, 2), "rose": round(float(rose), 2), "cover": round(ratio, 3),
+            "clutter": round(clutter * 255, 2)}
     if float(contrast.max()) < MIN_CONTRAST:
         clipped = float(np.mean((shown_with[core] <= 0.0) | (shown_with[core] >= 1.0)))
         return False, "clipped" if clipped > 0.5 else "low_contrast", info
     if rose < ROSE:
         return False, "noise", info
+    if mean_contrast < MIN_CONTRAST_TO_CLUTTER * clutter:
+        return False, "clutter", info
     return True, None, info
