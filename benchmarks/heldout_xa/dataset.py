@@ -19,7 +19,7 @@ import numpy as np
 from annotations.atomic import write_json_atomic
 from benchmarks.heldout_xa.dicom_io import dataset
 from benchmarks.heldout_xa.families import FAMILIES, Pins, balanced_assignments, check_families, draw_families
-from benchmarks.heldout_xa.render import RenderedRun, render_run
+from benchmarks.heldout_xa.render import FirstFrameHidden, RenderedRun, render_run
 from benchmarks.heldout_xa.scene import build_scene
 
 GENERATOR = "heldout_xa"
@@ -32,13 +32,37 @@ def run_seeds(seed: int, runs: int) -> list[int]:
     return [int(value) for value in state]
 
 
+ATTEMPTS = 20
+
+
+def scene_seed(seed: int, attempt: int) -> int:
+    if attempt == 0:
+        return int(seed)
+    return int(np.random.SeedSequence([int(seed), attempt, 0x5CE]).generate_state(1, dtype=np.uint32)[0])
+
+
 def generate_run(seed: int, families: dict[str, str], size: int = 512, frames: int = 90) -> RenderedRun:
-    """One run; the same arguments always give the same run."""
+    """One run; the same arguments always give the same run. Trackers are initialised on frame 0,
+    so a scene whose target cannot be seen there is drawn again (same families, the next scene
+    seed); ``run.scene.notes["attempt"]`` says how many were drawn before."""
     if size not in SIZES:
         raise ValueError(f"size must be one of {SIZES}, got {size}")
     if frames < 2:
         raise ValueError(f"a run needs at least 2 frames, got {frames}")
-    return render_run(build_scene(seed, size, frames, check_families(families)))
+    families = check_families(families)
+    reasons = []
+    for attempt in range(ATTEMPTS):
+        scene = build_scene(scene_seed(seed, attempt), size, frames, families)
+        try:
+            run = render_run(scene, require_first_visible=True)
+        except FirstFrameHidden as hidden:
+            reasons.append(hidden.reason)
+            continue
+        run.scene.notes["attempt"] = attempt
+        run.scene.notes["seed"] = int(seed)
+        return run
+    raise RuntimeError(f"no scene of seed {seed} shows its target in frame 0 in {ATTEMPTS} draws "
+                       f"({', '.join(sorted(set(reasons)))}) with families {families}")
 
 
 def ground_truth(run: RenderedRun, name: str) -> dict:
@@ -48,7 +72,8 @@ def ground_truth(run: RenderedRun, name: str) -> dict:
         "name": name,
         "generator": GENERATOR,
         "generator_version": VERSION,
-        "seed": scene.seed,
+        "seed": scene.notes.get("seed", scene.seed),
+        "scene_seed": scene.seed,
         "frames": scene.frames, "height": scene.size, "width": scene.size,
         "pixel_spacing_mm": round(scene.spacing_mm, 6),
         "frame_time_ms": round(scene.frame_time_ms, 4),

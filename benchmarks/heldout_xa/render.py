@@ -149,7 +149,17 @@ class Renderer:
         return total, layers, content
 
 
-def render_run(scene: Scene) -> RenderedRun:
+class FirstFrameHidden(Exception):
+    """The target cannot be seen in frame 0, where trackers are initialised."""
+
+    def __init__(self, reason: str):
+        super().__init__(reason)
+        self.reason = reason
+
+
+def render_run(scene: Scene, require_first_visible: bool = False) -> RenderedRun:
+    """Every frame of ``scene``; with ``require_first_visible``, stop at frame 0 (raising
+    FirstFrameHidden) if the target is not visible there."""
     size, frames = scene.size, scene.frames
     renderer = Renderer(scene)
     exposure = Exposure(scene.detector, scene.beam, scene.noise_rng)
@@ -192,6 +202,8 @@ def render_run(scene: Scene) -> RenderedRun:
         cover = layers["iodine"] + layers["other"]
         seen, why, info = check(exposure, uv, scene.box_px, attenuation, layers["target"], cover, layers["iodine"],
                                 exposure.last_expected, scene.opening, text_mask, step)
+        if frame == 0 and require_first_visible and not seen:
+            raise FirstFrameHidden(why)
         half = scene.box_px / 2
         centre = np.clip(uv, half, size - half)
         boxes.append(Box.from_center(float(centre[0]), float(centre[1]), scene.box_px))

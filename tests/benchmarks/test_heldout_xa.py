@@ -85,7 +85,7 @@ def test_the_box_lies_on_the_rendered_target(target):
     run = generate_run(21, pinned, frames=6)
     for box, point, seen, image in zip(run.boxes, run.target_points, run.visible, run.stored):
         assert box.center == pytest.approx(tuple(point), abs=1e-6)  # inside the image, centred on it
-        assert box.width == pytest.approx(scene.box_px)
+        assert box.width == pytest.approx(run.scene.box_px)
         if seen:  # where it is marked visible, the display is darker on the target than round the box
             col, row = int(point[0]), int(point[1])
             core = image[row - 1:row + 2, col - 1:col + 2].astype(float).min()
@@ -115,6 +115,7 @@ def test_a_set_is_deterministic_and_its_families_can_be_pinned(tmp_path):
         assert truth["generator"] == "heldout_xa" and truth["seed"] == entry["seed"]
         assert truth["target"] == family["target"] and set(FAMILIES) <= set(truth["family"])
         assert len(truth["boxes"]) == len(truth["visible"]) == 3 and truth["pixel_spacing_mm"] > 0
+        assert truth["visible"][0]  # trackers are initialised on frame 0
         assert any(truth["frame_time_ms"] == pytest.approx(1000 / fps, abs=1e-3) for fps in (7.5, 10, 15, 30))
         assert (tmp_path / "a" / entry["name"] / "run.dcm").read_bytes() == \
             (tmp_path / "b" / entry["name"] / "run.dcm").read_bytes()
