@@ -113,8 +113,8 @@ def _spine(rng, size: int, px_per_mm: float, x_centre: float, tilt: float) -> np
 def _lung_markings(rng, size: int, px_per_mm: float, hilum: np.ndarray) -> np.ndarray:
     """Pulmonary vessels: branching, tapering lines fanning out from the hilum."""
     layer = np.zeros((size, size), np.float32)
-    stack = [(hilum + rng.normal(0, 20, 2) * px_per_mm, rng.uniform(0, 2 * np.pi), rng.uniform(1.0, 1.5), 0)
-             for _ in range(int(rng.integers(5, 9)))]
+    stack = [(hilum + rng.normal(0, 20, 2) * px_per_mm, rng.uniform(0, 2 * np.pi), rng.uniform(1.0, 1.8), 0)
+             for _ in range(int(rng.integers(7, 12)))]
     points, radii, weights = [], [], []
     step = 0.4  # px
     while stack:
@@ -125,7 +125,7 @@ def _lung_markings(rng, size: int, px_per_mm: float, hilum: np.ndarray) -> np.nd
         pts = start + np.cumsum(np.stack([np.cos(angles), np.sin(angles)], axis=1) * step, axis=0)
         points.append(pts)
         radii.append(np.linspace(radius, radius * 0.6, count) * px_per_mm)
-        weights.append(np.full(count, step / px_per_mm * 0.02))
+        weights.append(np.full(count, step / px_per_mm * 0.035))
         if depth < 3 and radius > 0.4:
             for side in (-1, 1):
                 stack.append((pts[-1], heading + side * rng.uniform(0.3, 0.7), radius * 0.7, depth + 1))
@@ -144,7 +144,7 @@ def build_chest(rng: np.random.Generator, size: int, spacing_mm: float, target: 
     # Soft tissue: obliquity gradient, body thickness and fractal texture.
     angle = rng.uniform(0, 2 * np.pi)
     gradient = ((x - size / 2) * np.cos(angle) + (y - size / 2) * np.sin(angle)) / size
-    wall = 2.6 + rng.uniform(0.2, 0.6) * gradient + 0.06 * soft_noise(rng, size, 1.6, 8 * px_per_mm)
+    wall = 2.6 + rng.uniform(0.2, 0.6) * gradient + 0.04 * soft_noise(rng, size, 1.6, 8 * px_per_mm)
     wall += 0.025 * soft_noise(rng, size, 1.0, 1.5 * px_per_mm)
     # Overlapping soft tissue and fat: the mid-frequency mottle of every real chest radiograph.
     wall += rng.uniform(0.02, 0.045) * soft_noise(rng, size, 1.4, 2.0 * px_per_mm)
@@ -197,6 +197,8 @@ def build_chest(rng: np.random.Generator, size: int, spacing_mm: float, target: 
 
 
 def shifted(layer: np.ndarray, shift_px: np.ndarray) -> np.ndarray:
+    if float(np.abs(shift_px).max()) < 1e-3:  # the spine, when the table does not move
+        return layer
     matrix = np.float32([[1, 0, shift_px[0]], [0, 1, shift_px[1]]])
     return cv2.warpAffine(layer, matrix, (layer.shape[1], layer.shape[0]), flags=cv2.INTER_LINEAR,
                           borderMode=cv2.BORDER_REFLECT)

@@ -64,11 +64,16 @@ def grow_vessel(rng: np.random.Generator, heart: Heart, start: tuple[float, floa
     thetas, phis = [theta], [phi]
     curvature = 0.0
     r0, r1 = radius
+    # Small vessels are tortuous: a slow random curvature and, below ~1.6 mm across, a corkscrew.
+    wiggle = 0.5 * max(0.0, 0.8 - r0) / 0.8
+    period = rng.uniform(3.0, 7.0)
+    phase = rng.uniform(0, 2 * np.pi)
     for k in range(1, count):
-        if k % 2 == 0:  # the turning is drawn once a millimetre; thin vessels wind more
-            curvature = 0.9 * curvature + rng.normal(0.0, 0.006 + 0.008 / max(r0, 0.3))
+        if k % 2 == 0:  # the turning is drawn once a millimetre
+            curvature = 0.9 * curvature + rng.normal(0.0, 0.005 + 0.01 / max(r0, 0.3))
         pull = np.angle(np.exp(1j * (goal - heading)))
-        heading += (curvature + steer * 0.02 * pull) * _WALK_MM
+        corkscrew = wiggle * 2 * np.pi / period * np.cos(2 * np.pi * k * _WALK_MM / period + phase)
+        heading += (curvature + steer * 0.02 * pull + corkscrew) * _WALK_MM
         d_theta, d_phi = surface_metric(heart, theta, phi)
         theta += _WALK_MM * np.cos(heading) / d_theta
         phi += _WALK_MM * np.sin(heading) / d_phi

@@ -102,15 +102,16 @@ class Exposure:
         self._mask_attenuation: np.ndarray | None = None
         self._mask_noise: np.ndarray | None = None
         self._mask_shift: np.ndarray | None = None
+        self.mask_scale: float | None = None
         self.window: tuple[float, float] | None = None
         self.last_expected: np.ndarray | None = None
         self.noise_sigma: float | None = None  # per-pixel noise of the processed values, once measured
 
     # -- the expected signal, shared by the noisy frame and the visibility check ---------------
     def expected(self, attenuation: np.ndarray) -> np.ndarray:
-        primary = self.beam * np.exp(-attenuation)
+        primary = cv2.multiply(self.beam, cv2.exp(np.negative(attenuation, dtype=np.float32)))
         d = self.detector
-        return self.intensity * (primary + d.scatter_fraction * _smooth(primary, d.scatter_px))
+        return cv2.scaleAdd(_smooth(primary, d.scatter_px), d.scatter_fraction, primary) * np.float32(self.intensity)
 
     def set_dose(self, attenuation: np.ndarray, inside: np.ndarray) -> None:
         """Automatic brightness control: the field's median count lands on the aim."""
@@ -126,8 +127,8 @@ class Exposure:
         if self.saturation is not None:
             counts = np.minimum(counts, self.saturation)
         if self.detector.mapping == "log":
-            return np.log(np.maximum(counts, 0.5) / self.reference)
-        return counts / self.reference
+            return cv2.log(np.maximum(counts, np.float32(0.5))) - np.float32(np.log(self.reference))
+        return counts * np.float32(1.0 / self.reference)
 
     def set_mask(self, mask_attenuation: np.ndarray) -> None:
         """The DSA mask: many frames averaged, so nearly noise-free, through the same chain. The
@@ -154,24 +155,33 @@ class Exposure:
         counts = cv2.GaussianBlur(self.expected(attenuation), (0, 0), self.detector.blur_px)
         counts = counts + np.sqrt(np.maximum(counts, 0)) * self._mask_noise
         self.mask_log = self.transfer(np.maximum(counts, 0.5))
+        if self.mask_scale is None:  # linear subtraction is scaled by the mask's typical level
+            self.mask_scale = max(float(np.median(self.mask_log[::4, ::4])), 1e-6)
 
     def subtract(self, values: np.ndarray, mask: np.ndarray | None) -> np.ndarray:
         if mask is None:
             return values
         if self.detector.mapping == "log":
             return values - mask
-        return (values - mask) / max(float(np.median(mask)), 1e-6)
+        return (values - mask) * np.float32(1.0 / self.mask_scale)
 
     # -- one noisy frame ---------------------------------------------------------------------
+    def _normal(self, shape: tuple[int, int]) -> np.ndarray:
+        """Standard normal noise: OpenCV's generator (three times numpy's speed here), seeded from
+        the run's own stream so that a run repeats."""
+        out = np.empty(shape, np.float32)
+        cv2.setRNGSeed(int(self.rng.integers(1, 2 ** 31 - 1)))
+        cv2.randn(out, 0.0, 1.0)
+        return out
+
     def frame(self, attenuation: np.ndarray) -> np.ndarray:
         d = self.detector
         expected = self.expected(attenuation).astype(np.float32)
         self.last_expected = expected
-        root = np.sqrt(expected) + 0.5 * self.rng.standard_normal(expected.shape, dtype=np.float32)
-        counts = root * root
-        counts = cv2.GaussianBlur(counts, (0, 0), d.blur_px)
-        counts = (1 - d.glare_weight) * counts + d.glare_weight * _smooth(counts, d.glare_px)
-        counts += d.electronic_sigma * self.rng.standard_normal(counts.shape, dtype=np.float32)
+        root = cv2.scaleAdd(self._normal(expected.shape), 0.5, cv2.sqrt(expected))
+        counts = cv2.GaussianBlur(cv2.multiply(root, root), (0, 0), d.blur_px)
+        counts = cv2.addWeighted(counts, 1 - d.glare_weight, _smooth(counts, d.glare_px), d.glare_weight, 0.0)
+        counts = cv2.scaleAdd(self._normal(counts.shape), d.electronic_sigma, counts)
         values = self.subtract(self.transfer(counts), self.mask_log)
         if d.lag > 0 and self.previous is not None:
             # Motion-adaptive recursive filter: where a pixel changed by more than the noise
@@ -203,7 +213,8 @@ class Exposure:
     def display(self, values: np.ndarray) -> np.ndarray:
         """Display values in [0, 1], dense dark (the window and gamma of the run)."""
         low, high = self.window
-        return np.clip((values - low) / (high - low), 0.0, 1.0) ** self.detector.gamma
+        unit = np.clip((values - low) * np.float32(1.0 / (high - low)), 0.0, 1.0).astype(np.float32)
+        return unit if self.detector.gamma == 1.0 else cv2.pow(unit, self.detector.gamma)
 
     def display_slope(self, values: np.ndarray) -> np.ndarray:
         """d display / d value (for the noise the display shows)."""

@@ -146,9 +146,9 @@ def solid(name: str, radius: float, mu: float, role: str) -> Part:
 
 
 def stent_struts(axis_points: np.ndarray, radius: float, rings: int, crowns: int, amplitude: float,
-                 step: float, twist: float) -> tuple[np.ndarray, list[np.ndarray]]:
-    """Zig-zag rings round an axis (mm, distal last) with links between neighbouring rings, and the
-    distal ring's crown tips (where end markers sit)."""
+                 step: float, twist: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Zig-zag rings round an axis (mm, distal last) with links between neighbouring rings, as
+    samples and their arc weights (mm), and the distal ring's crown tips (where end markers sit)."""
     lengths = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(axis_points, axis=0), axis=1))])
     total = lengths[-1]
 
@@ -166,17 +166,19 @@ def stent_struts(axis_points: np.ndarray, radius: float, rings: int, crowns: int
     u = np.linspace(0, 1, per_ring, endpoint=False)
     zig = amplitude * (2 * np.abs(np.mod(crowns * u, 1.0) - 0.5))  # triangle wave, crowns at 0 and amplitude
     crest = np.nonzero(np.isclose(np.mod(crowns * u, 1.0), 0.0, atol=0.5 / per_ring * crowns))[0]
-    struts, tips = [], np.zeros((0, 3))
-    previous = None
-    for k in range(rings):
-        psi = 2 * np.pi * u + twist * k
-        s = k * pitch + (pitch - amplitude) / 2 + zig
-        ring = at(s) + radius * (np.cos(psi)[:, None] * n1 + np.sin(psi)[:, None] * n2)
-        struts.append(np.vstack([ring, ring[:1]]))
-        if previous is not None:
-            for i in crest[:: max(1, len(crest) // 3)]:
-                struts.append(np.linspace(previous[i], ring[(i + per_ring // (2 * crowns)) % per_ring], 6))
-        previous = ring
-        if k == rings - 1:
-            tips = ring[crest[:: max(1, len(crest) // 2)]][:2]
-    return tips, struts
+    k = np.arange(rings)[:, None]
+    psi = 2 * np.pi * u[None, :] + twist * k
+    s = k * pitch + (pitch - amplitude) / 2 + zig[None, :]
+    rings_xyz = at(s) + radius * (np.cos(psi)[..., None] * n1 + np.sin(psi)[..., None] * n2)  # (rings, per_ring, 3)
+    # Each sample of a closed ring stands for half of the steps on either side of it.
+    forward = np.linalg.norm(np.roll(rings_xyz, -1, axis=1) - rings_xyz, axis=2)
+    ring_weights = 0.5 * (forward + np.roll(forward, 1, axis=1))
+    links = crest[:: max(1, len(crest) // 3)]
+    ahead = (links + per_ring // (2 * crowns)) % per_ring
+    t = np.linspace(0, 1, 6)[None, None, :, None]
+    start, end = rings_xyz[:-1, links], rings_xyz[1:, ahead]  # (rings - 1, links, 3)
+    link_xyz = start[:, :, None] + t * (end - start)[:, :, None]
+    link_weights = np.broadcast_to(np.linalg.norm(end - start, axis=-1)[..., None] / 6, link_xyz.shape[:-1])
+    tips = rings_xyz[-1][crest[:: max(1, len(crest) // 2)]][:2]
+    points = np.concatenate([rings_xyz.reshape(-1, 3), link_xyz.reshape(-1, 3)])
+    return tips, points, np.concatenate([ring_weights.ravel(), link_weights.ravel()])

@@ -126,7 +126,14 @@ def render_vessels(layer: np.ndarray, uv: np.ndarray, radius_px: np.ndarray, wei
 
 
 def soft_noise(rng: np.random.Generator, size: int, exponent: float, low_cut_px: float = 2.0) -> np.ndarray:
-    """Zero-mean, unit-std noise with a 1/f**exponent amplitude spectrum (an FFT once per run)."""
+    """Zero-mean, unit-std noise with a 1/f**exponent amplitude spectrum (an FFT once per run;
+    smooth textures are made at a lower resolution and enlarged)."""
+    factor = 1
+    while low_cut_px / factor >= 6 and size // (2 * factor) >= 64:
+        factor *= 2
+    if factor > 1:
+        small = soft_noise(rng, size // factor, exponent, low_cut_px / factor)
+        return cv2.resize(small, (size, size), interpolation=cv2.INTER_CUBIC)
     spectrum = rng.standard_normal((size, size)) + 1j * rng.standard_normal((size, size))
     fy = np.fft.fftfreq(size)[:, None]
     fx = np.fft.fftfreq(size)[None, :]

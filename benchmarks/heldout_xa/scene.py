@@ -340,7 +340,7 @@ def build_scene(seed: int, size: int, frames: int, families: dict[str, str]) -> 
                   frame_time_ms=float(frame_time_ms), box_px=float(r_geometry.uniform(10, 14) * size / 512),
                   step_mm=step, camera=camera, heart=heart, timeline=timeline, motion_gain=1.0, rest=rest,
                   chest_share=float(r_geometry.uniform(0.25, 0.5)), vessels=vessels, bolus=bolus,
-                  iodine_mu=float(r_bolus.uniform(0.18, 0.3)), guide=guide, wire=wire, carrier=carrier,
+                  iodine_mu=float(r_bolus.uniform(0.25, 0.4)), guide=guide, wire=wire, carrier=carrier,
                   lookalikes=lookalikes, noise_rng=r_noise, text_rng=r_text)
     scene.notes["lookalike_kinds"] = kinds
     scene.notes["heart_rate_bpm"] = round(rate, 1)

@@ -69,7 +69,9 @@ class StoredMapping:
             if self.photometric == "MONOCHROME1":
                 stored = 255.0 - stored
             return stored.astype(np.uint8)
-        unit = np.clip((values - self.low) / (self.high - self.low), 0.0, 1.0) ** self.gamma
+        unit = np.clip((values - self.low) * np.float32(1.0 / (self.high - self.low)), 0.0, 1.0).astype(np.float32)
+        if self.gamma != 1.0:
+            unit = cv2.pow(unit, self.gamma)
         stored = self.maximum * unit
         if text is not None:
             lit = (self.window_center - self.rescale_intercept + 0.5 * self.window_width)

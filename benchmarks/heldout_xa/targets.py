@@ -258,11 +258,9 @@ def carrier_pieces(device: TargetDevice, wire: Guidewire, heart: Heart, state: M
     if device.kind == "stent_end":
         begin = distal - device.length
         axis = along(begin, distal, axis=True)
-        tips, struts = stent_struts(axis, device.radius, max(device.rings, 3), device.crowns, device.amplitude,
-                                    step, device.twist)
-        strut = solid("stent_strut", 0.045, device.strut_mu, "target")
-        for ring in struts:
-            pieces.append(Piece(strut, ring, arc_weights(ring)))
+        tips, strut_points, strut_weights = stent_struts(axis, device.radius, max(device.rings, 3), device.crowns,
+                                                         device.amplitude, step, device.twist)
+        pieces.append(Piece(solid("stent_strut", 0.045, device.strut_mu, "target"), strut_points, strut_weights))
         if device.end_markers:
             for tip in tips:
                 pieces.append(Piece(solid("stent_marker", 0.22, 8.0, "target"), tip[None], np.array([0.5])))

@@ -85,7 +85,7 @@ def check(exposure: Exposure, uv: np.ndarray, box_px: float, attenuation: np.nda
     per_frame = np.sqrt(quantum ** 2 / max(area, blur_area) + d.electronic_sigma ** 2 / area)
     sigma_values = per_frame / lam if d.mapping == "log" else per_frame / exposure.reference
     if d.mode == "dsa" and d.mapping == "linear" and mask is not None:
-        sigma_values = sigma_values / max(float(np.median(exposure.mask_log)), 1e-6)
+        sigma_values = sigma_values / exposure.mask_scale
     if d.lag > 0 and exposure.noise_sigma is not None:  # the first frame has nothing to lag behind
         # The filter follows a change larger than a few noise sigmas: a dense target that moved
         # keeps its contrast, a faint one is smeared towards where it was.
