@@ -242,17 +242,24 @@ def _frame_target(scene: Scene, rng: np.random.Generator) -> None:
         gaps = np.array([centre[0], size - centre[0], centre[1], size - centre[1]])
         nearest = int(np.argmin(gaps))
         direction = np.array([[-1, 0], [1, 0], [0, -1], [0, 1]][nearest], float)
-        reach = float(gaps[nearest] + spread[nearest // 2] / 2 + 0.1 * size)
+        reach = float(gaps[nearest] + spread[nearest // 2] / 2 + 0.04 * size)
         out = _pan_for_shift(scene, direction * reach) - pan
         start = int(rng.uniform(0.15, 0.55) * scene.frames)
-        duration = max(int(rng.uniform(0.15, 0.35) * scene.frames), 2)
-        ramp = max(int(reach / (5.0 * size / 512)), 2)  # a table pans at most ~5 px a frame
-        frames = np.arange(scene.frames)
-        up = np.clip((frames - start) / ramp, 0, 1)
+        duration = max(int(rng.uniform(0.08, 0.2) * scene.frames), 2)
+        # A quick pan: 8-14 px a frame at 512 px (about 40-60 mm/s at 15 frames/s), slowed (at most
+        # twice) where it would move the target more than MAX_STEP_PX in a frame with the heart.
+        ramp = max(int(reach / (rng.uniform(8.0, 14.0) * size / 512)), 2)
         back = rng.uniform() < 0.7
-        down = np.clip((frames - start - ramp - duration) / ramp, 0, 1) if back else 0.0
-        profile = up * (3 * up - 2 * up * up) * (1 - (down * (3 * down - 2 * down * down) if back else 0))
-        scene.timeline = scene.timeline.with_pan(base + profile[:, None] * out[None, :])
+        frames = np.arange(scene.frames)
+        for _ in range(3):
+            up = np.clip((frames - start) / ramp, 0, 1)
+            down = np.clip((frames - start - ramp - duration) / ramp, 0, 1) if back else np.zeros(scene.frames)
+            profile = up * up * (3 - 2 * up) * (1 - down * down * (3 - 2 * down))
+            scene.timeline = scene.timeline.with_pan(base + profile[:, None] * out[None, :])
+            track, _ = scene.target_track()
+            if np.linalg.norm(np.diff(track, axis=0), axis=1).max() <= MAX_STEP_PX * size / 512:
+                break
+            ramp = int(ramp * 1.4) + 1
         scene.notes["pan"] = {"start": start, "ramp_frames": ramp, "out_frames": duration, "returns": bool(back)}
 
 
