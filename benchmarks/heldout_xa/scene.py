@@ -91,25 +91,30 @@ class Scene:
         return state.respiration * self.chest_share
 
     # -- what is where ---------------------------------------------------------------------
-    def content(self, frame: int, state: MotionState | None = None, target_only: bool = False) -> FrameContent:
+    def target_point(self, frame: int, state: MotionState | None = None) -> np.ndarray:
+        """The target's point (world mm) at ``frame``, without building any pieces."""
+        state = state or self.state(frame)
+        time_s = self.time_s(frame)
+        guide_tip = self.guide.points(self.heart, state, self.rest, self.chest_motion(state), 1)[0]
+        if self.target_kind == "catheter_end":
+            return guide_tip
+        if self.carrier is not None:
+            return carrier_target(self.carrier, self.wire, self.heart, state, time_s)
+        return self.wire.points(self.heart, state, time_s, None if self.guide.engaged else guide_tip)[-1]
+
+    def content(self, frame: int, state: MotionState | None = None) -> FrameContent:
+        """Every piece in the field at ``frame``, the target's point and the look-alike points."""
         state = state or self.state(frame)
         time_s = self.time_s(frame)
         chest = self.chest_motion(state)
-        guide_points = self.guide.points(self.heart, state, self.rest, chest, 1 if target_only else None)
+        guide_points = self.guide.points(self.heart, state, self.rest, chest)
         kind = self.target_kind
         wire_points = None
-        if self.wire is not None and (not target_only or kind == "coil_tip"):
-            lead_in = None if self.guide.engaged else guide_points[0]
-            wire_points = self.wire.points(self.heart, state, time_s, lead_in)
-        if target_only and kind == "catheter_end":
-            return FrameContent([], guide_points[0], [])
-        if target_only and kind == "coil_tip":
-            return FrameContent([], wire_points[-1], [])
+        if self.wire is not None:
+            wire_points = self.wire.points(self.heart, state, time_s, None if self.guide.engaged else guide_points[0])
         pieces: list[Piece] = []
         distractors: list[tuple[str, np.ndarray]] = []
         target = None
-        if self.carrier is not None and target_only:
-            return FrameContent([], carrier_target(self.carrier, self.wire, self.heart, state, time_s), [])
         if self.carrier is not None:
             carried, target, alike = carrier_pieces(self.carrier, self.wire, self.heart, state, time_s,
                                                     self.bolus.concentration(time_s, np.array([40.0]))[0])
@@ -149,7 +154,7 @@ class Scene:
 
     def target_track(self) -> tuple[np.ndarray, np.ndarray]:
         """Per frame, the target's pixel position (corner coordinates) and px per mm there."""
-        points = np.stack([self.content(f, target_only=True).target for f in range(self.frames)])
+        points = np.stack([self.target_point(f) for f in range(self.frames)])
         projected = [self.camera.project(points[f], self.timeline.pan[f]) for f in range(self.frames)]
         return np.stack([uv for uv, _ in projected]), np.array([float(scale) for _, scale in projected])
 
@@ -203,7 +208,7 @@ def _lookalike_kinds(rng: np.random.Generator, value: str) -> list[str]:
 
 def _crossing_vessel(rng: np.random.Generator, scene: Scene, step: float) -> Vessel | None:
     """A vessel on the far side of the heart whose projection runs over the target's rest position."""
-    uv, _ = scene.camera.project(scene.content(0, scene.rest, target_only=True).target, scene.rest.pan)
+    uv, _ = scene.camera.project(scene.target_point(0, scene.rest), scene.rest.pan)
     hit = scene.heart.far_surface_point(scene.camera, uv, scene.rest)
     if hit is None:
         return None

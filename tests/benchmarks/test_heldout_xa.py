@@ -72,6 +72,7 @@ def test_the_box_lies_on_the_rendered_target(target):
     for frame in (0, 5):
         state = scene.state(frame)
         _, layers, content = renderer.attenuation(frame, state)
+        assert np.allclose(scene.target_point(frame), content.target)  # what framing and motion used
         uv, _ = scene.camera.project(content.target, state.pan)
         col, row = int(uv[0]), int(uv[1])
         half = int(scene.box_px / 2)
