@@ -38,6 +38,22 @@ class Piece:
     part: Part
     points: np.ndarray  # (M, 3) world mm
     weights: np.ndarray  # (M,) mm of centreline per sample, or a disc's thickness
+    end: tuple[np.ndarray, np.ndarray] | None = None  # a cut end: its point and outward direction (mm)
+
+
+def with_cut_end(part: Part, points: np.ndarray, step: float) -> Piece:
+    """A tube that ends flat at ``points[-1]``: the disc convolution would round its end off a
+    radius beyond, so the centreline runs on by a radius and the renderer cuts it at the end plane."""
+    direction = points[-1] - points[-2]
+    direction = direction / max(float(np.linalg.norm(direction)), 1e-9)
+    reach = max(radius for radius, _ in part.rings)
+    beyond = points[-1] + np.arange(1, int(np.ceil(reach / step)) + 2)[:, None] * step * direction
+    extended = np.vstack([points, beyond])
+    weights = np.zeros(len(extended))
+    steps = np.linalg.norm(np.diff(extended, axis=0), axis=1)
+    weights[:-1] += 0.5 * steps
+    weights[1:] += 0.5 * steps
+    return Piece(part, extended, weights, (points[-1].copy(), direction))
 
 
 def resample_curve(points: np.ndarray, step: float) -> np.ndarray:

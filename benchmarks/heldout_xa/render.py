@@ -118,8 +118,10 @@ class Renderer:
         camera = self.scene.camera
         by_part: dict = {}
         for piece in pieces:
-            by_part.setdefault(piece.part, []).append(piece)
-        for part, group in by_part.items():
+            key = piece.part if piece.end is None else (piece.part, id(piece))  # a cut end is drawn alone
+            by_part.setdefault(key, []).append(piece)
+        for group in by_part.values():
+            part = group[0].part
             points = np.concatenate([piece.points.reshape(-1, 3) for piece in group])
             weights = np.concatenate([piece.weights for piece in group]).astype(np.float64)
             uv, scale = camera.project(points, state.pan)
@@ -131,7 +133,29 @@ class Renderer:
                 kernel = self.kernels[key] = tube_kernel([(radius * typical, mu) for radius, mu in part.rings])
             role = part.role
             target = layers["target"] if role == "target" else layers["iodine"] if role == "lumen" else layers["other"]
-            splat_convolve(target, uv, weights, kernel)
+            if group[0].end is None:
+                splat_convolve(target, uv, weights, kernel)
+            else:
+                self._cut(target, uv, weights, kernel, group[0].end, state, typical * max(r for r, _ in part.rings))
+
+    def _cut(self, layer: np.ndarray, uv: np.ndarray, weights: np.ndarray, kernel: np.ndarray,
+             end: tuple[np.ndarray, np.ndarray], state: MotionState, radius_px: float) -> None:
+        """Splat a tube and clear what lies beyond its end plane (as projected)."""
+        camera = self.scene.camera
+        scratch = np.zeros_like(layer)
+        splat_convolve(scratch, uv, weights, kernel)
+        tip, _ = camera.project(end[0], state.pan)
+        ahead, _ = camera.project(end[0] + end[1], state.pan)
+        direction = (ahead - tip) / max(float(np.linalg.norm(ahead - tip)), 1e-9)
+        half = int(np.ceil(2 * radius_px + 3))
+        x0, y0 = max(int(tip[0]) - half, 0), max(int(tip[1]) - half, 0)
+        x1, y1 = min(int(tip[0]) + half + 1, layer.shape[1]), min(int(tip[1]) + half + 1, layer.shape[0])
+        if x1 > x0 and y1 > y0:
+            cols = np.arange(x0, x1) + 0.5 - tip[0]
+            rows = np.arange(y0, y1) + 0.5 - tip[1]
+            beyond = rows[:, None] * direction[1] + cols[None, :] * direction[0] > 0
+            scratch[y0:y1, x0:x1][beyond] = 0.0
+        layer += scratch
 
     def attenuation(self, frame: int, state: MotionState, keep=None,
                     contrast: bool = True) -> tuple[np.ndarray, dict[str, np.ndarray], object]:

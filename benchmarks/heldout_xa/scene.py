@@ -16,7 +16,7 @@ import numpy as np
 from benchmarks.heldout_xa.anatomy import Chest, build_chest
 from benchmarks.heldout_xa.coronary import Bolus, Vessel, build_tree, grow_vessel, path_to_leaf
 from benchmarks.heldout_xa.detector import Detector, field_and_beam
-from benchmarks.heldout_xa.devices import Piece, Track, solid
+from benchmarks.heldout_xa.devices import Piece, Track, solid, with_cut_end
 from benchmarks.heldout_xa.families import LOOKALIKE_KINDS
 from benchmarks.heldout_xa.geometry import Camera, Heart, MotionState, Timeline, rotation_about
 from benchmarks.heldout_xa.lookalikes import Lookalike, build_lookalikes
@@ -123,13 +123,16 @@ class Scene:
         role = "target" if kind == "catheter_end" else "device"
         wall, lumen, tip = self.guide.parts(role)
         lumen_weight = self.bolus.in_catheter(time_s) * self.iodine_mu
-        weights = arc_weights(guide_points)
-        pieces.append(Piece(wall, guide_points, weights))
+        # The catheter's distal end is open and cut flat; its points run proximal to distal here.
+        distal_last = guide_points[::-1]
+        pieces.append(with_cut_end(wall, distal_last, self.step_mm))
         if lumen_weight > 0:
-            pieces.append(Piece(lumen, guide_points, weights * lumen_weight))
+            lumen_piece = with_cut_end(lumen, distal_last, self.step_mm)
+            lumen_piece.weights = lumen_piece.weights * lumen_weight
+            pieces.append(lumen_piece)
         if self.guide.tip_mu > 0:
             tip_count = max(int(2.0 / self.step_mm), 2)
-            pieces.append(Piece(tip, guide_points[:tip_count], weights[:tip_count]))
+            pieces.append(with_cut_end(tip, distal_last[-tip_count:], self.step_mm))
         if kind == "catheter_end":
             target = guide_points[0]
         else:
@@ -139,8 +142,8 @@ class Scene:
             coil_role = "target" if kind == "coil_tip" else "device"
             pieces.append(Piece(solid("wire_shaft", self.wire.radius, self.wire.shaft_mu, "device"), shaft,
                                 arc_weights(shaft)))
-            pieces.append(Piece(solid("wire_coil", self.wire.radius, self.wire.coil_mu, coil_role), coil,
-                                arc_weights(coil)))
+            pieces.append(with_cut_end(solid("wire_coil", self.wire.radius, self.wire.coil_mu, coil_role), coil,
+                                       self.step_mm))
             distractors.append(("coil_proximal_end", coil[0]))
             if kind == "coil_tip":
                 target = wire_points[-1]
