@@ -109,13 +109,11 @@ def balanced_assignments(pins: Pins, runs: int, rng: np.random.Generator) -> lis
     columns = {}
     for name in BALANCED:
         values = list(pins.values(name))
+        if name == "bits":  # only depths that one of the allowed compressions can hold
+            values = [v for v in values if any(v in _COMPRESSION_BITS[c] for c in pins.values("compression"))]
         repeated = (values * (runs // len(values) + 1))[:runs]
         columns[name] = [repeated[i] for i in rng.permutation(runs)]
-    assignments = [{name: columns[name][i] for name in BALANCED} for i in range(runs)]
-    for assignment in assignments:  # keep the set consistent where a balanced pair clashes
-        if assignment["bits"] != "8" and pins.values("compression") == ("jpeg",):
-            assignment["bits"] = "8"
-    return assignments
+    return [{name: columns[name][i] for name in BALANCED} for i in range(runs)]
 
 
 def draw_families(rng: np.random.Generator, pins: Pins, preset: dict[str, str] | None = None) -> dict[str, str]:

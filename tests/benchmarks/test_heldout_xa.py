@@ -126,6 +126,16 @@ def test_a_set_is_deterministic_and_its_families_can_be_pinned(tmp_path):
     assert {r["target"] for r in listed["runs"]} == {"balloon_marker", "stent_end"}
 
 
+def test_a_pinned_compression_holds_for_every_run_of_a_set():
+    from benchmarks.heldout_xa.families import balanced_assignments
+
+    for pinned, allowed_bits in (("jpeg", {"8"}), ("j2k", {"10", "12", "16"})):
+        pins = Pins.parse([f"compression={pinned}"])
+        for preset in balanced_assignments(pins, 12, np.random.default_rng(0)):
+            drawn = draw_families(np.random.default_rng(1), pins, preset)
+            assert drawn["compression"] == pinned and drawn["bits"] in allowed_bits
+
+
 def test_the_target_out_of_the_field_is_never_marked_visible():
     pinned = families(2, exit="leaves", field="ii_circle", target="coil_tip", mode="cine")
     run = generate_run(17, pinned, frames=60)
