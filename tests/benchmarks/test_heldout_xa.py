@@ -62,6 +62,17 @@ def test_files_open_with_tiptrack_reader_and_pydicom(tmp_path, bits, compression
     assert 20 < float(np.median(shown)) < 235 and shown.std() > 8
 
 
+def test_a_1024_px_run_has_its_own_spacing_and_box_size(tmp_path):
+    run = generate_run(2, families(4, target="coil_tip"), size=1024, frames=2)
+    write_run(run, tmp_path / "run", "run")
+    truth = json.loads((tmp_path / "run" / "ground_truth.json").read_text())
+    assert truth["width"] == truth["height"] == 1024 and truth["family"]["size"] == "1024"
+    assert 0.15 <= truth["pixel_spacing_mm"] <= 0.25
+    assert all(20 <= x2 - x1 <= 28 for x1, _, x2, _ in truth["boxes"])
+    with open_sequence(tmp_path / "run" / "run.dcm") as sequence:
+        assert sequence.frame(1).shape == (1024, 1024)
+
+
 @pytest.mark.parametrize("target", FAMILIES["target"])
 def test_the_box_lies_on_the_rendered_target(target):
     pinned = families(5, target=target, mode="cine", contrast="none", dose="high", exit="stays", lag="none",
