@@ -44,9 +44,12 @@ class Piece:
 def with_cut_end(part: Part, points: np.ndarray, step: float) -> Piece:
     """A tube that ends flat at ``points[-1]``: the disc convolution would round its end off a
     radius beyond, so the centreline runs on by a radius and the renderer cuts it at the end plane."""
-    direction = points[-1] - points[-2]
-    direction = direction / max(float(np.linalg.norm(direction)), 1e-9)
     reach = max(radius for radius, _ in part.rings)
+    # The end's direction over its last half millimetre (the last two samples may nearly coincide).
+    behind = np.linalg.norm(points - points[-1], axis=1)
+    far = np.nonzero(behind >= min(0.5, 0.5 * float(behind.max())))[0]
+    direction = points[-1] - points[far[-1] if len(far) else 0]
+    direction = direction / max(float(np.linalg.norm(direction)), 1e-9)
     beyond = points[-1] + np.arange(1, int(np.ceil(reach / step)) + 2)[:, None] * step * direction
     extended = np.vstack([points, beyond])
     weights = np.zeros(len(extended))

@@ -140,21 +140,28 @@ class Renderer:
 
     def _cut(self, layer: np.ndarray, uv: np.ndarray, weights: np.ndarray, kernel: np.ndarray,
              end: tuple[np.ndarray, np.ndarray], state: MotionState, radius_px: float) -> None:
-        """Splat a tube and clear what lies beyond its end plane (as projected)."""
+        """Splat a tube whose centreline runs on past its end, then clear the strip ahead of the
+        end (as wide as the tube) so that it ends flat at the end plane."""
         camera = self.scene.camera
         scratch = np.zeros_like(layer)
         splat_convolve(scratch, uv, weights, kernel)
-        tip, _ = camera.project(end[0], state.pan)
+        tip, scale = camera.project(end[0], state.pan)
         ahead, _ = camera.project(end[0] + end[1], state.pan)
-        direction = (ahead - tip) / max(float(np.linalg.norm(ahead - tip)), 1e-9)
-        half = int(np.ceil(2 * radius_px + 3))
-        x0, y0 = max(int(tip[0]) - half, 0), max(int(tip[1]) - half, 0)
-        x1, y1 = min(int(tip[0]) + half + 1, layer.shape[1]), min(int(tip[1]) + half + 1, layer.shape[0])
-        if x1 > x0 and y1 > y0:
-            cols = np.arange(x0, x1) + 0.5 - tip[0]
-            rows = np.arange(y0, y1) + 0.5 - tip[1]
-            beyond = rows[:, None] * direction[1] + cols[None, :] * direction[0] > 0
-            scratch[y0:y1, x0:x1][beyond] = 0.0
+        along_per_mm = float(np.linalg.norm(ahead - tip))
+        # An end seen nearly end-on has no cap to clear (and its direction on the image means little).
+        if along_per_mm >= 0.5 * float(scale):
+            direction = (ahead - tip) / along_per_mm
+            reach = 2 * radius_px + 3 * self.scene.step_mm * float(scale) + 2
+            half = int(np.ceil(reach + radius_px + 2))
+            x0, y0 = max(int(tip[0]) - half, 0), max(int(tip[1]) - half, 0)
+            x1, y1 = min(int(tip[0]) + half + 1, layer.shape[1]), min(int(tip[1]) + half + 1, layer.shape[0])
+            if x1 > x0 and y1 > y0:
+                cols = (np.arange(x0, x1) + 0.5 - tip[0])[None, :]
+                rows = (np.arange(y0, y1) + 0.5 - tip[1])[:, None]
+                forward = rows * direction[1] + cols * direction[0]
+                sideways = np.abs(cols * direction[1] - rows * direction[0])
+                strip = (forward > 0) & (forward <= reach) & (sideways <= radius_px + 1.5)
+                scratch[y0:y1, x0:x1][strip] = 0.0
         layer += scratch
 
     def attenuation(self, frame: int, state: MotionState, keep=None,

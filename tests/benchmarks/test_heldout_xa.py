@@ -105,6 +105,38 @@ def test_the_box_lies_on_the_rendered_target(target):
             assert core < around
 
 
+def test_a_cut_end_clears_the_cap_beyond_it_and_nothing_behind():
+    """A shaped tip that hooks back: the end is cut flat, the body beside it stays whole."""
+    from benchmarks.heldout_xa.devices import Piece, solid, with_cut_end
+
+    scene = build_scene(1, 512, 2, families(0, spacing="fine"))
+    renderer, state, camera = Renderer(scene), scene.state(0), scene.camera
+    turn = np.linspace(0, np.pi, 40)
+    in_plane = np.vstack([np.stack([np.linspace(-10, 0, 200), np.zeros(200), np.zeros(200)], axis=1),
+                          np.stack([0.4 * np.sin(turn), 0.4 - 0.4 * np.cos(turn), np.zeros(40)], axis=1),
+                          np.stack([np.linspace(0, -0.6, 12), np.full(12, 0.8), np.zeros(12)], axis=1)])
+    world = in_plane @ camera.rotation + np.array([*state.pan, 0.0])  # camera axes back to world
+    part = solid("coil", 0.3, 3.0, "target")
+    drawn = {}
+    for name, piece in (("cut", with_cut_end(part, world, scene.step_mm)),
+                        ("round", Piece(part, world, np.r_[np.linalg.norm(np.diff(world, axis=0), axis=1), 0.0]))):
+        layers = {key: np.zeros((512, 512), np.float32) for key in ("target", "iodine", "other")}
+        renderer.devices([piece], state, layers)
+        drawn[name] = layers["target"]
+
+    def at(point):
+        (u, v), _ = camera.project(point @ camera.rotation + np.array([*state.pan, 0.0]), state.pan)
+        return int(u), int(v)
+
+    for x in (-4.0, -2.0, -0.5):  # the straight body, beside the hooked end
+        u, v = at(np.array([x, 0.0, 0.0]))
+        assert drawn["cut"][v, u] == pytest.approx(drawn["round"][v, u], rel=0.05) and drawn["cut"][v, u] > 0.1
+    u, v = at(np.array([-0.4, 0.8, 0.0]))
+    assert drawn["cut"][v, u] > 0.5 * drawn["round"].max()  # the end itself is there
+    u, v = at(np.array([-0.6 - 1.5 * 0.3, 0.8, 0.0]))
+    assert drawn["cut"][v, u] < 0.05 * drawn["round"][v, u]  # and its rounded cap is not
+
+
 def test_runs_are_deterministic_per_seed():
     pinned = families(7)
     first, again = generate_run(3, pinned, frames=4), generate_run(3, pinned, frames=4)
