@@ -242,12 +242,15 @@ def render_run(scene: Scene, require_first_visible: bool = False) -> RenderedRun
         reasons.append(why)
         details.append(info)
         points.append(uv)
+        seen_names: dict[str, int] = {}
         for name, point in content.distractors:
+            # Several of a kind (ECG snaps, clips, sternal wires) are numbered in a fixed order.
+            seen_names[name] = seen_names.get(name, 0) + 1
+            key = name if seen_names[name] == 1 else f"{name}_{seen_names[name]}"
             where, _ = scene.camera.project(point, state.pan)
-            distractors.setdefault(name, [None] * frames)
-            inside_image = 0 <= where[0] < size and 0 <= where[1] < size
-            if distractors[name][frame] is None and inside_image:
-                distractors[name][frame] = [round(float(where[0]), 2), round(float(where[1]), 2)]
+            track = distractors.setdefault(key, [None] * frames)
+            if 0 <= where[0] < size and 0 <= where[1] < size:
+                track[frame] = [round(float(where[0]), 2), round(float(where[1]), 2)]
     return RenderedRun(scene, stored, mapping, boxes, visible, reasons, np.asarray(points), distractors, details)
 
 

@@ -194,6 +194,17 @@ def test_the_target_out_of_the_field_is_never_marked_visible():
     assert hidden > 0  # the table pan takes it out for a while
 
 
+def test_look_alikes_are_recorded_one_track_each():
+    run = generate_run(10, families(1, lookalikes="ecg", target="balloon_marker"), frames=3)
+    names = set(run.distractors)
+    assert {"catheter_end", "proximal_marker", "wire_tip"} <= names
+    snaps = [name for name in names if name.startswith("ecg_snap")]
+    electrodes = [piece for piece in run.scene.lookalikes[0].pieces_rest if piece.part.name == "ecg_snap"]
+    assert len(snaps) == len(electrodes) == 2
+    for track in run.distractors.values():
+        assert len(track) == 3 and all(p is None or (0 <= p[0] < 512 and 0 <= p[1] < 512) for p in track)
+
+
 def test_bad_pins_are_refused_with_one_line(tmp_path):
     for pin, message in (("colour=red", "unknown family"), ("target=guidewire", "unknown value"),
                          ("bits=10", "no pinned compression"), ("contrast", "expected NAME=VALUE")):
