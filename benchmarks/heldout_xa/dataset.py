@@ -17,6 +17,7 @@ from typing import Callable
 import numpy as np
 
 from annotations.atomic import write_json_atomic
+from annotations.errors import BadInputError
 from benchmarks.heldout_xa.dicom_io import dataset
 from benchmarks.heldout_xa.families import FAMILIES, Pins, balanced_assignments, check_families, draw_families
 from benchmarks.heldout_xa.render import FirstFrameHidden, RenderedRun, render_run
@@ -128,6 +129,13 @@ def generate_set(out: str | os.PathLike, runs: int, seed: int, size: int = 512, 
     """``runs`` runs in ``out/run_000`` ... and the index ``out/dataset.json``."""
     pins = pins or Pins({})
     out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise BadInputError("exists and is not a folder", out)
+    names = {f"run_{index:03d}" for index in range(runs)}
+    stale = sorted(p.name for p in out.glob("run_*") if p.is_dir() and p.name not in names) if out.is_dir() else []
+    if stale:  # tiptrack bench would read them as part of this set
+        raise BadInputError(f"holds {', '.join(stale[:3])}{' ...' if len(stale) > 3 else ''} from another set: "
+                            "give an empty folder", out)
     out.mkdir(parents=True, exist_ok=True)
     seeds = run_seeds(seed, runs)
     presets = balanced_assignments(pins, runs, np.random.default_rng([int(seed), 0xBA1]))

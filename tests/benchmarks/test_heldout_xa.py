@@ -14,6 +14,7 @@ import numpy as np
 import pydicom
 import pytest
 
+from annotations.errors import BadInputError
 from annotations.sequence import open_sequence
 from benchmarks.heldout_xa import FAMILIES, Pins, generate_run, generate_set
 from benchmarks.heldout_xa.dataset import write_run
@@ -163,6 +164,8 @@ def test_a_set_is_deterministic_and_its_families_can_be_pinned(tmp_path):
         assert any(truth["frame_time_ms"] == pytest.approx(1000 / fps, abs=1e-3) for fps in (7.5, 10, 15, 30))
         assert (tmp_path / "a" / entry["name"] / "run.dcm").read_bytes() == \
             (tmp_path / "b" / entry["name"] / "run.dcm").read_bytes()
+    with pytest.raises(BadInputError, match="run_002 from another set"):
+        generate_set(tmp_path / "a", runs=2, seed=5, frames=3, pins=pins)  # fewer runs would leave one behind
     listed = json.loads((tmp_path / "a" / "dataset.json").read_text())
     assert listed["pins"] == {"target": ["balloon_marker", "stent_end"], "mode": ["dsa"], "bits": ["12"]}
     # Both pinned targets appear: the target family is spread over the set, not drawn blindly.
