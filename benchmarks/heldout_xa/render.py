@@ -108,8 +108,10 @@ class Renderer:
                 sigma = 5.0 * float(scale)
                 half = int(3 * sigma) + 1
                 x0, y0 = int(uv[0]) - half, int(uv[1]) - half
-                ys, xs = np.mgrid[max(y0, 0):min(y0 + 2 * half, scene.size), max(x0, 0):min(x0 + 2 * half, scene.size)]
-                if xs.size:
+                rows = (max(y0, 0), min(y0 + 2 * half, scene.size))
+                cols = (max(x0, 0), min(x0 + 2 * half, scene.size))
+                if rows[1] > rows[0] and cols[1] > cols[0]:  # the ostium's cloud reaches into the field
+                    ys, xs = np.mgrid[rows[0]:rows[1], cols[0]:cols[1]]
                     cloud = amount * np.exp(-((xs + 0.5 - uv[0]) ** 2 + (ys + 0.5 - uv[1]) ** 2) / (2 * sigma ** 2))
                     layer[ys, xs] += cloud.astype(np.float32)
 
