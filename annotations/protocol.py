@@ -87,9 +87,12 @@ ACCEPT_B = "accept_b"
 ACCEPT_CONSENSUS = "accept_consensus"
 ACCEPT_PROPOSAL = "accept_proposal"
 DRAW = "draw"
+MOVE = "move"  # the label's box moved by its centre handle
+RESIZE = "resize"  # the label's box resized by a corner handle
 NOT_VISIBLE = "not_visible"
 CONFIRM = "confirm"
-REVIEW_ACTIONS = (ACCEPT_A, ACCEPT_B, ACCEPT_CONSENSUS, ACCEPT_PROPOSAL, DRAW, NOT_VISIBLE, CONFIRM)
+BOX_ACTIONS = (DRAW, MOVE, RESIZE)  # the reviewer gives the box; the three differ only in the record
+REVIEW_ACTIONS = (ACCEPT_A, ACCEPT_B, ACCEPT_CONSENSUS, ACCEPT_PROPOSAL, DRAW, MOVE, RESIZE, NOT_VISIBLE, CONFIRM)
 
 
 # --- thresholds -------------------------------------------------------------------
@@ -357,6 +360,23 @@ def compare_sequence(
     ]
 
 
+def disagreement_reasons(comparison: FrameComparison, thresholds: Thresholds,
+                         pixel_spacing_mm: float | None = None) -> list[str]:
+    """Which agreement thresholds two readers' boxes miss, in words (empty when they agree or lack a box)."""
+    if comparison.a is None or comparison.b is None:
+        return []
+    limit, unit = thresholds.center_limit(pixel_spacing_mm)
+    distance = comparison.center_distance_mm if unit == "mm" else comparison.center_distance_px
+    reasons = []
+    if distance is not None and distance > limit:
+        reasons.append(f"centres {distance:.1f} {unit} apart (at most {limit:g} {unit})")
+    if comparison.iou is not None and comparison.iou < thresholds.min_iou:
+        reasons.append(f"IoU {comparison.iou:.2f} (at least {thresholds.min_iou:g})")
+    if comparison.size_ratio is not None and comparison.size_ratio > thresholds.max_size_ratio:
+        reasons.append(f"size ratio {comparison.size_ratio:.2f} (at most {thresholds.max_size_ratio:g})")
+    return reasons
+
+
 def summarize(comparisons) -> dict[str, int]:
     """Counts of the six protocol states (every key present)."""
     counts = {state: 0 for state in (CONFIRMED, DISAGREEMENT, SINGLE_A, SINGLE_B, UNLABELED, CONFIRMED_ABSENT)}
@@ -399,14 +419,21 @@ def review_outcome(
     annotator_b: str | None = None,
     height: int | None = None,
     width: int | None = None,
+    thresholds: Thresholds | None = None,
+    pixel_spacing_mm: float | None = None,
 ) -> ReviewOutcome:
-    """What a reviewer's action makes of a frame; BadInputError when the action is impossible."""
+    """What a reviewer's action makes of a frame; BadInputError when the action is impossible.
+
+    The consensus is a label only where the readers agree: on a disagreement the mean of two
+    boxes far apart lies on neither reader's tip, so accepting it is refused with the reasons
+    (``thresholds`` and ``pixel_spacing_mm`` name them).
+    """
     where = f"frame {comparison.frame}"
     if not reviewer or not reviewer.strip():
         raise BadInputError("a review decision needs the reviewer's name", where)
     if action not in REVIEW_ACTIONS:
         raise BadInputError(f"unknown review action {action!r}; known: {', '.join(REVIEW_ACTIONS)}", where)
-    if action != DRAW and box is not None:
+    if action not in BOX_ACTIONS and box is not None:
         raise BadInputError(f"action {action} takes no box (use draw)", where)
 
     own = {ACCEPT_A: annotator_a, ACCEPT_B: annotator_b}.get(action)
@@ -423,14 +450,18 @@ def review_outcome(
     if action == ACCEPT_CONSENSUS:
         if comparison.consensus is None:
             raise BadInputError("there is no consensus: both annotators must have drawn a box", where)
+        if comparison.status == DISAGREEMENT:
+            reasons = disagreement_reasons(comparison, thresholds, pixel_spacing_mm) if thresholds else []
+            detail = f": {'; '.join(reasons)}" if reasons else ""
+            raise BadInputError(f"annotators A and B disagree{detail}; accept one reader's box or draw the label", where)
         return ReviewOutcome(ADJUDICATED, comparison.consensus, True, "consensus")
     if action == ACCEPT_PROPOSAL:
         if proposal is None:
             raise BadInputError("there is no tracker proposal for this frame", where)
         return ReviewOutcome(ADJUDICATED, proposal.box, True, "proposal")
-    if action == DRAW:
+    if action in BOX_ACTIONS:
         if box is None:
-            raise BadInputError("draw needs a box", where)
+            raise BadInputError(f"{action} needs a box", where)
         if height is not None and width is not None:
             inside = box.clipped(width, height)
             if inside is None:
@@ -454,3 +485,15 @@ def review_outcome(
     if same_person(reviewer, annotator):
         raise BadInputError(f"{reviewer} made this reading and cannot confirm it: a second reader must", where)
     return ReviewOutcome(SECOND_READER, confirmed_box, confirmed_box is not None, reader)
+
+
+def refusal(comparison: FrameComparison, action: str, reviewer: str, **context) -> str | None:
+    """Why ``action`` cannot apply to this frame, or None when it can (``review_outcome`` asked,
+    nothing applied). Box actions are not asked: they need the box the reviewer draws."""
+    if action in BOX_ACTIONS:
+        return None
+    try:
+        review_outcome(comparison, action, reviewer, **context)
+    except BadInputError as exc:
+        return exc.reason
+    return None

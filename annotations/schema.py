@@ -105,8 +105,14 @@ CREATE TRIGGER audit_log_no_delete BEFORE DELETE ON audit_log
 BEGIN SELECT RAISE(ABORT, 'audit_log is append-only'); END;
 """
 
+# Decisions taken together (one reviewer's "accept these proposals") share a batch number (NULL:
+# a decision of its own). Undo and redo take a batch back and bring it back as one.
+_V2 = """
+ALTER TABLE decisions ADD COLUMN batch INTEGER;
+"""
+
 # One entry per schema version; never edit a released entry, append a new one.
-MIGRATIONS: tuple[str, ...] = (_V1,)
+MIGRATIONS: tuple[str, ...] = (_V1, _V2)
 SCHEMA_VERSION = len(MIGRATIONS)
 
 

@@ -30,17 +30,18 @@ import os
 import threading
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterable, Sequence
+from typing import Iterable, Mapping, Sequence
 
 from annotations.boxes import Box
 from annotations.case_files import CaseFiles, SequenceFacts, read_case_files
 from annotations.errors import BadInputError, ConflictError
 from annotations.protocol import (
     ACCEPT_PROPOSAL,
-    DRAW,
+    BOX_ACTIONS,
     FrameComparison,
     Thresholds,
     order_flags,
+    refusal,
     review_outcome,
     same_person,
     summarize,
@@ -311,115 +312,227 @@ class Workspace:
                 raise BadInputError(f"not a box: {exc}", f"frame {frame}") from None
         with self._transaction() as connection:
             case_row = self._case_row(connection, case)
+            return self._record_decision(connection, case_row, frame, reviewer, action, box, reason, expected_revision)
+
+    def decide_batch(self, case: str, reviewer: str, action: str, revisions: Mapping[int, int],
+                     reason: str | None = None) -> list[FrameState]:
+        """The same decision (one that takes no box) on every frame of ``revisions``, which maps each
+        frame to the revision its reviewer saw: all of them or none, in one transaction, as one batch
+        that ``undo`` takes back and ``redo`` brings back as a whole. Returns the new states in frame order.
+
+        ConflictError (naming the frames) when any of them changed since; BadInputError when the action
+        is impossible on any of them.
+        """
+        reviewer = (reviewer or "").strip()
+        if not revisions:
+            raise BadInputError("a batch needs at least one frame", f"case {case}")
+        if action in BOX_ACTIONS:
+            raise BadInputError(f"{action} needs a box per frame and cannot be taken as a batch", f"case {case}")
+        with self._transaction() as connection:
+            case_row = self._case_row(connection, case)
+            frames = sorted(int(frame) for frame in revisions)
+            marks = ",".join("?" * len(frames))
+            current = dict(connection.execute(
+                f"SELECT frame, revision FROM frames WHERE case_id = ? AND frame IN ({marks})", (case_row["id"], *frames)
+            ).fetchall())
+            missing = [frame for frame in frames if frame not in current]
+            if missing:
+                raise BadInputError(f"case {case!r} has no frame {missing[0]} (frames 0..{case_row['frames'] - 1})", "frame")
+            changed = [frame for frame in frames if current[frame] != revisions[frame]]
+            if changed:
+                shown = ", ".join(str(frame) for frame in changed[:8]) + (" ..." if len(changed) > 8 else "")
+                raise ConflictError(f"{len(changed)} of the {len(frames)} frames changed since you saw them (frames {shown})",
+                                    f"case {case}")
+            batch = connection.execute("SELECT COALESCE(MAX(batch), 0) + 1 FROM decisions").fetchone()[0]
+            return [self._record_decision(connection, case_row, frame, reviewer, action, None, reason, None, batch=batch)
+                    for frame in frames]
+
+    def _record_decision(self, connection, case_row, frame: int, reviewer: str, action: str, box: Box | None,
+                         reason: str | None, expected_revision: int | None, batch: int | None = None) -> FrameState:
+        """``decide`` inside the caller's transaction."""
+        case = case_row["name"]
+        thresholds = case_thresholds(case_row)
+        frame_row, readings, decision = one_frame(connection, case_row, frame)
+        state = state_of(case_row, thresholds, frame_row, readings, decision)
+        if expected_revision is not None and expected_revision != state.revision:
+            raise ConflictError(
+                f"frame {frame} changed since you saw it (revision {expected_revision}, now {state.revision}: "
+                f"{state.status}{', by ' + state.decided_by if state.decided_by else ''})",
+                f"case {case}",
+            )
+        outcome = review_outcome(
+            comparison_of(case_row, thresholds, frame, readings), action, reviewer, box=box, proposal=state.proposal,
+            annotator_a=case_row["annotator_a"], annotator_b=case_row["annotator_b"],
+            height=case_row["height"], width=case_row["width"],
+            thresholds=thresholds, pixel_spacing_mm=case_row["pixel_spacing_mm"],
+        )
+        frame_id = frame_row["id"]
+        stamp = now()
+        reading_id = None
+        if action in BOX_ACTIONS:
+            reading_id = connection.execute(
+                "INSERT INTO readings (frame_id, source, boxes, reviewer, created_at) VALUES (?, 'reviewer', ?, ?, ?)",
+                (frame_id, boxes_json([outcome.box]), reviewer, stamp),
+            ).lastrowid
+        elif action == ACCEPT_PROPOSAL:
+            reading_id = readings["tracker"]["id"]  # review_outcome refused a frame without a proposal
+        # A new decision ends the reviewer's redo chain in this case.
+        connection.execute(
+            "UPDATE decisions SET redo_closed = 1 WHERE reviewer = ? AND undone_at IS NOT NULL AND redo_closed = 0 "
+            "AND frame_id IN (SELECT id FROM frames WHERE case_id = ?)",
+            (reviewer, case_row["id"]),
+        )
+        connection.execute(
+            "INSERT INTO decisions (frame_id, reviewer, action, status, box, visible, source, reason, reading_id, basis, "
+            "created_at, batch) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+            (
+                frame_id, reviewer, action, outcome.status, box_json(outcome.box), int(outcome.visible), outcome.source,
+                reason, reading_id, json.dumps(basis_of(readings)), stamp, batch,
+            ),
+        )
+        connection.execute("UPDATE frames SET revision = revision + 1 WHERE id = ?", (frame_id,))
+        new_state = self._frame_state_in(connection, case, frame)
+        write_audit(connection, reviewer, "decide", case, frame, state_record(state),
+                    dict(state_record(new_state), action=action, reason=reason, batch=batch))
+        return new_state
+
+    def refusals(self, case: str, frame: int, reviewer: str, actions: Iterable[str]) -> dict[str, str]:
+        """Why each of ``actions`` would be refused on this frame now ({action: reason}, the possible ones left
+        out): the same check as ``decide``, nothing written. Box actions are not asked (they need the box)."""
+        with self._reading() as connection:
+            case_row = self._case_row(connection, case)
             thresholds = case_thresholds(case_row)
             frame_row, readings, decision = one_frame(connection, case_row, frame)
             state = state_of(case_row, thresholds, frame_row, readings, decision)
-            if expected_revision is not None and expected_revision != state.revision:
-                raise ConflictError(
-                    f"frame {frame} changed since you saw it (revision {expected_revision}, now {state.revision}: "
-                    f"{state.status}{', by ' + state.decided_by if state.decided_by else ''})",
-                    f"case {case}",
-                )
-            outcome = review_outcome(
-                comparison_of(case_row, thresholds, frame, readings), action, reviewer, box=box, proposal=state.proposal,
-                annotator_a=case_row["annotator_a"], annotator_b=case_row["annotator_b"],
-                height=case_row["height"], width=case_row["width"],
-            )
-            frame_id = frame_row["id"]
-            stamp = now()
-            reading_id = None
-            if action == DRAW:
-                reading_id = connection.execute(
-                    "INSERT INTO readings (frame_id, source, boxes, reviewer, created_at) VALUES (?, 'reviewer', ?, ?, ?)",
-                    (frame_id, boxes_json([outcome.box]), reviewer, stamp),
-                ).lastrowid
-            elif action == ACCEPT_PROPOSAL:
-                reading_id = readings["tracker"]["id"]  # review_outcome refused a frame without a proposal
-            # A new decision ends the reviewer's redo chain in this case.
-            connection.execute(
-                "UPDATE decisions SET redo_closed = 1 WHERE reviewer = ? AND undone_at IS NOT NULL AND redo_closed = 0 "
-                "AND frame_id IN (SELECT id FROM frames WHERE case_id = ?)",
-                (reviewer, case_row["id"]),
-            )
-            connection.execute(
-                "INSERT INTO decisions (frame_id, reviewer, action, status, box, visible, source, reason, reading_id, basis, "
-                "created_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-                (
-                    frame_id, reviewer, action, outcome.status, box_json(outcome.box), int(outcome.visible), outcome.source,
-                    reason, reading_id, json.dumps(basis_of(readings)), stamp,
-                ),
-            )
-            connection.execute("UPDATE frames SET revision = revision + 1 WHERE id = ?", (frame_id,))
-            new_state = self._frame_state_in(connection, case, frame)
-            write_audit(connection, reviewer, "decide", case, frame, state_record(state),
-                        dict(state_record(new_state), action=action, reason=reason))
-        return new_state
+            comparison = comparison_of(case_row, thresholds, frame, readings)
+        context = dict(proposal=state.proposal, annotator_a=case_row["annotator_a"], annotator_b=case_row["annotator_b"],
+                       height=case_row["height"], width=case_row["width"], thresholds=thresholds,
+                       pixel_spacing_mm=case_row["pixel_spacing_mm"])
+        answers = {action: refusal(comparison, action, reviewer, **context) for action in actions}
+        return {action: reason for action, reason in answers.items() if reason is not None}
+
+    def history(self, case: str, reviewer: str) -> tuple[tuple[int, ...], tuple[int, ...]]:
+        """(frames ``undo`` would take back, frames ``redo`` would bring back) for this reviewer in this case."""
+        with self._reading() as connection:
+            case_row = self._case_row(connection, case)
+            latest = self._latest_in_force(connection, case_row, reviewer)
+            undo = () if latest is None else tuple(m["frame"] for m in self._batch_of(connection, latest))
+            undone = self._latest_undone(connection, case_row, reviewer)
+            redo = () if undone is None else tuple(m["frame"] for m in self._undone_together(connection, case_row, undone))
+        return undo, redo
+
+    @staticmethod
+    def _latest_in_force(connection, case_row, reviewer: str):
+        return connection.execute(
+            "SELECT d.*, f.frame AS frame FROM decisions d JOIN frames f ON f.id = d.frame_id "
+            "WHERE f.case_id = ? AND d.reviewer = ? AND d.undone_at IS NULL ORDER BY d.id DESC LIMIT 1",
+            (case_row["id"], reviewer),
+        ).fetchone()
+
+    @staticmethod
+    def _batch_of(connection, decision) -> list:
+        """The decisions in force taken with ``decision`` (itself alone when it was no batch), in id order."""
+        if decision["batch"] is None:
+            return [decision]
+        return connection.execute(
+            "SELECT d.*, f.frame AS frame FROM decisions d JOIN frames f ON f.id = d.frame_id "
+            "WHERE d.batch = ? AND d.undone_at IS NULL ORDER BY d.id",
+            (decision["batch"],),
+        ).fetchall()
+
+    @staticmethod
+    def _latest_undone(connection, case_row, reviewer: str):
+        return connection.execute(
+            "SELECT d.*, f.frame AS frame, f.revision AS revision FROM decisions d JOIN frames f ON f.id = d.frame_id "
+            "WHERE f.case_id = ? AND d.reviewer = ? AND d.undone_at IS NOT NULL AND d.redo_closed = 0 "
+            "ORDER BY d.undo_seq DESC LIMIT 1",
+            (case_row["id"], reviewer),
+        ).fetchone()
+
+    @staticmethod
+    def _undone_together(connection, case_row, decision) -> list:
+        """The decisions one undo took back with ``decision`` (they share its undo_seq), in id order."""
+        return connection.execute(
+            "SELECT d.*, f.frame AS frame, f.revision AS revision FROM decisions d JOIN frames f ON f.id = d.frame_id "
+            "WHERE f.case_id = ? AND d.undo_seq = ? AND d.redo_closed = 0 ORDER BY d.id",
+            (case_row["id"], decision["undo_seq"]),
+        ).fetchall()
 
     def undo(self, case: str, reviewer: str) -> FrameState | None:
-        """Take back the reviewer's latest decision in force in this case (None: nothing to undo).
+        """Take back the reviewer's latest decision in force in this case (None: nothing to undo); a batch
+        (``decide_batch``) is taken back as a whole, and the state of its first frame returned.
 
-        ConflictError when someone else has decided that frame since.
+        ConflictError when someone else has decided that frame (any frame of the batch) since.
         """
         with self._transaction() as connection:
             case_row = self._case_row(connection, case)
-            decision = connection.execute(
-                "SELECT d.*, f.frame AS frame FROM decisions d JOIN frames f ON f.id = d.frame_id "
-                "WHERE f.case_id = ? AND d.reviewer = ? AND d.undone_at IS NULL ORDER BY d.id DESC LIMIT 1",
-                (case_row["id"], reviewer),
-            ).fetchone()
-            if decision is None:
+            latest = self._latest_in_force(connection, case_row, reviewer)
+            if latest is None:
                 return None
-            frame = decision["frame"]
-            current = current_decision(connection, decision["frame_id"])
-            if current["id"] != decision["id"]:
-                raise ConflictError(
-                    f"frame {frame} was decided again by {current['reviewer']} after your decision; undo there is theirs",
-                    f"case {case}",
-                )
-            before = self._frame_state_in(connection, case, frame)
-            connection.execute("UPDATE frames SET revision = revision + 1 WHERE id = ?", (decision["frame_id"],))
+            decisions = self._batch_of(connection, latest)
+            for decision in decisions:
+                current = current_decision(connection, decision["frame_id"])
+                if current["id"] != decision["id"]:
+                    raise ConflictError(
+                        f"frame {decision['frame']} was decided again by {current['reviewer']} after your decision; "
+                        "undo there is theirs",
+                        f"case {case}",
+                    )
             sequence = connection.execute("SELECT COALESCE(MAX(undo_seq), 0) + 1 FROM decisions").fetchone()[0]
-            connection.execute(
-                "UPDATE decisions SET undone_at = ?, undo_seq = ?, undo_revision = ? WHERE id = ?",
-                (now(), sequence, before.revision + 1, decision["id"]),
-            )
-            after = self._frame_state_in(connection, case, frame)
-            write_audit(connection, reviewer, "undo", case, frame, state_record(before),
-                        dict(state_record(after), undone_decision=decision["id"]))
-        return after
+            states = []
+            for decision in decisions:
+                frame = decision["frame"]
+                before = self._frame_state_in(connection, case, frame)
+                connection.execute("UPDATE frames SET revision = revision + 1 WHERE id = ?", (decision["frame_id"],))
+                connection.execute(
+                    "UPDATE decisions SET undone_at = ?, undo_seq = ?, undo_revision = ? WHERE id = ?",
+                    (now(), sequence, before.revision + 1, decision["id"]),
+                )
+                after = self._frame_state_in(connection, case, frame)
+                write_audit(connection, reviewer, "undo", case, frame, state_record(before),
+                            dict(state_record(after), undone_decision=decision["id"]))
+                states.append(after)
+        return states[0]
 
     def redo(self, case: str, reviewer: str) -> FrameState | None:
-        """Bring back the reviewer's most recently undone decision (None: nothing to redo).
+        """Bring back the reviewer's most recently undone decision, or batch (None: nothing to redo); returns
+        the state of its (first) frame.
 
-        ConflictError when the frame changed since the undo.
+        ConflictError when the frame (any frame of the batch) changed since the undo.
         """
         with self._transaction() as connection:
             case_row = self._case_row(connection, case)
-            decision = connection.execute(
-                "SELECT d.*, f.frame AS frame, f.revision AS revision FROM decisions d JOIN frames f ON f.id = d.frame_id "
-                "WHERE f.case_id = ? AND d.reviewer = ? AND d.undone_at IS NOT NULL AND d.redo_closed = 0 "
-                "ORDER BY d.undo_seq DESC LIMIT 1",
-                (case_row["id"], reviewer),
-            ).fetchone()
-            if decision is None:
+            undone = self._latest_undone(connection, case_row, reviewer)
+            if undone is None:
                 return None
-            frame = decision["frame"]
-            if decision["revision"] != decision["undo_revision"]:
-                connection.execute("UPDATE decisions SET redo_closed = 1 WHERE id = ?", (decision["id"],))
-                write_audit(connection, reviewer, "redo_refused", case, frame, None, {"decision": decision["id"]})
+            decisions = self._undone_together(connection, case_row, undone)
+            changed = [d for d in decisions if d["revision"] != d["undo_revision"]]
+            states, conflict = [], None
+            if changed:
+                for decision in decisions:
+                    connection.execute("UPDATE decisions SET redo_closed = 1 WHERE id = ?", (decision["id"],))
+                write_audit(connection, reviewer, "redo_refused", case, changed[0]["frame"], None,
+                            {"decision": changed[0]["id"]})
                 # Commit the closed redo chain, then tell the reviewer.
-                conflict = ConflictError(f"frame {frame} changed since your undo; decide it again", f"case {case}")
-            else:
-                conflict = None
+                conflict = ConflictError(f"frame {changed[0]['frame']} changed since your undo; decide it again",
+                                         f"case {case}")
+            for decision in [] if changed else decisions:
+                frame = decision["frame"]
                 before = self._frame_state_in(connection, case, frame)
                 connection.execute("UPDATE decisions SET undone_at = NULL, undo_seq = NULL WHERE id = ?", (decision["id"],))
                 connection.execute("UPDATE frames SET revision = revision + 1 WHERE id = ?", (decision["frame_id"],))
                 after = self._frame_state_in(connection, case, frame)
                 write_audit(connection, reviewer, "redo", case, frame, state_record(before),
                             dict(state_record(after), redone_decision=decision["id"]))
+                states.append(after)
         if conflict is not None:
             raise conflict
-        return after
+        return states[0]
+
+    def data_version(self) -> int:
+        """A number that changes whenever another connection (another process) commits to this workspace."""
+        with self._lock:
+            return self._connection.execute("PRAGMA data_version").fetchone()[0]
 
     # --- tracker proposals --------------------------------------------------------
     def store_proposals(self, case: str, model_version: str, proposals: Iterable) -> int:

@@ -12,6 +12,8 @@ from annotations.protocol import (
     Thresholds,
     compare_boxes,
     compare_frame,
+    disagreement_reasons,
+    refusal,
     review_outcome,
     severity,
     summarize,
@@ -150,7 +152,6 @@ def test_review_actions():
     disagreement = compare_frame(0, reading(BOX), reading(BOX.translated(20, 0), who="b"), Thresholds(), **SIZE)
     assert review_outcome(disagreement, "accept_a", "rev").box == BOX
     assert review_outcome(disagreement, "accept_b", "rev").source == "annotator_b"
-    assert review_outcome(disagreement, "accept_consensus", "rev").box == disagreement.consensus
     proposal = Proposal(Box.from_center(105, 100, 12), 0.8, "siamese-1")
     outcome = review_outcome(disagreement, "accept_proposal", "rev", proposal=proposal)
     assert (outcome.status, outcome.box, outcome.source) == ("adjudicated", proposal.box, "proposal")
@@ -158,6 +159,28 @@ def test_review_actions():
     assert drawn.box == Box(1, 2, 13, 14) and drawn.source == "reviewer"
     hidden = review_outcome(disagreement, "not_visible", "rev")
     assert hidden.box is None and not hidden.visible and hidden.status == "adjudicated"
+    for edit in ("move", "resize"):  # a handle's edit is a drawn box, named for the record
+        edited = review_outcome(disagreement, edit, "rev", box=Box(3, 2, 15, 14), height=512, width=512)
+        assert (edited.box, edited.source) == (Box(3, 2, 15, 14), "reviewer")
+
+
+def test_the_consensus_is_accepted_only_where_the_readers_agree():
+    """The mean of two boxes 25 px apart lies on neither reader's tip: accepting it is refused, with the reasons."""
+    close = compare_frame(0, reading(BOX), reading(BOX.translated(1.5, 0), who="b"), Thresholds(), **SIZE)
+    assert review_outcome(close, "accept_consensus", "rev").box == close.consensus
+    apart = compare_frame(0, reading(BOX), reading(BOX.translated(25, 0), who="b"), Thresholds(), **SIZE)
+    with pytest.raises(BadInputError, match=r"disagree: centres 25.0 px apart \(at most 3.5 px\); IoU 0.00 "
+                                            r"\(at least 0.3\); accept one reader's box"):
+        review_outcome(apart, "accept_consensus", "rev", thresholds=Thresholds())
+    with pytest.raises(BadInputError, match="disagree; accept one reader's box"):  # no thresholds given: no figures
+        review_outcome(apart, "accept_consensus", "rev")
+    bigger = compare_frame(0, reading(BOX), reading(Box.from_center(100, 100, 24), who="b"), Thresholds(), **SIZE,
+                           pixel_spacing_mm=0.3)
+    assert disagreement_reasons(bigger, Thresholds(), 0.3) == ["IoU 0.25 (at least 0.3)", "size ratio 2.00 (at most 1.6)"]
+    assert disagreement_reasons(close, Thresholds()) == []
+    assert refusal(apart, "accept_consensus", "rev", thresholds=Thresholds()).startswith("annotators A and B disagree")
+    assert refusal(close, "accept_consensus", "rev") is None
+    assert refusal(apart, "draw", "rev") is None  # a box action is not asked without its box
 
 
 def test_impossible_review_actions_raise():

@@ -313,3 +313,98 @@ def test_a_drawn_box_is_clipped_to_the_image_and_may_be_given_as_a_list(workspac
     assert state.box == Box(505, 10, 512, 22) and state.decided_by == "dr_c"
     with pytest.raises(BadInputError, match="not a box"):
         workspace.decide("case1", 5, "dr_c", "draw", box=[3, 2, 1])
+
+
+def test_the_store_refuses_the_consensus_of_readers_who_disagree(workspace):
+    """Frame 1: B's box is 25 px (6.25 mm) from A's. The refusal names the thresholds missed; nothing is written."""
+    decisions = workspace.row_counts()["decisions"]
+    with pytest.raises(BadInputError, match=r"disagree: centres 6.2 mm apart \(at most 1 mm\); IoU 0.00"):
+        workspace.decide("case1", 1, "dr_c", "accept_consensus")
+    assert workspace.row_counts()["decisions"] == decisions
+    assert workspace.decide("case1", 0, "dr_c", "accept_consensus").source == "consensus"  # frame 0 agrees
+    refused = workspace.refusals("case1", 1, "dr_c", ["accept_a", "accept_b", "accept_consensus", "accept_proposal",
+                                                      "confirm", "not_visible", "draw"])
+    assert set(refused) == {"accept_consensus", "accept_proposal", "confirm"}
+    assert refused["accept_consensus"].startswith("annotators A and B disagree")
+    assert set(workspace.refusals("case1", 1, "dr_a", ["accept_a", "accept_b"])) == {"accept_a"}  # A's own box
+
+
+def test_move_and_resize_are_recorded_as_such(workspace):
+    workspace.decide("case1", 5, "dr_c", "draw", box=BOX)
+    moved = workspace.decide("case1", 5, "dr_c", "move", box=BOX.translated(3, 0))
+    assert (moved.action, moved.box, moved.source) == ("move", BOX.translated(3, 0), "reviewer")
+    resized = workspace.decide("case1", 5, "dr_c", "resize", box=Box(97, 94, 110, 108))
+    assert resized.action == "resize"
+    assert [e.after["action"] for e in workspace.audit_log("case1") if e.action == "decide"] == ["draw", "move", "resize"]
+
+
+def test_a_batch_is_decided_all_or_none_and_undone_as_one(workspace):
+    workspace.store_proposals("case1", "siamese-test", [(frame, BOX, 0.95, ()) for frame in (1, 2, 3, 5)])
+    seen = {frame: workspace.frame_state("case1", frame).revision for frame in (1, 2, 3, 5)}
+    workspace.decide("case1", 4, "dr_c", "not_visible")
+    decisions = workspace.row_counts()["decisions"]
+    # One frame changed since the reviewer saw it: nothing of the batch is written.
+    workspace.decide("case1", 3, "dr_d", "accept_b")
+    with pytest.raises(ConflictError, match=r"1 of the 4 frames changed since you saw them \(frames 3\)"):
+        workspace.decide_batch("case1", "dr_c", "accept_proposal", seen)
+    assert workspace.row_counts()["decisions"] == decisions + 1
+    seen[3] = workspace.frame_state("case1", 3).revision
+    with pytest.raises(BadInputError, match="needs a box"):
+        workspace.decide_batch("case1", "dr_c", "draw", seen)
+    states = workspace.decide_batch("case1", "dr_c", "accept_proposal", seen, reason="played through")
+    assert [s.frame for s in states] == [1, 2, 3, 5]
+    assert all(s.action == "accept_proposal" and s.box == BOX and s.decided_by == "dr_c" for s in states)
+    assert workspace.history("case1", "dr_c") == ((1, 2, 3, 5), ())
+    batches = {e.after["batch"] for e in workspace.audit_log("case1") if e.action == "decide" and e.frame in seen
+               and e.who == "dr_c"}
+    assert len(batches) == 1 and None not in batches
+    # One undo takes the whole batch back; the decision before it stays; one redo brings the batch back.
+    assert workspace.undo("case1", "dr_c").frame == 1
+    assert [workspace.frame_state("case1", f).decided_by for f in (1, 2, 3, 5)] == [None, None, "dr_d", None]
+    assert workspace.frame_state("case1", 4).action == "not_visible"
+    assert workspace.history("case1", "dr_c") == ((4,), (1, 2, 3, 5))
+    assert workspace.redo("case1", "dr_c").frame == 1
+    assert all(workspace.frame_state("case1", f).decided_by == "dr_c" for f in (1, 2, 3, 5))
+    # Someone deciding one frame of the batch since blocks its undo (that frame is theirs), as for one decision.
+    workspace.decide("case1", 2, "dr_d", "not_visible")
+    with pytest.raises(ConflictError, match="frame 2 was decided again by dr_d"):
+        workspace.undo("case1", "dr_c")
+    assert workspace.frame_state("case1", 5).decided_by == "dr_c"
+
+
+def test_redo_of_a_batch_refuses_when_one_of_its_frames_changed(workspace):
+    workspace.store_proposals("case1", "siamese-test", [(frame, BOX, 0.95, ()) for frame in (2, 3)])
+    seen = {frame: workspace.frame_state("case1", frame).revision for frame in (2, 3)}
+    workspace.decide_batch("case1", "dr_c", "accept_proposal", seen)
+    workspace.undo("case1", "dr_c")
+    workspace.decide("case1", 3, "dr_d", "accept_b")
+    with pytest.raises(ConflictError, match="frame 3 changed since your undo"):
+        workspace.redo("case1", "dr_c")
+    assert workspace.frame_state("case1", 2).decided_by is None
+    assert workspace.history("case1", "dr_c") == ((), ())
+
+
+def test_data_version_changes_with_commits_of_other_processes(workspace):
+    version = workspace.data_version()
+    workspace.decide("case1", 1, "dr_c", "accept_a")
+    assert workspace.data_version() == version  # its own commits are told by the caller
+    with Workspace.open(workspace.folder) as other:
+        other.decide("case1", 2, "dr_d", "confirm")
+    assert workspace.data_version() != version
+
+
+def test_a_workspace_of_the_first_schema_is_migrated(tmp_path):
+    from annotations.schema import MIGRATIONS, _statements
+
+    folder = tmp_path / "old"
+    folder.mkdir()
+    connection = sqlite3.connect(folder / "tiptrack.sqlite")
+    for statement in _statements(MIGRATIONS[0]):
+        connection.execute(statement)
+    connection.execute("PRAGMA user_version=1")
+    connection.commit()
+    connection.close()
+    with Workspace.open(folder) as workspace:
+        import_case(workspace, *annotations_for_case())
+        workspace.decide("case1", 1, "dr_c", "accept_a")
+        assert workspace.undo("case1", "dr_c").frame == 1
