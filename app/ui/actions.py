@@ -19,8 +19,11 @@ from annotations.protocol import (
     ACCEPT_PROPOSAL,
     CONFIRM,
     DRAW,
+    MOVE,
     NOT_VISIBLE,
+    RESIZE,
 )
+from annotations.reconciled import TRUSTED_STATES
 
 
 @dataclass(frozen=True)
@@ -42,8 +45,20 @@ DECISION_BUTTONS = (
 )
 UNDO = ReviewButton("undo", "Undo", "Z", description="take back your latest decision in this case")
 REDO = ReviewButton("redo", "Redo", "Y", description="bring back your latest undone decision")
-NEXT_FLAGGED = ReviewButton("next_flagged", "Next flagged", "N", description="most severe flagged frame after this one")
+NEXT_FLAGGED = ReviewButton("next_flagged", "Next flagged", "N", description="the next flagged frame, most severe first")
 PREVIOUS_FLAGGED = ReviewButton("previous_flagged", "Previous flagged", "N", "shift", "back in the severity order")
+ACCEPT_STRETCH = ReviewButton("accept_stretch", "Accept unflagged proposals", "P", "shift",
+                              "accept the unflagged proposals of the stretch (asks first, with the count)")
+CANCEL = ReviewButton("cancel", "Cancel", "escape", description="cancel the batch waiting for confirmation")
+NEXT_FRAME = ReviewButton("next_frame", "Next frame", "arrowright", description="one frame on")
+PREVIOUS_FRAME = ReviewButton("previous_frame", "Previous frame", "arrowleft", description="one frame back")
+FIRST_FRAME = ReviewButton("first_frame", "First frame", "home", description="the first frame of the case")
+LAST_FRAME = ReviewButton("last_frame", "Last frame", "end", description="the last frame of the case")
+PLAY = ReviewButton("play", "Play or pause", "space", description="play the run (speed and loop in Display)")
+FIT = ReviewButton("fit", "Fit view", "F", description="show the whole frame again")
+KEY_HELP = ("Keys: **A B C P V K** decide (Shift+P the stretch) | **Z / Y** undo / redo | **N / Shift+N** flagged | "
+            "**arrows** step, **Home / End** | **space** play | **F** fit. Drag on the image to draw the box; "
+            "drag a handle or inside the box to resize or move it.")
 
 SPOKEN = {
     ACCEPT_A: "accept A",
@@ -53,6 +68,8 @@ SPOKEN = {
     NOT_VISIBLE: "tip not visible",
     CONFIRM: "confirm",
     DRAW: "draw box",
+    MOVE: "move box",
+    RESIZE: "resize box",
     "undo": "undo",
     "redo": "redo",
 }
@@ -67,6 +84,7 @@ class Outcome:
     state: object | None = None  # the FrameState now in force, when known
     conflict: bool = False
     frame: int | None = None
+    frames: tuple[int, ...] = ()  # every frame the action changed (a batch, an undo of one)
 
 
 def decide(workspace, case: str, frame: int, reviewer: str, action: str, *, expected_revision: int,
@@ -81,19 +99,35 @@ def decide(workspace, case: str, frame: int, reviewer: str, action: str, *, expe
         return Outcome(False, f"Not saved: {exc.reason}. Showing the current state.", conflict=True, frame=frame)
     except BadInputError as exc:
         return Outcome(False, f"Not saved: {exc.reason}", frame=frame)
-    detail = f" {_box_text(state.box)}" if action == DRAW and state.box is not None else ""
-    return Outcome(True, f"Saved: {spoken}, frame {frame}{detail}", state=state, frame=frame)
+    detail = f" {_box_text(state.box)}" if action in (DRAW, MOVE, RESIZE) and state.box is not None else ""
+    return Outcome(True, f"Saved: {spoken}, frame {frame}{detail}", state=state, frame=frame, frames=(frame,))
 
 
-def undo(workspace, case: str, reviewer: str) -> Outcome:
-    return _take_back(workspace.undo, "undo", case, reviewer)
+def decide_batch(workspace, case: str, reviewer: str, action: str, revisions: dict[int, int],
+                 reason: str | None = None) -> Outcome:
+    """The same decision on several frames, all or none, undone as one."""
+    spoken = SPOKEN.get(action, action)
+    try:
+        states = workspace.decide_batch(case, reviewer, action, revisions, reason=reason or None)
+    except ConflictError as exc:
+        return Outcome(False, f"Not saved: {exc.reason}; nothing of the batch was saved. Count again.", conflict=True)
+    except BadInputError as exc:
+        return Outcome(False, f"Not saved: {exc.reason}; nothing of the batch was saved.")
+    frames = tuple(state.frame for state in states)
+    return Outcome(True, f"Saved: {spoken} on {len(frames)} frames ({frame_span(frames)}); one Undo takes them back",
+                   state=states[-1], frame=frames[-1], frames=frames)
 
 
-def redo(workspace, case: str, reviewer: str) -> Outcome:
-    return _take_back(workspace.redo, "redo", case, reviewer)
+def undo(workspace, case: str, reviewer: str, frames: tuple[int, ...] = ()) -> Outcome:
+    return _take_back(workspace.undo, "undo", case, reviewer, frames)
 
 
-def _take_back(method, name: str, case: str, reviewer: str) -> Outcome:
+def redo(workspace, case: str, reviewer: str, frames: tuple[int, ...] = ()) -> Outcome:
+    return _take_back(workspace.redo, "redo", case, reviewer, frames)
+
+
+def _take_back(method, name: str, case: str, reviewer: str, frames: tuple[int, ...]) -> Outcome:
+    """``frames``: what the store's history said the undo or redo would change (a batch: several)."""
     try:
         state = method(case, reviewer)
     except ConflictError as exc:
@@ -102,7 +136,21 @@ def _take_back(method, name: str, case: str, reviewer: str) -> Outcome:
         return Outcome(False, f"Not saved: {exc.reason}")
     if state is None:
         return Outcome(False, f"Nothing to {name} for {reviewer} in this case")
-    return Outcome(True, f"Saved: {name}, frame {state.frame}", state=state, frame=state.frame)
+    if len(frames) > 1 and state.frame in frames:
+        return Outcome(True, f"Saved: {name} of {len(frames)} decisions, frames {frame_span(frames)}", state=state,
+                       frame=state.frame, frames=frames)
+    return Outcome(True, f"Saved: {name}, frame {state.frame}", state=state, frame=state.frame, frames=(state.frame,))
+
+
+def frame_span(frames) -> str:
+    """Frames as runs, e.g. "1-4, 7, 9-12"."""
+    runs: list[list[int]] = []
+    for frame in sorted(frames):
+        if runs and frame == runs[-1][-1] + 1:
+            runs[-1].append(frame)
+        else:
+            runs.append([frame])
+    return ", ".join(str(run[0]) if len(run) == 1 else f"{run[0]}-{run[-1]}" for run in runs)
 
 
 def _box_text(box: Box) -> str:
@@ -110,11 +158,11 @@ def _box_text(box: Box) -> str:
 
 
 class FlaggedCursor:
-    """Walks a review queue (frames most severe first) for one reviewer.
+    """Walks a review queue (frames most severe first) for one reviewer, round and round.
 
-    The first step goes to the most severe frame. The queue shrinks as frames are
-    decided, so the cursor remembers the position it was at: after deciding a frame,
-    "next" is the one that has moved into its place.
+    The first step forward goes to the most severe frame (back: to the least severe). The queue
+    shrinks as frames are decided, so the cursor remembers the position it was at: after deciding
+    a frame, "next" is the one that has moved into its place. Past either end it wraps around.
     """
 
     def __init__(self) -> None:
@@ -125,14 +173,31 @@ class FlaggedCursor:
             self.position = -1
             return None
         if self.position < 0:
-            index = 0 if direction > 0 else len(queue) - 1  # a fresh walk starts at the most severe
+            index = 0 if direction > 0 else -1
         elif current in queue:
             index = queue.index(current) + direction
         elif direction > 0:
-            index = self.position if 0 <= self.position < len(queue) else 0
+            index = self.position  # the frame that moved into the decided one's place
         else:
-            index = min(self.position, len(queue)) - 1
-        if not 0 <= index < len(queue):
-            return None
-        self.position = index
-        return queue[index]
+            index = self.position - 1
+        self.position = index % len(queue)
+        return queue[self.position]
+
+
+def review_queue(states) -> list[int]:
+    """The frames that need a reviewer, most severe first (then in frame order): the store's order."""
+    return [s.frame for s in sorted((s for s in states if s.severity > 0), key=lambda s: (-s.severity, s.frame))]
+
+
+# Flags that say only that no annotator read the frame: a frame the tracker alone saw carries it.
+UNREAD_FLAGS = frozenset({"no_reader"})
+
+
+def stretch_frames(states, first: int, last: int) -> list[int]:
+    """Frames of ``first..last`` whose tracker proposal a reviewer may accept in one go: no label
+    in force yet, a proposal the tracker did not flag, and no other flag than "nobody read it"."""
+    return [
+        s.frame for s in states
+        if first <= s.frame <= last and s.proposal is not None and not s.proposal.flags
+        and s.status not in TRUSTED_STATES and s.decided_by is None and set(s.flags) <= UNREAD_FLAGS
+    ]

@@ -11,21 +11,24 @@ from __future__ import annotations
 
 import hmac
 import threading
-import time
-
-import numpy as np
 
 from annotations.boxes import Box
-from annotations.protocol import DRAW
-from app.ui import actions
+from annotations.protocol import ACCEPT_PROPOSAL, Proposal
+from app.ui import actions, keys
+from app.ui.camera_view import View
 from app.ui.export_panel import ExportPanel
-from app.ui.frame_view import BOX_STYLES, FrameView, render_inset
+from app.ui.frame_view import FrameView
 from app.ui.frames import FULL_WINDOW
+from app.ui.header import header_markdown
+from app.ui.inset import BOX_STYLES, covering, render_inset
+from app.ui.place import PlaceMemory
+from app.ui.playback import Playback
 from app.ui.propose_panel import ProposePanel
+from app.ui.review_panel import ReviewPanel, update
 from app.ui.stats_panel import StatsPanel
-from app.ui.timeline import legend_html, render_timeline, status_legend_html
+from app.ui.timeline import legend_html, render_timeline, status_legend_html, timeline_css
 
-DEFAULT_FRAME_TIME_MS = 66.7
+PENDING_BATCH_S = 30.0  # a stretch waiting for confirmation is dropped after this
 
 
 class ClientSession:
@@ -39,8 +42,12 @@ class ClientSession:
         self.state = None  # the FrameState on screen: its revision is what this reviewer saw
         self.states: list = []  # every frame of the case, for the timeline
         self.cursor = actions.FlaggedCursor()
-        self.playing = False
         self.view: FrameView | None = None
+        self.seen: set[int] = set()  # frames of the case shown to this reviewer (the stretch to accept)
+        self._stretch_manual = False  # the reviewer typed the stretch's frames
+        self._pending = None  # (frames, revisions, timer) of a stretch accept waiting for confirmation
+        self._timeline_key = None
+        self._history: tuple = ((), ())
         self._lock = threading.RLock()
         self._gate: list = []
         self._direction = 1
@@ -96,51 +103,51 @@ class ClientSession:
     def _build(self) -> None:
         gui = self.client.gui
         cases = self.app.case_names()
+        self.place = PlaceMemory(self.client, self.reviewer)
+        place = self.place.load()
         self.header = gui.add_markdown(f"Reviewer: **{self.reviewer}**")
         self.status_line = gui.add_markdown("Ready.")
         self.case_picker = gui.add_dropdown("Case", options=cases or ["(no cases)"], initial_value=cases[0] if cases else None)
-        self.slider = gui.add_slider("Frame", min=0, max=1, step=1, initial_value=0)
-        self.timeline = gui.add_image(render_timeline([], [], 0), label=None, format="png")
-        gui.add_html(status_legend_html())
-        self.play_button = gui.add_button("Play", hint="play at the run's frame rate (space)")
+        self.slider = gui.add_slider("Frame", min=0, max=1, step=1, initial_value=0,
+                                     hint="click or drag on the timeline to go to a frame")
+        self.timeline = gui.add_html("")
+        self.playback = Playback(self, gui)
         # Hidden until the first frame is shown, so that no button is pressed before there is a case.
         tabs = gui.add_tab_group(visible=False)
         with tabs.add_tab("Review"):
-            self.next_button = gui.add_button(actions.NEXT_FLAGGED.label, hint="key N")
-            self.previous_button = gui.add_button(actions.PREVIOUS_FLAGGED.label, hint="shift+N")
-            self.inset = gui.add_image(render_inset(_blank(), {}, None), label=None, format="jpeg")
-            self.buttons = {}
-            for spec in actions.DECISION_BUTTONS:
-                self.buttons[spec.action] = gui.add_button(spec.label, hint=f"{spec.description} (key {spec.hotkey})")
-            self.reason = gui.add_text("Reason", initial_value="", hint="why you decided so (stored with the decision)")
-            self.undo_button = gui.add_button(actions.UNDO.label, hint="key Z")
-            self.redo_button = gui.add_button(actions.REDO.label, hint="key Y")
-            gui.add_markdown("Drag on the image to draw a box; drag a pink handle to move or resize the label. "
-                             "Keys: A, B, C, P, V, K decide; Z/Y undo/redo; N next flagged; arrows step; space plays.")
+            self.review = ReviewPanel(self, gui)
         with tabs.add_tab("Display"):
             self.window_slider = gui.add_slider("Window", min=1, max=255, step=1, initial_value=255)
             self.level_slider = gui.add_slider("Level", min=0, max=255, step=1, initial_value=128)
             self.reset_window = gui.add_button("Reset window")
-            self.fit_button = gui.add_button("Fit view")
+            self.fit_button = gui.add_button("Fit view", hint="show the whole frame again (key F)")
+            self.playback.add_settings(gui)
             gui.add_html(legend_html([(color, name) for color, name, _ in BOX_STYLES.values()], thick=True))
+            gui.add_html(status_legend_html())
         with tabs.add_tab("Tracker"):
-            self.propose = ProposePanel(self, gui)
+            self.propose = ProposePanel(self, gui, tracker=place.tracker)
         with tabs.add_tab("Statistics"):
             self.stats = StatsPanel(self, gui)
         with tabs.add_tab("Export"):
             self.export = ExportPanel(self, gui)
 
-        self.view = FrameView(self.client, on_box_drawn=self._box_drawn, on_box_edited=self._box_edited)
+        self.view = FrameView(self.client, on_box=self._box_given, on_refused=self.say, on_view=self._view_changed)
         self._wire()
+        keys.add_commands(gui, self)
+        keys.install_shim(self.client, frame_slider_uuid=self.slider._impl.uuid)
+        if place.window is not None and place.level is not None:
+            self.window, self.level = place.window, place.level
+            self.window_slider.value, self.level_slider.value = round(place.window), round(place.level)
         if cases:
-            self.open_case(cases[0])
+            case = place.case if place.case in cases else cases[0]
+            self.open_case(case, place.frame if case == place.case else 0)
+            if place.view is not None and case == place.case:
+                self.view.restore(place.view)
         else:
             self.say("This workspace has no cases yet: add one with tiptrack import.")
         tabs.visible = True
 
     def _wire(self) -> None:
-        gui = self.client.gui
-
         @self.case_picker.on_update
         def _(event) -> None:
             if event.client is not None and self.case_picker.value in self.app.case_names():
@@ -149,16 +156,8 @@ class ClientSession:
         @self.slider.on_update
         def _(event) -> None:
             if event.client is not None and int(self.slider.value) != self.frame:
+                self.playback.stop()
                 self.go_to(int(self.slider.value))
-
-        for spec in actions.DECISION_BUTTONS:
-            self.buttons[spec.action].on_click(lambda _event, action=spec.action: self.decide(action))
-        self.undo_button.on_click(lambda _event: self.take_back("undo"))
-        self.redo_button.on_click(lambda _event: self.take_back("redo"))
-        self.next_button.on_click(lambda _event: self.step_flagged(+1))
-        self.previous_button.on_click(lambda _event: self.step_flagged(-1))
-        self.play_button.on_click(lambda _event: self.toggle_play())
-        self.fit_button.on_click(lambda _event: self.view.fit())
 
         @self.window_slider.on_update
         def _(event) -> None:
@@ -175,38 +174,37 @@ class ClientSession:
             self.window_slider.value, self.level_slider.value = 255, 128
             self.set_window(*FULL_WINDOW)
 
-        commands = [
-            *[(spec, lambda action=spec.action: self.decide(action)) for spec in actions.DECISION_BUTTONS],
-            (actions.UNDO, lambda: self.take_back("undo")),
-            (actions.REDO, lambda: self.take_back("redo")),
-            (actions.NEXT_FLAGGED, lambda: self.step_flagged(+1)),
-            (actions.PREVIOUS_FLAGGED, lambda: self.step_flagged(-1)),
-        ]
-        for spec, run in commands:
-            command = gui.add_command(spec.label, description=spec.description, hotkey=spec.hotkey, modifier=spec.modifier)
-            command.on_trigger(lambda _event, run=run: run())
-        for label, key, run in (
-            ("Next frame", "arrowright", lambda: self.go_to(self.frame + 1)),
-            ("Previous frame", "arrowleft", lambda: self.go_to(self.frame - 1)),
-            ("Play or pause", "space", self.toggle_play),
-        ):
-            gui.add_command(label, hotkey=key).on_trigger(lambda _event, run=run: run())
+        self.fit_button.on_click(lambda _event: self.fit_view())
 
     # --- navigation ---------------------------------------------------------------
-    def open_case(self, case: str) -> None:
+    @property
+    def playing(self) -> bool:
+        return self.playback.playing
+
+    def last_frame(self) -> int:
+        return self.info.frames - 1 if self.case is not None else 0
+
+    def open_case(self, case: str, frame: int = 0) -> None:
         with self._lock:
-            self.stop_play()
+            self.playback.stop()
+            self.cancel_pending(quiet=True)
             self.case = case
             info = self.app.case_info(case)
             self.info = info
             self.states = self.app.workspace.frame_states(case)
             self.cursor = actions.FlaggedCursor()
+            self.seen, self._stretch_manual, self._timeline_key = set(), False, None
             self.slider.max = max(info.frames - 1, 1)
             self.slider.disabled = info.frames < 2
+            self.playback.button.disabled = info.frames < 2
+            for field in (self.review.stretch_from, self.review.stretch_to):
+                field.max = max(info.frames - 1, 0)
             if self.case_picker.value != case:
                 self.case_picker.value = case
+            self._history = self.app.workspace.history(case, self.reviewer)
             self.frame = -1
-            self.go_to(0)
+            self.go_to(frame)
+            self.propose.show_models(self.states)
             self.stats.refresh()
 
     def go_to(self, frame: int) -> None:
@@ -216,29 +214,61 @@ class ClientSession:
                 return
             frame = min(max(int(frame), 0), self.info.frames - 1)
             self._direction = 1 if frame >= self.frame else -1
+            if frame != self.frame:
+                self.status_line.content = ""  # what was said was about the frame left
             self.frame = frame
+            self.seen.add(frame)
             self._set_state(self.app.workspace.frame_state(self.case, frame))
             self._render()
+            self.place.remember(case=self.case, frame=frame)
+
+    def step(self, direction: int) -> None:
+        self.playback.stop()
+        self.go_to(self.frame + direction)
+
+    def _shown_proposal(self, state):
+        """The proposal to show: the running tracker's (provisional) while it runs, else the stored one."""
+        run = self.app.runs.get(self.case)
+        if run is None:
+            return state.proposal, None
+        arrived = run.proposals.get(state.frame)
+        if arrived is None:
+            return None, run
+        return Proposal(arrived.box, arrived.confidence, run.describe(), tuple(arrived.flags)), run
 
     def _render(self) -> None:
         source = self.app.frames(self.case)
         jpeg = source.jpeg(self.frame, self.window, self.level)
         state = self.state
-        boxes = {
-            "a": state.a,
-            "b": state.b,
-            "consensus": state.consensus,
-            "proposal": None if state.proposal is None else state.proposal.box,
-            "final": state.box,
-        }
-        editable = state.box or state.consensus or boxes["proposal"] or state.a or state.b
-        inset = render_inset(source.windowed(self.frame, self.window, self.level), boxes, editable)
+        proposal, running = self._shown_proposal(state)
+        boxes = {"a": state.a, "b": state.b, "consensus": state.consensus,
+                 "proposal": None if proposal is None else proposal.box, "final": state.box}
+        disagree = state.protocol_status == "disagreement"
+        if state.box is not None:
+            editable = [state.box]
+        elif disagree:
+            editable = [state.a, state.b]  # the mean of two readers apart is no one's box
+            boxes["consensus"] = None
+        else:
+            editable = [b for b in (state.consensus, boxes["proposal"], state.a, state.b) if b is not None][:1]
+        focus = covering([state.box, state.a, state.b]) if disagree else (editable[0] if editable else None)
+        inset = render_inset(source.windowed(self.frame, self.window, self.level), boxes, focus)
+        absent = None if state.visible else f"tip not visible ({state.status}{', ' + state.decided_by if state.decided_by else ''})"
+        refusals = self.app.workspace.refusals(self.case, self.frame, self.reviewer, self.review.buttons)
+        if running is not None:
+            refusals[ACCEPT_PROPOSAL] = "the tracker is running on this case; its proposals can be accepted when stored"
+        queue = actions.review_queue(self.states)
         with self.client.atomic():
             self.view.show_frame(jpeg, self.info.width, self.info.height)
-            self.view.show_boxes(boxes, editable)
-            self.inset.image = inset
+            self.view.show_boxes(boxes, [box for box in editable if box is not None], absent=absent)
+            self.review.inset.image = inset
+            self.review.show_refusals(refusals)
+            self.review.show_history(*self._history)
+            self.review.show_queue(len(queue))
             self._render_timeline()
-            self._render_header()
+            self._render_stretch()
+            self.header.content = header_markdown(self.reviewer, self.case, self.frame, self.last_frame(), state,
+                                                  proposal, running, len(queue))
             if int(self.slider.value) != self.frame:
                 self.slider.value = self.frame
         source.prefetch(self.frame, self._direction, self.window, self.level)
@@ -251,94 +281,144 @@ class ClientSession:
     def _render_timeline(self) -> None:
         statuses = [s.status for s in self.states]
         flagged = [s.severity > 0 for s in self.states]
-        self.timeline.image = render_timeline(statuses, flagged, self.frame)
-
-    def _render_header(self) -> None:
-        state = self.state
-        flags = ", ".join(state.flags) if state.flags else "none"
-        decided = f" by {state.decided_by}" if state.decided_by else ""
-        confidence = ""
-        if state.proposal is not None and state.proposal.confidence is not None:
-            confidence = f" | tracker confidence {state.proposal.confidence:.2f}"
-        label = "none" if state.box is None else "[" + ", ".join(f"{v:.1f}" for v in state.box.as_list()) + "]"
-        if not state.visible:
-            label = "tip not visible"
-        self.header.content = (
-            f"Reviewer **{self.reviewer}** | case **{self.case}** | frame **{self.frame}** of {self.info.frames - 1}\n\n"
-            f"Status: **{state.status}**{decided} | severity {state.severity:.0f}{confidence}\n\n"
-            f"Flags: {flags} | label: {label}"
-        )
+        key = (tuple(statuses), tuple(flagged))
+        if key != self._timeline_key:  # the slider's thumb marks the frame: the strip changes with the states only
+            self._timeline_key = key
+            self.timeline.content = timeline_css(self.slider._impl.uuid, render_timeline(statuses, flagged))
 
     def step_flagged(self, direction: int) -> None:
         with self._lock:
             if self.case is None:
                 return
-            queue = [state.frame for state in self.app.workspace.review_queue(self.case)]
+            self.playback.stop()
+            queue = actions.review_queue(self.states)
             target = self.cursor.step(queue, self.frame, direction)
             if target is None:
-                self.say("No more flagged frames in that direction." if queue else "No flagged frames left in this case.")
+                self.say("No flagged frames left in this case.")
                 return
             self.go_to(target)
-            self.say(f"Flagged frame {target} (severity {self.state.severity:.0f}, {len(queue)} flagged)")
+            self.say(f"Flagged frame {target} (severity {self.state.severity:.0f}; "
+                     f"{self.cursor.position + 1} of {len(queue)} flagged, most severe first)")
 
     def set_window(self, window: float, level: float) -> None:
         with self._lock:
             self.window, self.level = window, level
+            self.place.remember(window=window, level=level)
             if self.case is not None and self.state is not None:
                 self._render()
 
-    # --- play ---------------------------------------------------------------------
-    def toggle_play(self) -> None:
-        if self.playing:
-            self.stop_play()
-        else:
-            self.playing = True
-            self.play_button.label = "Pause"
-            threading.Thread(target=self._play, name="play", daemon=True).start()
+    def fit_view(self) -> None:
+        if self.view is not None:
+            self.view.fit()
+            self.place.remember(view=self.view.camera.view)
 
-    def stop_play(self) -> None:
-        self.playing = False
-        if hasattr(self, "play_button"):
-            self.play_button.label = "Play"
+    def _view_changed(self, view: View) -> None:
+        self.place.remember(view=view)
 
-    def _play(self) -> None:
-        period = (self.info.frame_time_ms or DEFAULT_FRAME_TIME_MS) / 1000.0
-        next_time = time.perf_counter()
-        while self.playing and self.app.running:
-            if self.frame >= self.info.frames - 1:
-                break
-            self.go_to(self.frame + 1)
-            next_time += period
-            time.sleep(max(0.0, next_time - time.perf_counter()))
-        self.stop_play()
-
-    # --- review actions -----------------------------------------------------------
     def say(self, text: str) -> None:
         self.status_line.content = text
 
+    # --- review actions -----------------------------------------------------------
     def decide(self, action: str, box: Box | None = None) -> None:
         with self._lock:
             if self.state is None or self.reviewer is None:
                 return
+            if action == ACCEPT_PROPOSAL and self.case in self.app.runs:
+                self.say("Not saved: the tracker is running on this case; its proposals can be accepted when stored.")
+                return
             outcome = actions.decide(
                 self.app.workspace, self.case, self.frame, self.reviewer, action,
-                expected_revision=self.state.revision, box=box, reason=self.reason.value.strip(),
+                expected_revision=self.state.revision, box=box, reason=self.review.reason.value.strip(),
             )
-            self._acknowledge(outcome)
-            if outcome.ok and action != DRAW:
-                self.reason.value = ""
+            self._acknowledge(outcome, actions.SPOKEN.get(action, action))
+            if outcome.ok and box is None:
+                self.review.reason.value = ""
+
+    def _box_given(self, box: Box, action: str) -> None:
+        self.decide(action, box=box)
+
+    def stretch(self) -> tuple[int, int]:
+        """The stretch to accept: as the reviewer typed it, else the frames they have seen."""
+        if self._stretch_manual:
+            first, last = int(self.review.stretch_from.value), int(self.review.stretch_to.value)
+            return min(first, last), max(first, last)
+        return (min(self.seen), max(self.seen)) if self.seen else (0, 0)
+
+    def stretch_edited(self) -> None:
+        with self._lock:
+            self._stretch_manual = True
+            self.cancel_pending(quiet=True)
+            self._render_stretch()
+
+    def _render_stretch(self) -> None:
+        first, last = self.stretch()
+        if not self._stretch_manual:
+            update(self.review.stretch_from, value=first)
+            update(self.review.stretch_to, value=last)
+        frames = [] if self.case in self.app.runs else actions.stretch_frames(self.states, first, last)
+        self.review.show_stretch(first, last, frames, pending=self._pending is not None)
+
+    def accept_stretch(self) -> None:
+        """First press: count the unflagged proposals of the stretch and ask; second press: accept them."""
+        with self._lock:
+            if self.case is None:
+                return
+            self.playback.stop()
+            first, last = self.stretch()
+            if self.case in self.app.runs:
+                self.say("The tracker is running on this case; accept its proposals when they are stored.")
+                return
+            frames = actions.stretch_frames(self.states, first, last)
+            revisions = {frame: self.states[frame].revision for frame in frames}
+            if self._pending is not None and self._pending[1] == revisions:
+                self.cancel_pending(quiet=True)
+                outcome = actions.decide_batch(self.app.workspace, self.case, self.reviewer, ACCEPT_PROPOSAL, revisions,
+                                               reason=self.review.reason.value.strip())
+                self._acknowledge(outcome, "accept proposals")
+                return
+            self.cancel_pending(quiet=True)
+            if not frames:
+                self.say(f"No unflagged proposal to accept in frames {first}-{last}.")
+                self._render_stretch()
+                return
+            timer = threading.Timer(PENDING_BATCH_S, self.cancel_pending)
+            timer.daemon = True
+            self._pending = (frames, revisions, timer)
+            timer.start()
+            flagged = sum(1 for s in self.states if first <= s.frame <= last and s.severity > 0) - len(frames)
+            self.say(f"Accept the tracker's proposals on **{len(frames)}** frames ({actions.frame_span(frames)})? "
+                     f"Press Shift+P again or Confirm to accept them, Escape to cancel. "
+                     f"{max(flagged, 0)} flagged frame(s) of the stretch are left for you.")
+            self._render_stretch()
+
+    def cancel_pending(self, quiet: bool = False) -> None:
+        with self._lock:
+            pending, self._pending = self._pending, None
+            if pending is None:
+                return
+            pending[2].cancel()
+            if not quiet:
+                self.say("Stretch accept cancelled: nothing saved.")
+                self._render_stretch()
 
     def take_back(self, which: str) -> None:
         with self._lock:
             if self.case is None:
                 return
+            undo_frames, redo_frames = self._history
             method = actions.undo if which == "undo" else actions.redo
-            self._acknowledge(method(self.app.workspace, self.case, self.reviewer))
+            outcome = method(self.app.workspace, self.case, self.reviewer, undo_frames if which == "undo" else redo_frames)
+            self._acknowledge(outcome, which)
 
-    def _acknowledge(self, outcome: actions.Outcome) -> None:
+    def _acknowledge(self, outcome: actions.Outcome, spoken: str) -> None:
         """Show the store's answer; by now the action is on disk (or was refused)."""
+        self._history = self.app.workspace.history(self.case, self.reviewer)
         if outcome.ok:
-            self.app.frames_changed(self.case, [outcome.frame], by=self)
+            frames = list(outcome.frames)
+            notice = f"{self.reviewer}: {spoken}, frame{'s' if len(frames) > 1 else ''} {actions.frame_span(frames)}"
+            self.app.frames_changed(self.case, frames, by=self, notice=notice)
+            if len(frames) > 1:
+                self.states = self.app.workspace.frame_states(self.case)
             if outcome.frame != self.frame:
                 self.go_to(outcome.frame)
             else:
@@ -348,38 +428,61 @@ class ClientSession:
             self.stats.refresh_soon()
             return
         if outcome.conflict:
-            self.client.add_notification("Someone else changed this frame", outcome.message, color="red", auto_close_seconds=8)
+            self.client.add_notification("Someone else changed this frame", outcome.message, color="red",
+                                         auto_close_seconds=8)
             self.states = self.app.workspace.frame_states(self.case)
             self.go_to(self.frame)  # show the state now in force
+        else:
+            self._render()
         self.say(outcome.message)
 
-    def _box_drawn(self, box: Box) -> None:
-        self.decide(DRAW, box=box)
-
-    def _box_edited(self, box: Box) -> None:
-        self.decide(DRAW, box=box)
-
     # --- changes made elsewhere ---------------------------------------------------
-    def frames_changed(self, frames: list[int] | None, *, refresh_view: bool) -> None:
-        """Another session or a tracker run changed frames of this case."""
+    def frames_changed(self, frames: list[int] | None, *, notice: str | None = None) -> None:
+        """Another reviewer, a tracker run or another program changed frames of this case: show the
+        new states (open frame and timeline) and say who changed the open frame."""
         with self._lock:
             if self.case is None or self.state is None:
                 return
-            self.states = self.app.workspace.frame_states(self.case)
-            if refresh_view and (frames is None or self.frame in frames):
-                self.state = self.states[self.frame]
-                self._render()
-            elif 0 <= self.frame < len(self.states):
-                self.states[self.frame] = self.state  # the timeline shows what this reviewer sees
-            self._render_timeline()
+            states = self.app.workspace.frame_states(self.case)
+            changed = [s.frame for s, old in zip(states, self.states) if s.revision != old.revision]
+            self.states = states
+            self._history = self.app.workspace.history(self.case, self.reviewer)
+            if self._pending is not None and set(changed) & set(self._pending[1]):
+                self.cancel_pending(quiet=True)
+                self.say("The stretch changed meanwhile: count again (Shift+P).")
+            self.state = states[self.frame]
+            self._render()  # the open frame, the timeline and the provisional proposals of a run
+            self.propose.show_models(states)
+            if self.frame in changed and self.case not in self.app.runs:
+                state = self.state
+                told = notice or f"frame {self.frame} is now {state.status}" + (
+                    f" (by {state.decided_by})" if state.decided_by else "")
+                self.client.add_notification(f"Frame {self.frame} changed", told, color="blue", auto_close_seconds=5)
             self.stats.refresh_soon()
 
+    def cases_changed(self, names: list[str]) -> None:
+        """Cases were imported (or removed) while the server runs."""
+        with self._lock:
+            if self.view is None:
+                return
+            before = set(self.case_picker.options)
+            options = names or ["(no cases)"]
+            if list(self.case_picker.options) != options:
+                self.case_picker.options = options
+            if self.case is None and names:
+                self.open_case(names[0])
+            new = [name for name in names if name not in before]
+            if new:
+                self.say(f"New case{'s' if len(new) > 1 else ''} in the workspace: {', '.join(new)} (pick it under Case).")
+
     def close(self) -> None:
-        self.playing = False
-        stats = getattr(self, "stats", None)  # absent when the session closes before its panels exist
+        playback = getattr(self, "playback", None)  # absent when the session closes before its panels exist
+        if playback is not None:
+            playback.stop()
+        place = getattr(self, "place", None)
+        if place is not None:
+            place.cancel()
+        stats = getattr(self, "stats", None)
         if stats is not None:
             stats.cancel()
-
-
-def _blank() -> np.ndarray:
-    return np.zeros((64, 64), dtype=np.uint8)
+        self.cancel_pending(quiet=True)

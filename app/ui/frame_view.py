@@ -1,10 +1,14 @@
-"""One browser's view of a frame: the image plane, the boxes, the drag gestures, the inset.
+"""One browser's view of a frame: the image plane, the boxes, their handles and the drag gestures.
 
-The image plane sits in the world plane z = 0 with world (x, y) equal to image
-pixel coordinates (see ``app.ui.pointer``). Boxes are drawn as outlines just in
-front of it; the editable box carries corner and centre handles. Dragging on the
-image draws a new box; dragging a handle moves or resizes the box. Both report a
-finished ``Box`` to the session, which writes it to the store.
+The image plane sits in the world plane z = 0 with world (x, y) equal to image pixel
+coordinates (see ``app.ui.pointer``); the camera is kept straight and steady by
+``app.ui.camera_view``. Boxes are drawn as outlines just in front of the image; each editable
+box carries four corner handles and a centre handle of a fixed size on screen, whatever the
+zoom. A drag that starts on or near a handle resizes (corner) or moves (centre, or anywhere
+inside the box) that box; a drag elsewhere on the image draws a new box. A press that hardly
+moves is a click and draws nothing, and a box smaller than ``MIN_BOX_SIDE_PX`` is refused, so
+a missed handle never replaces a label. Finished boxes go to the session, named ``draw``,
+``move`` or ``resize``.
 """
 
 from __future__ import annotations
@@ -13,59 +17,68 @@ import math
 import threading
 from typing import Callable
 
-import cv2
 import numpy as np
 
 from annotations.boxes import Box
-from app.ui.pointer import CameraPose, fit_view, is_straight, screen_to_image
+from annotations.protocol import DRAW, MOVE, RESIZE
+from app.ui.camera_view import SteadyCamera, View
+from app.ui.inset import BOX_STYLES
+from app.ui.pointer import CameraPose, screen_to_image
 
-# kind -> (colour, legend name, outline thickness in screen px)
-BOX_STYLES: dict[str, tuple[tuple[int, int, int], str, float]] = {
-    "a": ((255, 140, 0), "annotator A", 2.0),
-    "b": ((0, 150, 255), "annotator B", 2.0),
-    "consensus": ((40, 200, 70), "consensus", 2.0),
-    "proposal": ((250, 230, 0), "tracker proposal", 2.0),
-    "final": ((235, 40, 235), "final label", 3.0),
-}
 DRAFT_COLOR = (255, 255, 255)
 HANDLE_COLOR = (235, 40, 235)
-MIN_BOX_SIDE = 1.0  # px; a shorter drag is a click, not a box
-PANEL_FRACTION = 0.3  # the floating control panel covers about this much of the canvas width (1280 px window)
-INSET_SIZE = 240
+ABSENT_COLOR = (230, 40, 40)
+MIN_BOX_SIDE_PX = 4.0  # image px: a smaller box is no tip box (a slip of the hand)
+# Sizes on screen, as fractions of the canvas height (constant in CSS pixels: about 10, 22 and
+# 8 px in an 800 px window), so the same at any zoom.
+HANDLE_SCREEN = 0.012  # the handle's side
+GRAB_SCREEN = 0.028  # a press this close to a handle takes the handle
+CLICK_SCREEN = 0.01  # a press that moves less than this is a click
+CENTRE = 4  # handle index of the centre handle (0-3: corners clockwise from the top-left)
 
 
 def outline_segments(box: Box, z: float) -> np.ndarray:
     corners = [(box.x1, box.y1), (box.x2, box.y1), (box.x2, box.y2), (box.x1, box.y2)]
-    points = np.array([[(*corners[i], z), (*corners[(i + 1) % 4], z)] for i in range(4)], dtype=np.float32)
-    return points
+    return np.array([[(*corners[i], z), (*corners[(i + 1) % 4], z)] for i in range(4)], dtype=np.float32)
+
+
+def handle_points(box: Box) -> list[tuple[float, float]]:
+    return [(box.x1, box.y1), (box.x2, box.y1), (box.x2, box.y2), (box.x1, box.y2), box.center]
+
+
+class _Gesture:
+    """One drag in progress: what it edits and where it started."""
+
+    def __init__(self, action: str, origin: tuple[float, float], start_screen, box: Box | None = None, handle: int = CENTRE):
+        self.action, self.origin, self.start_screen, self.box, self.handle = action, origin, start_screen, box, handle
+
+    def box_at(self, point: tuple[float, float]) -> Box | None:
+        if self.action == DRAW:
+            return _box_between(self.origin, point)
+        return _edited_box(self.box, self.handle, self.origin, point)
 
 
 class FrameView:
     """Scene nodes of one client, and the gestures on them."""
 
-    def __init__(
-        self,
-        client,
-        *,
-        on_box_drawn: Callable[[Box], None],
-        on_box_edited: Callable[[Box], None],
-    ):
+    def __init__(self, client, *, on_box: Callable[[Box, str], None], on_refused: Callable[[str], None],
+                 on_view: Callable[[View], None] | None = None):
         self.client = client
-        self.on_box_drawn = on_box_drawn
-        self.on_box_edited = on_box_edited
+        self.on_box = on_box  # (box, "draw" | "move" | "resize")
+        self.on_refused = on_refused
+        self.on_view = on_view
         self.width = 0
         self.height = 0
-        self._lock = threading.Lock()
+        self.camera = SteadyCamera(client, on_view=self._view_changed)
+        self._lock = threading.RLock()
         self._image = None
         self._outlines: dict[str, object] = {}
         self._draft = None
-        self._handles: list = []
-        self._editable: Box | None = None
-        self._drag_origin: tuple[float, float] | None = None
-        self._edit_start: tuple[Box, tuple[float, float]] | None = None
-        self._canvas_size: tuple[int, int] | None = None
-        self._fitting = False
-        client.camera.on_update(self._camera_moved)
+        self._handles: list[list] = []  # per editable box, its five handle nodes
+        self._editable: list[Box] = []
+        self._handle_side = 0.0
+        self._absent: list = []
+        self._gesture: _Gesture | None = None
 
     # --- the image plane ----------------------------------------------------------
     def show_frame(self, jpeg: bytes, width: int, height: int) -> None:
@@ -73,17 +86,12 @@ class FrameView:
         with self._lock:
             resized = (width, height) != (self.width, self.height)
             self.width, self.height = width, height
+            self.camera.frame_size = (width, height)
             if self._image is None:
                 placeholder = np.zeros((2, 2, 3), dtype=np.uint8)
                 self._image = self.client.scene.add_image(
-                    "/frame",
-                    placeholder,
-                    render_width=float(width),
-                    render_height=float(height),
-                    format="jpeg",
-                    position=(width / 2.0, height / 2.0, 0.0),
-                    cast_shadow=False,
-                    receive_shadow=False,
+                    "/frame", placeholder, render_width=float(width), render_height=float(height), format="jpeg",
+                    position=(width / 2.0, height / 2.0, 0.0), cast_shadow=False, receive_shadow=False,
                 )
                 self._image.on_drag(self._drag_on_image)
             elif resized:
@@ -95,87 +103,103 @@ class FrameView:
         if resized:
             self.fit()
 
-    # --- camera -------------------------------------------------------------------
     def fit(self) -> None:
-        """Straight-on view of the whole frame, left of the control panel."""
-        camera = self.client.camera
-        try:
-            canvas = (camera.image_width, camera.image_height)
-        except AssertionError:  # no camera message from this browser yet; fitted on its first
-            return
-        if not self.width or not canvas[0]:
-            return
-        view = fit_view(self.width, self.height, canvas[0], canvas[1], panel_fraction=PANEL_FRACTION)
-        self._canvas_size = canvas
-        self._fitting = True
-        with self.client.atomic():
-            camera.fov = view.fov
-            camera.up_direction = view.up
-            camera.position = view.position
-            camera.look_at = view.look_at
-        self._fitting = False
+        self.camera.fit()
+        self._resize_handles()
 
-    def _camera_moved(self, camera) -> None:
-        # Orbiting would break the straight view the pointer mapping relies on: snap back.
-        # Zooming and panning keep the view straight and are left alone.
-        canvas = (camera.image_width, camera.image_height)
-        if self._fitting:
-            return
-        if canvas != self._canvas_size or not is_straight(camera.wxyz):
-            self.fit()
+    def restore(self, view: View) -> None:
+        self.camera.restore(view)
+        self._resize_handles()
+
+    def _view_changed(self, view: View) -> None:
+        self._resize_handles()
+        if self.on_view is not None:
+            self.on_view(view)
 
     def pose(self) -> CameraPose:
         return CameraPose.of(self.client.camera)
 
+    def _screen_scale(self) -> float:
+        """Image pixels per unit of canvas height, in the current view."""
+        view = self.camera.view
+        return view.visible_height() if view is not None else float(max(self.height, 1))
+
     # --- boxes --------------------------------------------------------------------
-    def show_boxes(self, boxes: dict[str, Box | None], editable: Box | None) -> None:
+    def show_boxes(self, boxes: dict[str, Box | None], editable: list[Box], *, absent: str | None = None) -> None:
+        """Outline each box in its colour, put handles on the ``editable`` ones, and mark the frame
+        when its label says the tip is not visible (``absent``: the words shown)."""
         with self._lock:
             for kind, (color, _name, thickness) in BOX_STYLES.items():
                 box = boxes.get(kind)
-                handle = self._outlines.get(kind)
+                node = self._outlines.get(kind)
                 depth = -0.5 - 0.05 * list(BOX_STYLES).index(kind)
                 if box is None:
-                    if handle is not None:
-                        handle.visible = False
+                    if node is not None:
+                        node.visible = False
                     continue
                 points = outline_segments(box, depth)
-                if handle is None:
+                if node is None:
                     self._outlines[kind] = self.client.scene.add_line_segments(
                         f"/boxes/{kind}", points, colors=color, thickness=thickness, thickness_units="screen"
                     )
                 else:
-                    handle.points = points
-                    handle.visible = True
+                    node.points = points
+                    node.visible = True
             self._place_handles(editable)
-            if self._draft is not None:
+            self._mark_absent(absent)
+            if self._draft is not None and self._gesture is None:
                 self._draft.visible = False
 
-    def _handle_size(self) -> float:
-        return max(2.0, 0.007 * max(self.width, self.height))
+    def _place_handles(self, boxes: list[Box]) -> None:
+        self._editable = list(boxes)
+        side = HANDLE_SCREEN * self._screen_scale()
+        while len(self._handles) < len(boxes):
+            index = len(self._handles)
+            nodes = []
+            for handle in range(5):
+                node = self.client.scene.add_box(f"/handles/{index}/{handle}", color=HANDLE_COLOR,
+                                                 dimensions=(side, side, 0.2), position=(0.0, 0.0, -1.0), opacity=0.75)
+                node.on_drag(self._make_handle_drag(index, handle))
+                nodes.append(node)
+            self._handles.append(nodes)
+            self._handle_side = side
+        for index, nodes in enumerate(self._handles):
+            if index >= len(boxes):
+                for node in nodes:
+                    node.visible = False
+                continue
+            for node, (x, y) in zip(nodes, handle_points(boxes[index])):
+                node.position = (x, y, -1.0)
+                node.visible = True
 
-    def _place_handles(self, box: Box | None) -> None:
-        self._editable = box
-        if box is None:
-            for handle in self._handles:
-                handle.visible = False
+    def _resize_handles(self) -> None:
+        side = HANDLE_SCREEN * self._screen_scale()
+        with self._lock:
+            if not self._handles or abs(side - self._handle_side) < 0.05 * max(self._handle_side, 1e-6):
+                return
+            self._handle_side = side
+            for nodes in self._handles:
+                for node in nodes:
+                    node.dimensions = (side, side, 0.2)
+
+    def _mark_absent(self, text: str | None) -> None:
+        if text is None:
+            for node in self._absent:
+                node.visible = False
             return
-        positions = [(box.x1, box.y1), (box.x2, box.y1), (box.x2, box.y2), (box.x1, box.y2), box.center]
-        size = self._handle_size()
-        if not self._handles:
-            for index, (x, y) in enumerate(positions):
-                handle = self.client.scene.add_box(
-                    f"/handles/{index}",
-                    color=HANDLE_COLOR,
-                    dimensions=(size, size, 0.2),
-                    position=(x, y, -1.0),
-                    opacity=0.75,
-                )
-                handle.on_drag(self._make_handle_drag(index))
-                self._handles.append(handle)
+        border = outline_segments(Box(1.0, 1.0, self.width - 1.0, self.height - 1.0), -0.8)
+        if not self._absent:
+            self._absent = [
+                self.client.scene.add_line_segments("/absent/border", border, colors=ABSENT_COLOR, thickness=4.0,
+                                                    thickness_units="screen"),
+                self.client.scene.add_label("/absent/text", text, position=(6.0, 6.0, -1.2), anchor="top-left",
+                                            font_screen_scale=1.4),
+            ]
         else:
-            for handle, (x, y) in zip(self._handles, positions):
-                handle.position = (x, y, -1.0)
-                handle.visible = True
+            self._absent[0].points = border
+            self._absent[1].text = text
+            for node in self._absent:
+                node.visible = True
 
     def _show_draft(self, box: Box) -> None:
         points = outline_segments(box, -0.9)
@@ -191,62 +215,91 @@ class FrameView:
     def _event_point(self, screen_pos) -> tuple[float, float]:
         return screen_to_image(self.pose(), screen_pos[0], screen_pos[1], reported=True)
 
-    def _clip(self, box: Box) -> Box | None:
-        return box.clipped(self.width, self.height)
+    def grab_at(self, point: tuple[float, float]) -> tuple[Box, int] | None:
+        """The editable box and handle a press at ``point`` (image px) takes: the nearest handle within
+        reach, else the centre of a box the point lies in; None: the press draws a new box."""
+        reach = GRAB_SCREEN * self._screen_scale()
+        best = None
+        for box in self._editable:
+            for handle, (x, y) in enumerate(handle_points(box)):
+                distance = math.hypot(point[0] - x, point[1] - y)
+                if distance <= reach and (best is None or distance < best[0]):
+                    best = (distance, box, handle)
+        if best is not None:
+            return best[1], best[2]
+        for box in self._editable:
+            if box.x1 <= point[0] <= box.x2 and box.y1 <= point[1] <= box.y2:
+                return box, CENTRE
+        return None
 
     def _drag_on_image(self, event) -> None:
         if event.phase == "start":
             # The hit point on the plane is exact (no pointer offset): world == image coordinates.
-            self._drag_origin = (float(event.start_position[0]), float(event.start_position[1]))
+            origin = (float(event.start_position[0]), float(event.start_position[1]))
+            grabbed = self.grab_at(origin)
+            if grabbed is None:
+                self._gesture = _Gesture(DRAW, origin, event.start_screen_pos)
+            else:
+                box, handle = grabbed
+                self._gesture = _Gesture(MOVE if handle == CENTRE else RESIZE, origin, event.start_screen_pos, box, handle)
             return
-        if self._drag_origin is None:
-            return
-        box = _box_between(self._drag_origin, self._event_point(event.end_screen_pos))
-        self._follow_drag(event, box, self._finish_drawing)
+        self._follow(event)
 
-    def _finish_drawing(self, box: Box | None) -> None:
-        self._drag_origin = None
-        if box is not None and box.width >= MIN_BOX_SIDE and box.height >= MIN_BOX_SIDE:
-            self.on_box_drawn(box)
-        elif self._draft is not None:
-            self._draft.visible = False
-
-    def _make_handle_drag(self, index: int):
+    def _make_handle_drag(self, index: int, handle: int):
         def dragged(event) -> None:
             if event.phase == "start":
-                if self._editable is not None:
-                    self._edit_start = (self._editable, self._event_point(event.end_screen_pos))
+                if index < len(self._editable):
+                    grab = self._event_point(event.end_screen_pos)
+                    self._gesture = _Gesture(MOVE if handle == CENTRE else RESIZE, grab, event.start_screen_pos,
+                                             self._editable[index], handle)
                 return
-            if self._edit_start is None:
-                return
-            original, grab = self._edit_start
-            box = _edited_box(original, index, grab, self._event_point(event.end_screen_pos))
-            self._follow_drag(event, box, lambda edited: self._finish_editing(original, edited))
+            self._follow(event)
 
         return dragged
 
-    def _finish_editing(self, original: Box, box: Box | None) -> None:
-        self._edit_start = None
-        if box is not None and box != original:
-            self.on_box_edited(box)
-
-    def _follow_drag(self, event, box: Box | None, finish) -> None:
-        """What both gestures do after their start: the box kept inside the image, shown as a
-        draft while the pointer moves, handed to ``finish`` when it is released."""
+    def _follow(self, event) -> None:
+        """After a gesture's start: the box kept inside the image, shown as a draft while the pointer
+        moves, judged and handed on when it is released."""
+        gesture = self._gesture
+        if gesture is None:
+            return
+        box = gesture.box_at(self._event_point(event.end_screen_pos))
         if box is not None:
-            box = self._clip(box)
+            box = box.clipped(self.width, self.height)
         if event.phase == "update":
             if box is not None:
-                self._show_draft(box)
+                with self._lock:
+                    self._show_draft(box)
             return
-        finish(box)
+        self._gesture = None
+        if self._draft is not None:
+            self._draft.visible = False
+        if self._travel(gesture.start_screen, event.end_screen_pos) < CLICK_SCREEN:
+            return  # a click, not a drag: nothing drawn, nothing moved
+        if box is None or min(box.width, box.height) < MIN_BOX_SIDE_PX:
+            size = "nothing" if box is None else f"{box.width:.1f} x {box.height:.1f} px"
+            verb = "drawn" if gesture.action == DRAW else "changed"
+            self.on_refused(f"Not {verb}: the box would be {size}; a tip box is at least {MIN_BOX_SIDE_PX:g} px a side. "
+                            "The label is unchanged.")
+            return
+        if gesture.action != DRAW and box == gesture.box:
+            return
+        self.on_box(box, gesture.action)
+
+    def _travel(self, start, end) -> float:
+        """How far the pointer went, as a fraction of the canvas height."""
+        canvas = self.camera.canvas()
+        aspect = canvas[0] / canvas[1] if canvas else 1.0
+        return math.hypot((end[0] - start[0]) * aspect, end[1] - start[1])
 
     def remove(self) -> None:
         with self._lock:
-            for node in [self._image, self._draft, *self._outlines.values(), *self._handles]:
+            nodes = [self._image, self._draft, *self._outlines.values(), *self._absent]
+            nodes += [node for handles in self._handles for node in handles]
+            for node in nodes:
                 if node is not None:
                     node.remove()
-            self._image, self._draft, self._outlines, self._handles = None, None, {}, []
+            self._image, self._draft, self._outlines, self._handles, self._absent = None, None, {}, [], []
             self.width = self.height = 0
 
 
@@ -258,47 +311,10 @@ def _box_between(a: tuple[float, float], b: tuple[float, float]) -> Box | None:
 
 def _edited_box(original: Box, handle: int, grab: tuple[float, float], point: tuple[float, float]) -> Box | None:
     """The box after dragging one of its handles (0-3 corners clockwise from top-left, 4 centre)."""
-    if handle == 4:
+    if handle == CENTRE:
         return original.translated(point[0] - grab[0], point[1] - grab[1])
     corners = [(original.x1, original.y1), (original.x2, original.y1), (original.x2, original.y2), (original.x1, original.y2)]
     opposite = corners[(handle + 2) % 4]
     dx, dy = point[0] - grab[0], point[1] - grab[1]
     moved = (corners[handle][0] + dx, corners[handle][1] + dy)
     return _box_between(opposite, moved)
-
-
-def render_inset(frame: np.ndarray, boxes: dict[str, Box | None], focus: Box | None, *, size: int = INSET_SIZE,
-                 caption: str = "") -> np.ndarray:
-    """RGB strip: the magnified crop around the tip with the boxes in their colours, and their legend beside it."""
-    height, width = frame.shape[:2]
-    if focus is None:
-        cx, cy, side = width / 2.0, height / 2.0, min(width, height) / 4.0
-    else:
-        cx, cy = focus.center
-        side = max(32.0, 3.0 * max(focus.width, focus.height), min(width, height) / 16.0)
-    side_px = int(round(min(side, width, height)))
-    x0 = int(round(min(max(cx - side_px / 2, 0), max(width - side_px, 0))))
-    y0 = int(round(min(max(cy - side_px / 2, 0), max(height - side_px, 0))))
-    crop = frame[y0 : y0 + side_px, x0 : x0 + side_px]
-    zoom = size / side_px
-    inset = cv2.resize(crop, (size, size), interpolation=cv2.INTER_NEAREST if zoom >= 2 else cv2.INTER_LINEAR)
-    inset = cv2.cvtColor(inset, cv2.COLOR_GRAY2RGB)
-    for kind, (color, _name, thickness) in BOX_STYLES.items():
-        box = boxes.get(kind)
-        if box is None:
-            continue
-        p1 = (int(round((box.x1 - x0) * zoom)), int(round((box.y1 - y0) * zoom)))
-        p2 = (int(round((box.x2 - x0) * zoom)) - 1, int(round((box.y2 - y0) * zoom)) - 1)
-        cv2.rectangle(inset, p1, p2, color, 2 if kind == "final" else 1, lineType=cv2.LINE_AA)
-    legend = np.full((size, size, 3), 255, dtype=np.uint8)
-    font, scale = cv2.FONT_HERSHEY_SIMPLEX, size / 400.0
-    line = int(size / 7.5)
-    for row, (kind, (color, name, _)) in enumerate(BOX_STYLES.items()):
-        y = int(line * (row + 0.9))
-        present = boxes.get(kind) is not None
-        cv2.rectangle(legend, (10, y - line // 3), (10 + line // 2, y + line // 6), color, -1 if present else 2)
-        cv2.putText(legend, name, (18 + line // 2, y + line // 8), font, scale, (30, 30, 30) if present else (150, 150, 150),
-                    1, cv2.LINE_AA)
-    cv2.putText(legend, caption or f"x{zoom:.1f} around the tip", (10, int(line * 6.2)), font, scale * 0.9,
-                (90, 90, 90), 1, cv2.LINE_AA)
-    return np.concatenate([inset, np.full((size, 6, 3), 255, dtype=np.uint8), legend], axis=1)

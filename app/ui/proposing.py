@@ -1,19 +1,23 @@
 """Tracker runs from the UI: what ``tiptrack propose`` does for one case, in a worker thread.
 
 The work is the propose use case (``app.proposals.propose_case``), which ``tiptrack propose``
-calls too; this module adds the progress shown in every browser on the case, and the refresh
-that makes the stored proposals appear there as the tracker runs arrive.
+calls too, with the same default tracker (the shipped Siamese network). This module adds the
+progress shown in every browser on the case and the provisional proposals: while the tracker
+runs, each browser shows the proposals of this run as they arrive and none of the earlier
+run's (``ProposeRun``); the store receives the new proposals at the end, in one transaction,
+so old and new never mix there either.
 """
 
 from __future__ import annotations
 
 import threading
 import time
+from dataclasses import dataclass, field
 
 from annotations.errors import TiptrackError
 
-UI_TRACKERS = ("ncc", "ncc+kalman", "csrt", "kcf", "mil", "siamese")
-DEFAULT_TRACKER = "ncc"  # fast on a CPU; the siamese tracker needs its weights
+UI_TRACKERS = ("siamese", "ncc", "ncc+kalman", "csrt", "kcf", "mil")
+DEFAULT_TRACKER = "siamese"  # the shipped network, as ``tiptrack propose`` uses
 PROGRESS_INTERVAL_S = 0.15
 PARTIAL_INTERVAL_S = 0.5
 
@@ -28,6 +32,18 @@ def tracker_names() -> list[str]:
 
 def default_tracker() -> str:
     return DEFAULT_TRACKER
+
+
+@dataclass
+class ProposeRun:
+    """A tracker run in progress on a case: what browsers show instead of the stored proposals."""
+
+    tracker_name: str
+    model_version: str = ""  # known once the tracker is loaded
+    proposals: dict = field(default_factory=dict)  # frame -> tracker.propagate.FrameProposal, provisional
+
+    def describe(self) -> str:
+        return self.model_version or self.tracker_name
 
 
 class _CountingTracker:
@@ -70,37 +86,39 @@ class _Progress:
 
 
 def run(app, case: str, tracker_name: str) -> None:
-    """Propose on ``case``; every browser on it sees progress, then the stored proposals."""
+    """Propose on ``case``; every browser on it sees progress, the run's proposals, then the stored ones."""
     from app.proposals import anchors_of, build_checked_tracker, propose_case
 
+    current = ProposeRun(tracker_name)
+    app.runs[case] = current
+    app.frames_changed(case, None)  # the earlier run's proposals leave every view
     try:
         info = app.case_info(case)
         progress = _Progress(app, case, 2 * info.frames, tracker_name)
         progress.show(0.0, f"Loading {case} for {tracker_name}...")
         tracker = build_checked_tracker(tracker_name, None, "cpu")
-        model_version = tracker.model_version
+        current.model_version = tracker.model_version
         if not any(box is not None for box in anchors_of(app.workspace.frame_states(case)).values()):
             raise TiptrackError("no trusted box to track from: confirm or adjudicate a frame first", case)
         frames = app.frames(case).read_all()
         last_shown = [0.0]
 
         def show_arrived(proposals) -> None:
-            # Provisional proposals are stored (and so shown) as the runs arrive, at most
-            # every PARTIAL_INTERVAL_S; the final pass replaces them with the flagged ones.
-            if time.monotonic() - last_shown[0] < PARTIAL_INTERVAL_S:
-                return
-            last_shown[0] = time.monotonic()
-            app.workspace.store_proposals(case, model_version, [(p.frame, p.box, p.confidence, p.flags) for p in proposals])
-            app.frames_changed(case, None, refresh_view=True)
+            current.proposals = {p.frame: p for p in proposals}
+            if time.monotonic() - last_shown[0] >= PARTIAL_INTERVAL_S:
+                last_shown[0] = time.monotonic()
+                app.frames_changed(case, None)
 
         outcome = propose_case(app.workspace, case, frames, lambda: _CountingTracker(tracker, progress),
-                               model_version, on_run=show_arrived)
-        app.frames_changed(case, None, refresh_view=True)
+                               current.model_version, on_run=show_arrived)
         text = (f"Stored {len(outcome.result.proposals)} proposal(s) for {case} ({outcome.changed} new or changed, "
-                f"{outcome.flagged} flagged) from {model_version}.")
+                f"{outcome.flagged} flagged) from {current.model_version}.")
     except TiptrackError as exc:
         text = f"Propose failed: {exc}"
     except Exception as exc:  # shown in the browser instead of lost in the server log
         text = f"Propose failed: {type(exc).__name__}: {exc}"
+    finally:
+        app.runs.pop(case, None)
+    app.frames_changed(case, None)
     for session in app.sessions_on(case):
         session.propose.show_done(text)

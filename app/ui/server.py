@@ -1,7 +1,8 @@
 """The review server: one workspace, one viser server, one session per browser.
 
 ``ReviewApp`` owns what browsers share: the workspace store, the frames of each
-open case (decoded and encoded ahead, ``app.ui.frames``), and the tracker runs.
+open case (decoded and encoded ahead, ``app.ui.frames``), the tracker runs and the
+watcher that tells every browser of changes made elsewhere (``app.ui.watcher``).
 Everything a browser sees or does goes through its own ``ClientSession``.
 
 Access: bound to loopback nothing more is asked; on any other host a token is
@@ -22,6 +23,7 @@ from annotations.errors import BadInputError
 from annotations.store import Workspace
 from app.ui.client_state import ClientSession
 from app.ui.frames import FrameSource
+from app.ui.watcher import WorkspaceWatcher
 
 LOOPBACK_NAMES = {"localhost", "localhost.localdomain", "ip6-localhost"}
 
@@ -56,6 +58,7 @@ class ReviewApp:
         self._sources: dict[str, FrameSource] = {}
         self._infos: dict = {}
         self._jobs: dict[str, threading.Thread] = {}
+        self.runs: dict = {}  # case -> the tracker run in progress there (app.ui.proposing.ProposeRun)
         self.sessions: dict[int, ClientSession] = {}
         # Other browsers are told of changes from here, never from inside the acting
         # session's lock: two reviewers acting at once would otherwise wait on each other.
@@ -63,6 +66,7 @@ class ReviewApp:
         self.server = viser.ViserServer(host=host, port=port, label="tiptrack review", verbose=verbose)
         self.server.on_client_connect(self._connected)
         self.server.on_client_disconnect(self._disconnected)
+        self.watcher = WorkspaceWatcher(self)
 
     # --- lifecycle ----------------------------------------------------------------
     @property
@@ -93,6 +97,7 @@ class ReviewApp:
         if not self.running:  # stopped already
             return
         self.running = False
+        self.watcher.stop()
         self._notifier.shutdown(wait=True, cancel_futures=True)
         self.server.stop()
         with self._lock:
@@ -132,12 +137,22 @@ class ReviewApp:
         with self._lock:
             return [session for session in self.sessions.values() if session.case == case]
 
-    def frames_changed(self, case: str, frames: list[int] | None, *, by=None, refresh_view: bool = False) -> None:
-        """Tell every other browser on ``case``. A reviewer's decision updates their timeline only:
-        the frame they look at keeps the revision they saw, so acting on it tells them of the conflict."""
+    def frames_changed(self, case: str, frames: list[int] | None, *, by=None, notice: str | None = None) -> None:
+        """Tell every other browser on ``case`` (``frames`` None: any frame may have changed): each shows
+        the new state of its open frame and timeline, with ``notice`` (who did what) when that frame changed.
+        Two reviewers acting at the same moment still meet the store's revision check."""
         for session in self.sessions_on(case):
             if session is not by:
-                self._notifier.submit(_tell, session, frames, refresh_view)
+                self._notifier.submit(_tell, session, frames, notice)
+
+    def cases_changed(self) -> None:
+        """A case was imported or removed while the server runs: every browser's case list follows."""
+        with self._lock:
+            self._infos.clear()
+            sessions = list(self.sessions.values())
+        names = self.case_names()
+        for session in sessions:
+            self._notifier.submit(_tell_cases, session, names)
 
     # --- tracker runs -------------------------------------------------------------
     def tracker_names(self) -> list[str]:
@@ -166,8 +181,15 @@ class ReviewApp:
         return True
 
 
-def _tell(session, frames, refresh_view: bool) -> None:
+def _tell(session, frames, notice) -> None:
     try:
-        session.frames_changed(frames, refresh_view=refresh_view)
+        session.frames_changed(frames, notice=notice)
+    except Exception as exc:  # a browser that just left: nothing to update
+        print(f"tiptrack: could not update a browser: {exc}")
+
+
+def _tell_cases(session, names) -> None:
+    try:
+        session.cases_changed(names)
     except Exception as exc:  # a browser that just left: nothing to update
         print(f"tiptrack: could not update a browser: {exc}")

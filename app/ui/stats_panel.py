@@ -65,7 +65,10 @@ class StatsPanel:
             (
                 uplot.Series(label="frame"),
                 uplot.Series(label="IoU A-B", stroke="#0a84ff", width=2),
-                uplot.Series(label="tracker confidence", stroke="#e0b000", width=2),
+                # Points, no line: a line would join frames across those without a proposal (uPlot breaks
+                # lines only at nulls, and the data arrive as floats, NaN where there is none).
+                uplot.Series(label="tracker confidence", stroke="#e0b000", width=0,
+                             points={"show": True, "size": 5, "space": 0, "fill": "#e0b000", "stroke": "#e0b000"}),
             ),
             title="IoU and tracker confidence",
             scales={"x": uplot.Scale(time=False), "y": uplot.Scale(auto=False, range=(0.0, 1.0))},

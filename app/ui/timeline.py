@@ -1,7 +1,13 @@
-"""The timeline strip: one coloured cell per frame, by the frame's review status."""
+"""The timeline: one coloured cell per frame, by the frame's review status, drawn as the track of
+the frame slider so that a click or a drag on it goes to that frame (the slider's own thumb
+marks the frame shown).
+"""
 
 from __future__ import annotations
 
+import base64
+
+import cv2
 import numpy as np
 
 STATUS_COLORS: dict[str, tuple[int, int, int]] = {
@@ -16,7 +22,6 @@ STATUS_COLORS: dict[str, tuple[int, int, int]] = {
 }
 UNKNOWN_COLOR = (120, 120, 120)
 FLAG_COLOR = (30, 30, 30)
-CURSOR_COLOR = (0, 0, 0)
 LEGEND_ORDER = (
     ("confirmed", "confirmed"),
     ("adjudicated", "adjudicated"),
@@ -27,23 +32,47 @@ LEGEND_ORDER = (
 )
 
 
-def render_timeline(statuses: list[str], flagged: list[bool], current: int, *, width: int = 640, height: int = 30) -> np.ndarray:
-    """RGB strip: status colour per frame, a dark tick above flagged frames, a cursor under the current one."""
+def cell_edges(frames: int, width: int) -> np.ndarray:
+    """Left edges of the frames' cells and the right edge of the last, in px: frame i is centred
+    where the slider puts value i (i / (frames - 1) of the track), half cells at both ends."""
+    if frames <= 1:
+        return np.array([0, width])
+    centres = np.arange(frames) / (frames - 1) * width
+    edges = np.concatenate([[0.0], (centres[:-1] + centres[1:]) / 2.0, [float(width)]])
+    return edges.round().astype(int)
+
+
+def render_timeline(statuses: list[str], flagged: list[bool], *, width: int = 640, height: int = 24) -> np.ndarray:
+    """RGB strip: status colour per frame and a dark tick along the top of flagged frames."""
     frames = max(len(statuses), 1)
     strip = np.full((height, width, 3), 255, dtype=np.uint8)
-    edges = np.linspace(0, width, frames + 1).round().astype(int)
-    band_top, band_bottom = 6, height - 8
+    edges = cell_edges(frames, width)
+    tick = max(3, height // 5)
     for index, status in enumerate(statuses):
         left, right = edges[index], max(edges[index + 1], edges[index] + 1)
-        strip[band_top:band_bottom, left:right] = STATUS_COLORS.get(status, UNKNOWN_COLOR)
+        strip[:, left:right] = STATUS_COLORS.get(status, UNKNOWN_COLOR)
         if flagged[index]:
-            strip[0:4, left:right] = FLAG_COLOR
-    if statuses and 0 <= current < frames:
-        left, right = edges[current], max(edges[current + 1], edges[current] + 1)
-        center = (left + right) // 2
-        strip[band_bottom + 1 :, max(center - 3, 0) : center + 4] = CURSOR_COLOR
-        strip[band_top:band_bottom, left:right] = np.minimum(strip[band_top:band_bottom, left:right], 255) // 2 + 64
+            strip[:tick, left:right] = FLAG_COLOR
     return strip
+
+
+def timeline_css(slider_uuid: str, strip: np.ndarray) -> str:
+    """A style sheet that draws ``strip`` as the track of the slider ``slider_uuid``, tall enough to aim at."""
+    ok, png = cv2.imencode(".png", cv2.cvtColor(strip, cv2.COLOR_RGB2BGR))
+    if not ok:  # pragma: no cover - OpenCV encodes any uint8 array
+        raise RuntimeError("PNG encoding failed")
+    data = base64.b64encode(png.tobytes()).decode("ascii")
+    root = f'[id="{slider_uuid}"]'
+    return (
+        "<style>"
+        f"{root} .mantine-Slider-trackContainer{{height:26px;cursor:pointer}}"
+        f"{root} .mantine-Slider-track{{height:24px;background:url(data:image/png;base64,{data}) 0 0/100% 100% no-repeat}}"
+        f"{root} .mantine-Slider-track::before{{background:transparent;border-radius:0}}"
+        f"{root} .mantine-Slider-bar{{background:transparent}}"
+        f"{root} .mantine-Slider-thumb{{height:30px !important;width:5px !important;background:#111 !important;"
+        "border:1px solid #fff;border-radius:1px}"
+        "</style>"
+    )
 
 
 def legend_html(entries: list[tuple[tuple[int, int, int], str]], *, thick: bool = False) -> str:

@@ -11,11 +11,12 @@ import pytest
 from annotations.boxes import Box
 from annotations.errors import BadInputError
 from app.ui.actions import FlaggedCursor
-from app.ui.frame_view import _edited_box, render_inset
+from app.ui.frame_view import _edited_box
+from app.ui.inset import render_inset
 from app.ui.frames import FrameSource, window_level_lut
 from app.ui.pointer import POINTER_OFFSET_CSS_PX, CameraPose, fit_view, image_to_screen, is_straight, screen_to_image
 from app.ui.server import access_token, is_loopback
-from app.ui.timeline import STATUS_COLORS, render_timeline
+from app.ui.timeline import STATUS_COLORS, render_timeline, timeline_css
 
 
 def pose_for(frame_size=(512, 512), canvas=(1280, 800)) -> CameraPose:
@@ -118,26 +119,52 @@ def test_frames_are_encoded_ahead_of_the_reviewer():
         source.close()
 
 
-def test_timeline_colours_each_frame_by_status():
-    statuses = ["confirmed", "disagreement", "single_a", "adjudicated"]
-    strip = render_timeline(statuses, [False, True, True, False], current=3, width=400, height=30)
+def test_timeline_colours_each_frame_by_status_where_the_slider_puts_it():
+    statuses = ["confirmed", "disagreement", "single_a", "adjudicated", "unlabeled"]
+    strip = render_timeline(statuses, [False, True, True, False, False], width=400, height=30)
     assert strip.shape == (30, 400, 3)
-    assert tuple(strip[15, 50]) == STATUS_COLORS["confirmed"]
-    assert tuple(strip[15, 150]) == STATUS_COLORS["disagreement"]
-    assert strip[1, 150].max() < 60 and strip[1, 50].min() == 255  # flag tick only on flagged frames
-    assert strip[-2, 350].max() == 0  # cursor under the current frame
+    # Frame i is centred at i / 4 of the width, as the slider's thumb for value i: half cells at the ends.
+    assert tuple(strip[15, 20]) == STATUS_COLORS["confirmed"] and tuple(strip[15, 60]) == STATUS_COLORS["disagreement"]
+    assert tuple(strip[15, 100]) == STATUS_COLORS["disagreement"] and tuple(strip[15, 200]) == STATUS_COLORS["single_a"]
+    assert tuple(strip[15, 395]) == STATUS_COLORS["unlabeled"]
+    assert strip[1, 100].max() < 60 and tuple(strip[1, 20]) == STATUS_COLORS["confirmed"]  # flag tick on flagged frames only
+    css = timeline_css("slider-1", strip)
+    assert css.startswith("<style>") and '[id="slider-1"] .mantine-Slider-track{' in css and "base64," in css
 
 
-def test_flagged_walk_in_severity_order():
+def test_flagged_walk_in_severity_order_wraps_around_both_ways():
     cursor = FlaggedCursor()
     queue = [7, 2, 9]  # most severe first
     assert cursor.step(queue, current=0, direction=+1) == 7
     assert cursor.step(queue, current=7, direction=+1) == 2
     # frame 2 decided: it leaves the queue, the next one moves into its place
     assert cursor.step([7, 9], current=2, direction=+1) == 9
+    assert cursor.step([7, 9], current=9, direction=+1) == 7  # past the least severe: round to the most severe
+    assert cursor.step([7, 9], current=7, direction=-1) == 9  # and back the other way
     assert cursor.step([7, 9], current=9, direction=-1) == 7
-    assert cursor.step([7, 9], current=7, direction=-1) is None
+    assert FlaggedCursor().step(queue, current=0, direction=-1) == 9  # back from a fresh start: the least severe
     assert cursor.step([], current=7, direction=+1) is None
+    assert cursor.step([4], current=4, direction=+1) == 4
+
+
+def test_the_stretch_to_accept_leaves_out_flagged_decided_and_annotated_frames(tmp_path):
+    from annotations.store import SequenceFacts, Workspace
+    from app.ui.actions import frame_span, review_queue, stretch_frames
+
+    facts = SequenceFacts(path="/data/run.dcm", frames=8, height=256, width=256, pixel_spacing_mm=None,
+                          spacing_source=None, frame_time_ms=66.7, frame_keys=tuple(f"k{i}" for i in range(8)))
+    with Workspace.open(tmp_path / "ws", create=True) as workspace:
+        workspace.import_readings("c", facts, {}, {}, a_dir="/a", b_dir="/b", annotator_a="dr_a", annotator_b="dr_b")
+        box = Box.from_center(100, 100, 12)
+        workspace.decide("c", 0, "rev", "draw", box=box)
+        workspace.store_proposals("c", "siamese-test", [(f, box, 0.97, ()) for f in (1, 2, 3, 5, 6)]
+                                  + [(4, box, 0.3, ("low_confidence",))])
+        workspace.decide("c", 6, "rev", "accept_proposal")
+        states = workspace.frame_states("c")
+    assert stretch_frames(states, 0, 7) == [1, 2, 3, 5]
+    assert stretch_frames(states, 2, 4) == [2, 3]
+    assert frame_span([1, 2, 3, 5, 9, 10]) == "1-3, 5, 9-10"
+    assert review_queue(states)[0] == 4  # the tracker's doubt first, then the frames nobody read
 
 
 def test_handle_drags_move_and_resize():

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import io
 import json
+import math
 import zipfile
 
 import pytest
 
-from app.ui.frame_view import PANEL_FRACTION
+from app.ui.camera_view import PANEL_FRACTION
 from app.ui.pointer import fit_view, image_to_screen, is_straight
 from tests.e2e.conftest import wait_until
 from tests.e2e.review_page import ReviewPage
@@ -56,7 +57,8 @@ def test_realistic_review(review_app, new_page, tmp_path):
     session = session_of(app, "alice")
     case = session.case
 
-    # Step through the flagged frames, most severe first, to one with a consensus to accept.
+    # Step through the flagged frames, most severe first, to a disagreement: the consensus of two readers
+    # apart is refused (the button is disabled, and its key says why); one reader's box is taken instead.
     queue = [state.frame for state in workspace.review_queue(case)]
     assert queue, "the demo case has flagged frames"
     target = None
@@ -64,20 +66,31 @@ def test_realistic_review(review_app, new_page, tmp_path):
         ui.click("Next flagged")
         ui.expect_text(f"Flagged frame {expected} (")
         assert session.frame == expected
-        if workspace.frame_state(case, expected).consensus is not None:
+        if workspace.frame_state(case, expected).protocol_status == "disagreement":
             target = expected
             break
-    assert target is not None, "a flagged frame with both readers"
-    ui.click("Accept consensus")
-    ui.expect_text(f"Saved: accept consensus, frame {target}")
+    assert target is not None, "a flagged frame where the readers disagree"
+    assert ui.button("Accept consensus").is_disabled()
+    ui.focus_canvas()
+    ui.page.keyboard.press("c")
+    ui.expect_text("Not saved: annotators A and B disagree: centres")
+    assert workspace.frame_state(case, target).decided_by is None
+    ui.click("Accept A")
+    ui.expect_text(f"Saved: accept A, frame {target}")
     state = workspace.frame_state(case, target)
-    assert (state.action, state.decided_by, state.source) == ("accept_consensus", "alice", "consensus")
-    assert state.box == state.consensus
+    assert (state.action, state.decided_by, state.source) == ("accept_a", "alice", "annotator_a")
+    assert state.box == state.a
     entry = workspace.audit_log(case)[-1]
-    assert (entry.who, entry.action, entry.frame, entry.after["action"]) == ("alice", "decide", target, "accept_consensus")
+    assert (entry.who, entry.action, entry.frame, entry.after["action"]) == ("alice", "decide", target, "accept_a")
 
-    # Draw a new box by dragging on the image; the stored corners are the intended pixels.
+    # Draw a new box by dragging on the image, away from the boxes shown (a drag near one edits it);
+    # the stored corners are the intended pixels.
     draw_frame = next(f for f in range(session.info.frames) if f != target)
+    shown = workspace.frame_state(case, draw_frame)
+    spots = [(48.0, 48.0), (200.0, 48.0), (48.0, 200.0), (200.0, 200.0)]
+    cx, cy = max(spots, key=lambda spot: min((math.hypot(spot[0] - b.center[0], spot[1] - b.center[1])
+                                               for b in (shown.a, shown.b, shown.consensus, shown.box) if b is not None),
+                                              default=1e9))
     ui.page.keyboard.press("Escape")
     session.go_to(draw_frame)
     ui.expect_text(f"frame **{draw_frame}**".replace("**", ""))
@@ -92,7 +105,7 @@ def test_realistic_review(review_app, new_page, tmp_path):
     mouse.move(50, 360, steps=10)
     mouse.up()
     pose = fitted_pose(session)
-    intended = (60.0, 70.0, 92.0, 94.0)
+    intended = (cx - 16, cy - 12, cx + 16, cy + 12)
     ui.drag_image(pose, intended[:2], intended[2:])
     ui.expect_text(f"Saved: draw box, frame {draw_frame}")
     drawn = workspace.frame_state(case, draw_frame)
@@ -101,11 +114,12 @@ def test_realistic_review(review_app, new_page, tmp_path):
     assert drawn.box.as_list() == pytest.approx(list(intended), abs=0.1)
 
     # Resize it by dragging its bottom-right handle; the stored box follows.
-    ui.drag_image(pose, (intended[2], intended[3]), (100.0, 104.0))
+    ui.drag_image(pose, (intended[2], intended[3]), (intended[2] + 8, intended[3] + 10))
     resized = wait_until(lambda: (lambda s: s if s.revision > drawn.revision else None)(
         workspace.frame_state(case, draw_frame)), what="the resized box")
-    ui.expect_text(f"Saved: draw box, frame {draw_frame} [" + ", ".join(f"{v:.1f}" for v in resized.box.as_list()) + "]")
-    assert resized.box.as_list() == pytest.approx([drawn.box.x1, drawn.box.y1, 100.0, 104.0], abs=0.5)
+    ui.expect_text(f"Saved: resize box, frame {draw_frame} [" + ", ".join(f"{v:.1f}" for v in resized.box.as_list()) + "]")
+    assert resized.action == "resize"
+    assert resized.box.as_list() == pytest.approx([drawn.box.x1, drawn.box.y1, intended[2] + 8, intended[3] + 10], abs=0.5)
     drawn = resized
 
     # A hotkey: "V" marks the tip not visible on the frame shown.
@@ -119,7 +133,7 @@ def test_realistic_review(review_app, new_page, tmp_path):
     ui.click("Undo")
     ui.expect_text(f"Saved: undo, frame {draw_frame}")
     back = workspace.frame_state(case, draw_frame)
-    assert back.action == "draw" and back.box == drawn.box
+    assert back.action == "resize" and back.box == drawn.box
     assert [e.action for e in workspace.audit_log(case)][-1] == "undo"
 
     # Propose: the tracker runs in the background and its proposals are stored and shown.
@@ -169,6 +183,10 @@ def test_realistic_review(review_app, new_page, tmp_path):
 
 
 def test_two_reviewers_on_one_frame(review_app, new_page):
+    """Bob sees Alice's decision on the frame he has open within a second, with who made it, and may
+    then decide knowingly; the store's revision check still stops a decision made on a state not seen."""
+    from app.ui import actions
+
     app = review_app
     workspace = app.workspace
     alice = ReviewPage(new_page(), app.url).open()
@@ -180,18 +198,19 @@ def test_two_reviewers_on_one_frame(review_app, new_page):
     frame = next(s.frame for s in workspace.frame_states(case) if s.a is not None and s.b is not None)
     alice_session.go_to(frame)
     bob_session.go_to(frame)
-    assert alice_session.state.revision == bob_session.state.revision
+    seen_by_bob = bob_session.state.revision
+    assert alice_session.state.revision == seen_by_bob
 
     alice.click("Accept A")
     alice.expect_text(f"Saved: accept A, frame {frame}")
-    bob.click("Accept B")
-    bob.expect_text("Not saved:")
-    bob.expect_text("changed since you saw it")
     state = workspace.frame_state(case, frame)
-    assert (state.action, state.decided_by) == ("accept_a", "alice"), "bob did not silently overwrite alice"
-    # Bob is now shown the state in force, and may decide on it knowingly.
-    wait_until(lambda: bob_session.state.revision == state.revision, what="bob's view of the current state")
+    bob.expect_text(f"alice: accept A, frame {frame}", timeout=5_000)  # the notice
+    wait_until(lambda: bob_session.state.revision == state.revision, timeout=5, what="bob's view of alice's decision")
     bob.expect_text("by alice")
+    # A decision on the revision bob saw before is refused, not saved over alice's.
+    stale = actions.decide(workspace, case, frame, "bob", "accept_b", expected_revision=seen_by_bob)
+    assert stale.conflict and "changed since you saw it" in stale.message
+    assert workspace.frame_state(case, frame).decided_by == "alice"
     bob.click("Accept B")
     bob.expect_text(f"Saved: accept B, frame {frame}")
     assert workspace.frame_state(case, frame).decided_by == "bob"
