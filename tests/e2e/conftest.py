@@ -22,12 +22,16 @@ CHROMIUM_ARGS = [
 VIEWPORT = {"width": 1280, "height": 800}
 TIMEOUT_MS = 60_000
 
-BROWSER_TEST_FILES = {"test_review.py", "test_access.py", "test_crash_restart.py"}
+BROWSER_TEST_FILES = {"test_access.py", "test_crash_restart.py", "test_real_run_session.py"}
+
+
+def is_browser_test(name: str) -> bool:
+    return name in BROWSER_TEST_FILES or name.startswith("test_review")
 
 
 def pytest_collection_modifyitems(config, items):
     for item in items:
-        if Path(str(item.fspath)).name in BROWSER_TEST_FILES:
+        if is_browser_test(Path(str(item.fspath)).name):
             item.add_marker(pytest.mark.browser)
             if not CHROMIUM.exists():
                 item.add_marker(pytest.mark.skip(reason=f"Chromium is not installed at {CHROMIUM} (make browser)"))

@@ -3,6 +3,15 @@
 from __future__ import annotations
 
 from app.ui.pointer import CameraPose, image_to_screen
+from tests.e2e.conftest import wait_until
+
+
+def session_of(app, reviewer: str):
+    """The server's session of ``reviewer`` once it shows a frame."""
+    return wait_until(
+        lambda: next((s for s in list(app.sessions.values()) if s.reviewer == reviewer and s.state is not None), None),
+        what=f"the session of {reviewer}",
+    )
 
 
 class ReviewPage:
@@ -47,14 +56,16 @@ class ReviewPage:
             except Exception:
                 pass
 
-    def drag_image(self, pose: CameraPose, start: tuple[float, float], end: tuple[float, float], steps: int = 12) -> None:
-        """Drag on the canvas from image point ``start`` to image point ``end``."""
+    def to_page(self, pose: CameraPose, point: tuple[float, float]) -> tuple[float, float]:
+        """Page (CSS px) position where image point ``point`` is drawn."""
         # The pose is in drawing-buffer pixels; the mouse moves in CSS pixels.
         canvas = self.page.locator("canvas").first.bounding_box()
-        scale_x, scale_y = canvas["width"] / pose.canvas_width, canvas["height"] / pose.canvas_height
-        (x0, y0), (x1, y1) = image_to_screen(pose, *start), image_to_screen(pose, *end)
-        x0, x1 = canvas["x"] + x0 * scale_x, canvas["x"] + x1 * scale_x
-        y0, y1 = canvas["y"] + y0 * scale_y, canvas["y"] + y1 * scale_y
+        x, y = image_to_screen(pose, *point)
+        return canvas["x"] + x * canvas["width"] / pose.canvas_width, canvas["y"] + y * canvas["height"] / pose.canvas_height
+
+    def drag_image(self, pose: CameraPose, start: tuple[float, float], end: tuple[float, float], steps: int = 12) -> None:
+        """Drag on the canvas from image point ``start`` to image point ``end``."""
+        (x0, y0), (x1, y1) = self.to_page(pose, start), self.to_page(pose, end)
         mouse = self.page.mouse
         mouse.move(x0, y0)
         mouse.down()
@@ -64,3 +75,24 @@ class ReviewPage:
     def focus_canvas(self) -> None:
         """Hotkeys fire while the canvas has focus (not while typing in a field)."""
         self.page.locator("canvas").first.focus()
+
+
+def settled_pose(session, timeout: float = 60.0) -> CameraPose:
+    """The camera pose once it is straight on and has stopped moving (the same twice, half a second apart)."""
+    import time
+
+    from app.ui.pointer import is_straight
+
+    deadline = time.monotonic() + timeout
+    last = None
+    while True:
+        try:
+            pose = session.view.pose()
+        except AssertionError:  # no camera message yet
+            pose = None
+        if pose is not None and pose == last and is_straight(pose.wxyz):
+            return pose
+        if time.monotonic() > deadline:
+            raise AssertionError("timed out waiting for the camera to settle")
+        last = pose
+        time.sleep(0.5)

@@ -42,7 +42,7 @@ def test_actions_survive_sigkill(workspace_dir, new_page, tmp_path):
         with Workspace.open(workspace_dir) as workspace:
             case = workspace.cases()[0].name
             states = workspace.frame_states(case)
-        with_consensus = [s.frame for s in states if s.consensus is not None][:2]
+        with_consensus = [s.frame for s in states if s.status == "confirmed"][:2]  # the readers agree
         acknowledged = []
         for frame in with_consensus:
             ui.go_to_frame(frame)
