@@ -6,7 +6,7 @@
 // controls move the view on the arrows and W/A/S/D/Q/E. So every plain key the review uses is
 // caught before anything else sees it and handed on, as a copy without its physical key
 // code, to the page itself: the hotkeys match it by its key, the camera controls ignore it.
-// Text fields (and an open dropdown) keep their keys.
+// Text fields (and an open dropdown) keep their keys, until Enter commits them.
 //
 // Plots. A click on a plot of the Statistics tab shows the frame under it: the frame slider's
 // number box is set as if the reviewer had typed it.
@@ -42,6 +42,12 @@
   };
   window.addEventListener("keydown", relay, true);
   window.addEventListener("keyup", relay, true);
+  // Enter in a one-line field (the frame number, a window, the reason) commits it and gives the
+  // keys back to the review, as a reviewer typing "13, Enter" and then "A" expects.
+  window.addEventListener("keyup", (event) => {
+    const field = event.target;
+    if (event.key === "Enter" && field && field.tagName === "INPUT" && typing(field)) field.blur();
+  }, true);
 
   const frameBox = () => {
     const slider = document.getElementById(window.__tiptrack.frameSlider);

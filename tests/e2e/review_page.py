@@ -73,8 +73,8 @@ class ReviewPage:
         mouse.up()
 
     def focus_canvas(self) -> None:
-        """Hotkeys fire while the canvas has focus (not while typing in a field)."""
-        self.page.locator("canvas").first.focus()
+        """Leave any field, as a click beside the controls does: the review keys go to the review again."""
+        self.page.evaluate("document.activeElement && document.activeElement.blur && document.activeElement.blur()")
 
 
 def settled_pose(session, timeout: float = 60.0) -> CameraPose:
