@@ -51,7 +51,7 @@
 
   const frameBox = () => {
     const slider = document.getElementById(window.__tiptrack.frameSlider);
-    return slider && slider.parentElement ? slider.parentElement.querySelector("input") : null;
+    return slider && slider.parentElement ? slider.parentElement.querySelector("input:not([type=hidden])") : null;
   };
   const showFrame = (frame) => {
     const box = frameBox();

@@ -99,3 +99,26 @@ def wait_until(predicate, timeout: float = 60.0, interval: float = 0.1, what: st
         if time.monotonic() > deadline:
             raise AssertionError(f"timed out waiting for {what}")
         time.sleep(interval)
+
+
+@pytest.fixture
+def unread_app(workspace_dir, tmp_path):
+    """The demo workspace plus case ``unread``: the first demo run with two empty annotator folders and
+    reviewer-drawn boxes (the tip as A saw it) on its first, middle and last frames, as a team starting
+    from raw runs would have it before Propose."""
+    from annotations.store import Workspace
+    from app.ui.server import ReviewApp
+
+    with Workspace.open(workspace_dir) as workspace:
+        first = workspace.cases()[0]
+        states = workspace.frame_states(first.name)
+        folders = [tmp_path / "unread_a", tmp_path / "unread_b"]
+        for folder in folders:
+            folder.mkdir()
+        workspace.import_case("unread", first.sequence_path, *folders, annotator_a="ann_a", annotator_b="ann_b")
+        for frame in (0, first.frames // 2, first.frames - 1):
+            tip = next(box for box in (states[frame].a, states[frame].b, states[frame].box) if box is not None)
+            workspace.decide("unread", frame, "setup", "draw", box=tip)
+    app = ReviewApp(workspace_dir, host="127.0.0.1", port=0)
+    yield app
+    app.stop()
