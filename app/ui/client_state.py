@@ -24,11 +24,11 @@ from app.ui.inset import BOX_STYLES, covering, render_inset
 from app.ui.place import PlaceMemory
 from app.ui.playback import Playback
 from app.ui.propose_panel import ProposePanel
-from app.ui.review_panel import ReviewPanel, update
+from app.ui.review_panel import ReviewPanel
 from app.ui.stats_panel import StatsPanel
+from app.ui.stretch import Stretch
 from app.ui.timeline import legend_html, render_timeline, status_legend_html, timeline_css
 
-PENDING_BATCH_S = 30.0  # a stretch waiting for confirmation is dropped after this
 
 
 class ClientSession:
@@ -43,9 +43,7 @@ class ClientSession:
         self.states: list = []  # every frame of the case, for the timeline
         self.cursor = actions.FlaggedCursor()
         self.view: FrameView | None = None
-        self.seen: set[int] = set()  # frames of the case shown to this reviewer (the stretch to accept)
-        self._stretch_manual = False  # the reviewer typed the stretch's frames
-        self._pending = None  # (frames, revisions, timer) of a stretch accept waiting for confirmation
+        self.stretch = Stretch(self)
         self._timeline_key = None
         self._history: tuple = ((), ())
         self._lock = threading.RLock()
@@ -187,13 +185,13 @@ class ClientSession:
     def open_case(self, case: str, frame: int = 0) -> None:
         with self._lock:
             self.playback.stop()
-            self.cancel_pending(quiet=True)
+            self.stretch.reset()
             self.case = case
             info = self.app.case_info(case)
             self.info = info
             self.states = self.app.workspace.frame_states(case)
             self.cursor = actions.FlaggedCursor()
-            self.seen, self._stretch_manual, self._timeline_key = set(), False, None
+            self._timeline_key = None
             self.slider.max = max(info.frames - 1, 1)
             self.slider.disabled = info.frames < 2
             self.playback.button.disabled = info.frames < 2
@@ -217,7 +215,7 @@ class ClientSession:
             if frame != self.frame:
                 self.status_line.content = ""  # what was said was about the frame left
             self.frame = frame
-            self.seen.add(frame)
+            self.stretch.seen.add(frame)
             self._set_state(self.app.workspace.frame_state(self.case, frame))
             self._render()
             self.place.remember(case=self.case, frame=frame)
@@ -266,7 +264,7 @@ class ClientSession:
             self.review.show_history(*self._history)
             self.review.show_queue(len(queue))
             self._render_timeline()
-            self._render_stretch()
+            self.stretch.render()
             self.header.content = header_markdown(self.reviewer, self.case, self.frame, self.last_frame(), state,
                                                   proposal, running, len(queue))
             if int(self.slider.value) != self.frame:
@@ -330,76 +328,12 @@ class ClientSession:
                 self.app.workspace, self.case, self.frame, self.reviewer, action,
                 expected_revision=self.state.revision, box=box, reason=self.review.reason.value.strip(),
             )
-            self._acknowledge(outcome, actions.SPOKEN.get(action, action))
+            self.acknowledge(outcome, actions.SPOKEN.get(action, action))
             if outcome.ok and box is None:
                 self.review.reason.value = ""
 
     def _box_given(self, box: Box, action: str) -> None:
         self.decide(action, box=box)
-
-    def stretch(self) -> tuple[int, int]:
-        """The stretch to accept: as the reviewer typed it, else the frames they have seen."""
-        if self._stretch_manual:
-            first, last = int(self.review.stretch_from.value), int(self.review.stretch_to.value)
-            return min(first, last), max(first, last)
-        return (min(self.seen), max(self.seen)) if self.seen else (0, 0)
-
-    def stretch_edited(self) -> None:
-        with self._lock:
-            self._stretch_manual = True
-            self.cancel_pending(quiet=True)
-            self._render_stretch()
-
-    def _render_stretch(self) -> None:
-        first, last = self.stretch()
-        if not self._stretch_manual:
-            update(self.review.stretch_from, value=first)
-            update(self.review.stretch_to, value=last)
-        frames = [] if self.case in self.app.runs else actions.stretch_frames(self.states, first, last)
-        self.review.show_stretch(first, last, frames, pending=self._pending is not None)
-
-    def accept_stretch(self) -> None:
-        """First press: count the unflagged proposals of the stretch and ask; second press: accept them."""
-        with self._lock:
-            if self.case is None:
-                return
-            self.playback.stop()
-            first, last = self.stretch()
-            if self.case in self.app.runs:
-                self.say("The tracker is running on this case; accept its proposals when they are stored.")
-                return
-            frames = actions.stretch_frames(self.states, first, last)
-            revisions = {frame: self.states[frame].revision for frame in frames}
-            if self._pending is not None and self._pending[1] == revisions:
-                self.cancel_pending(quiet=True)
-                outcome = actions.decide_batch(self.app.workspace, self.case, self.reviewer, ACCEPT_PROPOSAL, revisions,
-                                               reason=self.review.reason.value.strip())
-                self._acknowledge(outcome, "accept proposals")
-                return
-            self.cancel_pending(quiet=True)
-            if not frames:
-                self.say(f"No unflagged proposal to accept in frames {first}-{last}.")
-                self._render_stretch()
-                return
-            timer = threading.Timer(PENDING_BATCH_S, self.cancel_pending)
-            timer.daemon = True
-            self._pending = (frames, revisions, timer)
-            timer.start()
-            flagged = sum(1 for s in self.states if first <= s.frame <= last and s.severity > 0) - len(frames)
-            self.say(f"Accept the tracker's proposals on **{len(frames)}** frames ({actions.frame_span(frames)})? "
-                     f"Press Shift+P again or Confirm to accept them, Escape to cancel. "
-                     f"{max(flagged, 0)} flagged frame(s) of the stretch are left for you.")
-            self._render_stretch()
-
-    def cancel_pending(self, quiet: bool = False) -> None:
-        with self._lock:
-            pending, self._pending = self._pending, None
-            if pending is None:
-                return
-            pending[2].cancel()
-            if not quiet:
-                self.say("Stretch accept cancelled: nothing saved.")
-                self._render_stretch()
 
     def take_back(self, which: str) -> None:
         with self._lock:
@@ -408,9 +342,9 @@ class ClientSession:
             undo_frames, redo_frames = self._history
             method = actions.undo if which == "undo" else actions.redo
             outcome = method(self.app.workspace, self.case, self.reviewer, undo_frames if which == "undo" else redo_frames)
-            self._acknowledge(outcome, which)
+            self.acknowledge(outcome, which)
 
-    def _acknowledge(self, outcome: actions.Outcome, spoken: str) -> None:
+    def acknowledge(self, outcome: actions.Outcome, spoken: str) -> None:
         """Show the store's answer; by now the action is on disk (or was refused)."""
         self._history = self.app.workspace.history(self.case, self.reviewer)
         if outcome.ok:
@@ -447,9 +381,7 @@ class ClientSession:
             changed = [s.frame for s, old in zip(states, self.states) if s.revision != old.revision]
             self.states = states
             self._history = self.app.workspace.history(self.case, self.reviewer)
-            if self._pending is not None and set(changed) & set(self._pending[1]):
-                self.cancel_pending(quiet=True)
-                self.say("The stretch changed meanwhile: count again (Shift+P).")
+            self.stretch.changed(changed)
             self.state = states[self.frame]
             self._render()  # the open frame, the timeline and the provisional proposals of a run
             self.propose.show_models(states)
@@ -485,4 +417,4 @@ class ClientSession:
         stats = getattr(self, "stats", None)
         if stats is not None:
             stats.cancel()
-        self.cancel_pending(quiet=True)
+        self.stretch.cancel(quiet=True)

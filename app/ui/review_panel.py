@@ -44,7 +44,7 @@ class ReviewPanel:
             self.stretch_to = gui.add_number("To frame", initial_value=0, min=0, step=1)
             self.stretch_button = gui.add_button(actions.ACCEPT_STRETCH.label, disabled=True,
                                                  hint="asks first, with the count (shift+P; Escape cancels)")
-        self.stretch_button.on_click(lambda _event: session.accept_stretch())
+        self.stretch_button.on_click(lambda _event: session.stretch.press())
         for field in (self.stretch_from, self.stretch_to):
             field.on_update(self._stretch_edited)
         self.inset = gui.add_image(render_inset(np.zeros((64, 64), dtype=np.uint8), {}, None), label=None,
@@ -52,7 +52,7 @@ class ReviewPanel:
 
     def _stretch_edited(self, event) -> None:
         if event.client is not None:  # the reviewer typed it (not the session following the frames seen)
-            self.session.stretch_edited()
+            self.session.stretch.edited()
 
     def show_refusals(self, refusals: dict[str, str]) -> None:
         for action, button in self.buttons.items():

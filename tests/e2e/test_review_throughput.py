@@ -46,7 +46,7 @@ def test_a_played_stretch_is_accepted_with_one_confirmation_and_undone_with_one_
     wait_until(lambda: session.frame == session.info.frames - 1, what="the last frame")
     page.keyboard.press("Home")
     page.keyboard.press(" ")
-    wait_until(lambda: len(session.seen) == session.info.frames and not session.playing, what="the run played through")
+    wait_until(lambda: len(session.stretch.seen) == session.info.frames and not session.playing, what="the run played through")
     from app.ui.actions import stretch_frames
 
     expected = stretch_frames(workspace.frame_states(case), 0, session.info.frames - 1)
