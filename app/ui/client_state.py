@@ -16,18 +16,19 @@ from annotations.boxes import Box
 from annotations.protocol import ACCEPT_PROPOSAL, Proposal
 from app.ui import actions, keys
 from app.ui.camera_view import View
+from app.ui.display_panel import DisplayPanel
 from app.ui.export_panel import ExportPanel
 from app.ui.frame_view import FrameView
 from app.ui.frames import FULL_WINDOW
 from app.ui.header import header_markdown
-from app.ui.inset import BOX_STYLES, covering, render_inset
+from app.ui.inset import covering, render_inset
 from app.ui.place import PlaceMemory
 from app.ui.playback import Playback
 from app.ui.propose_panel import ProposePanel
 from app.ui.review_panel import ReviewPanel
 from app.ui.stats_panel import StatsPanel
 from app.ui.stretch import Stretch
-from app.ui.timeline import legend_html, render_timeline, status_legend_html, timeline_css
+from app.ui.timeline import render_timeline, timeline_css
 
 
 
@@ -115,13 +116,7 @@ class ClientSession:
         with tabs.add_tab("Review"):
             self.review = ReviewPanel(self, gui)
         with tabs.add_tab("Display"):
-            self.window_slider = gui.add_slider("Window", min=1, max=255, step=1, initial_value=255)
-            self.level_slider = gui.add_slider("Level", min=0, max=255, step=1, initial_value=128)
-            self.reset_window = gui.add_button("Reset window")
-            self.fit_button = gui.add_button("Fit view", hint="show the whole frame again (key F)")
-            self.playback.add_settings(gui)
-            gui.add_html(legend_html([(color, name) for color, name, _ in BOX_STYLES.values()], thick=True))
-            gui.add_html(status_legend_html())
+            self.display = DisplayPanel(self, gui)
         with tabs.add_tab("Tracker"):
             self.propose = ProposePanel(self, gui, tracker=place.tracker)
         with tabs.add_tab("Statistics"):
@@ -135,12 +130,14 @@ class ClientSession:
         keys.install_shim(self.client, frame_slider_uuid=self.slider._impl.uuid)
         if place.window is not None and place.level is not None:
             self.window, self.level = place.window, place.level
-            self.window_slider.value, self.level_slider.value = round(place.window), round(place.level)
+            self.display.window_slider.value, self.display.level_slider.value = round(place.window), round(place.level)
         if cases:
             case = place.case if place.case in cases else cases[0]
+            kept = place.view if case == place.case else None
             self.open_case(case, place.frame if case == place.case else 0)
-            if place.view is not None and case == place.case:
-                self.view.restore(place.view)
+            if kept is not None:
+                self.view.restore(kept)
+                self.place.remember(view=kept)
         else:
             self.say("This workspace has no cases yet: add one with tiptrack import.")
         tabs.visible = True
@@ -157,22 +154,6 @@ class ClientSession:
                 self.playback.stop()
                 self.go_to(int(self.slider.value))
 
-        @self.window_slider.on_update
-        def _(event) -> None:
-            if event.client is not None:
-                self.set_window(float(self.window_slider.value), self.level)
-
-        @self.level_slider.on_update
-        def _(event) -> None:
-            if event.client is not None:
-                self.set_window(self.window, float(self.level_slider.value))
-
-        @self.reset_window.on_click
-        def _(_event) -> None:
-            self.window_slider.value, self.level_slider.value = 255, 128
-            self.set_window(*FULL_WINDOW)
-
-        self.fit_button.on_click(lambda _event: self.fit_view())
 
     # --- navigation ---------------------------------------------------------------
     @property
@@ -199,6 +180,7 @@ class ClientSession:
                 field.max = max(info.frames - 1, 0)
             if self.case_picker.value != case:
                 self.case_picker.value = case
+                self.place.remember(view=None)  # another case: its own fitted view
             self._history = self.app.workspace.history(case, self.reviewer)
             self.frame = -1
             self.go_to(frame)
@@ -308,7 +290,7 @@ class ClientSession:
     def fit_view(self) -> None:
         if self.view is not None:
             self.view.fit()
-            self.place.remember(view=self.view.camera.view)
+            self.place.remember(view=None)  # the fitted view, for whatever window comes back
 
     def _view_changed(self, view: View) -> None:
         self.place.remember(view=view)
@@ -379,14 +361,16 @@ class ClientSession:
                 return
             states = self.app.workspace.frame_states(self.case)
             changed = [s.frame for s, old in zip(states, self.states) if s.revision != old.revision]
+            before = self.states[self.frame]
             self.states = states
             self._history = self.app.workspace.history(self.case, self.reviewer)
             self.stretch.changed(changed)
             self.state = states[self.frame]
             self._render()  # the open frame, the timeline and the provisional proposals of a run
             self.propose.show_models(states)
-            if self.frame in changed and self.case not in self.app.runs:
-                state = self.state
+            state = self.state
+            decided_again = (before.decision_id, before.status) != (state.decision_id, state.status)
+            if self.frame in changed and (notice is not None or decided_again):  # a new proposal shows in the header
                 told = notice or f"frame {self.frame} is now {state.status}" + (
                     f" (by {state.decided_by})" if state.decided_by else "")
                 self.client.add_notification(f"Frame {self.frame} changed", told, color="blue", auto_close_seconds=5)

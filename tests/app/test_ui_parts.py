@@ -181,3 +181,18 @@ def test_inset_is_magnified_around_the_tip():
     assert inset.shape == (240, 240 + 6 + 240, 3)  # the crop, a gap, the legend
     crop = inset[:, :240, 0]
     assert (crop > 200).mean() > 0.02  # the bright tip fills a good part of the magnified crop
+
+
+def test_a_place_kept_in_the_browser_is_read_as_untrusted_input():
+    from app.ui.camera_view import View
+    from app.ui.place import Place
+
+    view = View((300.0, 256.0, -700.0), (300.0, 256.0, 0.0), 0.7)
+    kept = Place(case="case_000", frame=12, view=view, window=80.0, level=100.0, tracker="ncc")
+    assert Place.from_json(kept.to_json()) == kept
+    for text in (None, "", "not json", "[1, 2]", '{"frame": -3, "case": 7, "window": "wide", "tracker": ""}',
+                 '{"frame": true, "view": {"position": [0, 0, 5], "look_at": [0, 0, 0], "fov": 0.7}}',
+                 '{"view": {"position": [1, 2, -3], "look_at": [9, 2, 0], "fov": 0.7}}',
+                 '{"view": {"position": [1e999, 2, -3], "look_at": [1, 2, 0], "fov": 0.7}}'):
+        place = Place.from_json(text)
+        assert (place.case, place.frame, place.view, place.window, place.tracker) == (None, 0, None, None, None), text

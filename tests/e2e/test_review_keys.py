@@ -38,7 +38,7 @@ def test_arrows_home_end_and_decision_keys_wherever_focus_is(review_app, new_pag
     assert display.get_attribute("aria-selected") == "true"
 
     # A focused slider takes no arrow of its own: one frame step, not two, and the window stays.
-    ui.page.locator(f'[id="{session.window_slider._impl.uuid}"] [role=slider]').focus()
+    ui.page.locator(f'[id="{session.display.window_slider._impl.uuid}"] [role=slider]').focus()
     ui.page.keyboard.press("ArrowRight")
     wait_until(lambda: session.frame == 2, what="the second step")
     ui.page.locator(f'[id="{session.slider._impl.uuid}"] [role=slider]').focus()
