@@ -14,7 +14,8 @@ Rules the store keeps:
   of the readings its reviewer saw; when those differ from the current ones the frame is
   flagged ``needs_rereview`` (and leaves the flag when a reviewer decides again).
 * Decisions are never deleted; undo marks one as undone and redo brings it back, both
-  recorded in the audit log, which triggers keep append-only.
+  recorded in the audit log, which triggers keep append-only. Decisions taken as a batch
+  (``decide_batch``: all or none) are undone and redone as one.
 * A tracker proposal is a reading of source ``tracker``, never a label: it becomes one
   only through ``decide(..., action="accept_proposal")``.
 
