@@ -13,7 +13,7 @@ import hmac
 import threading
 
 from annotations.boxes import Box
-from annotations.protocol import ACCEPT_PROPOSAL, Proposal
+from annotations.protocol import ACCEPT_PROPOSAL, DISAGREEMENT, Proposal
 from app.ui import actions, keys
 from app.ui.camera_view import View
 from app.ui.display_panel import DisplayPanel
@@ -223,7 +223,7 @@ class ClientSession:
         proposal, running = self._shown_proposal(state)
         boxes = {"a": state.a, "b": state.b, "consensus": state.consensus,
                  "proposal": None if proposal is None else proposal.box, "final": state.box}
-        disagree = state.protocol_status == "disagreement"
+        disagree = state.protocol_status == DISAGREEMENT
         if state.box is not None:
             editable = [state.box]
         elif disagree:

@@ -1,7 +1,7 @@
 """Accepting a stretch of proposals at once: "Accept unflagged proposals from frame i to j".
 
-The stretch is the span of frames the reviewer has seen in the case (played or stepped through)
-unless they typed one. The first press counts the frames whose proposal may be accepted so
+The stretch is the frames the reviewer has seen in the case (played or stepped through; a frame
+jumped over is left out) unless they typed a span. The first press counts the frames whose proposal may be accepted so
 (``actions.stretch_frames``: no label yet, nothing flagged) and asks; a second press accepts
 exactly those, as one batch that one Undo takes back. A count goes stale when any of its frames
 changes, or after ``PENDING_S``: then it is dropped and has to be made again.
@@ -43,10 +43,12 @@ class Stretch:
             self.render()
 
     def frames(self) -> list[int]:
+        """The frames a press would accept: of the typed span, or those of the seen span actually seen."""
         session = self.session
         if session.case in session.app.runs:  # the run's proposals are not stored yet
             return []
-        return actions.stretch_frames(session.states, *self.span())
+        frames = actions.stretch_frames(session.states, *self.span())
+        return frames if self.typed else [frame for frame in frames if frame in self.seen]
 
     def render(self) -> None:
         first, last = self.span()
