@@ -16,3 +16,4 @@ def real_xa_dir() -> Path:
     if not REAL_XA_DIR.is_dir():
         pytest.skip(f"real X-ray samples not present at {REAL_XA_DIR} (they are not shipped with tiptrack)")
     return REAL_XA_DIR
+

@@ -60,13 +60,16 @@ def time_decisions(session, frames: int, pace_s: float) -> tuple[list[float], li
     return wall, cpu
 
 
-def sign_in(browser, url: str, reviewer: str):
+def sign_in(browser, url: str, key: str):
+    """A browser signed in with a reviewer's personal key, showing the first frame."""
+    from app.ui.sign_in import KEY_BUTTON, KEY_FIELD
+
     page = browser.new_page(viewport={"width": 1280, "height": 800})
     page.goto(url)
-    page.get_by_role("button", name="Start review", exact=True).wait_for(timeout=60_000)
-    row = page.locator("div.mantine-Flex-root", has=page.locator("label:text-is('Reviewer name')"))
-    row.locator("input:not([type=hidden])").first.fill(reviewer)
-    page.get_by_role("button", name="Start review", exact=True).click()
+    page.get_by_role("button", name=KEY_BUTTON, exact=True).wait_for(timeout=60_000)
+    row = page.locator("div.mantine-Flex-root", has=page.locator(f"label:text-is('{KEY_FIELD}')"))
+    row.locator("input:not([type=hidden])").first.fill(key)
+    page.get_by_role("button", name=KEY_BUTTON, exact=True).click()
     page.get_by_role("button", name="Accept A", exact=True).wait_for(timeout=60_000)
     return page
 
@@ -81,6 +84,7 @@ def main(argv=None) -> int:
 
     from playwright.sync_api import sync_playwright
 
+    from annotations.roster import ADJUDICATOR, REVIEWER, Role
     from annotations.store import Workspace
     from annotations.synthetic import generate_dataset
     from app.ui.server import ReviewApp
@@ -94,9 +98,11 @@ def main(argv=None) -> int:
             case_dir = folder / "sources" / index["cases"][0]["path"]
             with Workspace.open(folder, create=True) as workspace:
                 workspace.import_case("bench", case_dir / "run.dcm", case_dir / "annotator_a", case_dir / "annotator_b")
+                roles = [Role(REVIEWER), Role(ADJUDICATOR)]
+                keys = {name: workspace.add_reviewer(name, roles, added_by="bench")[1] for name in ("bench", "watcher")}
             app = ReviewApp(folder, host="127.0.0.1", port=0)
             try:
-                pages = [sign_in(browser, app.url, name) for name in ("bench", "watcher")]
+                pages = [sign_in(browser, app.url, keys[name]) for name in ("bench", "watcher")]
                 session = next(s for s in app.sessions.values() if s.reviewer == "bench" and s.state is not None)
                 ahead = time_steps(session, args.frames, args.pace_ms / 1000.0)
                 source = app.frames("bench")

@@ -1,15 +1,15 @@
 """One connected browser: its reviewer, its view state, its widgets.
 
-Each browser gets a ``ClientSession`` when it connects. The session asks for the
-access token (when the server requires one) and then for the reviewer's name
-before anything else is added to that browser's scene or panel. Afterwards it
-shows a case and a frame, and turns every button, hotkey and gesture into a
-call on the shared ``ReviewApp`` (which owns the workspace and the frames).
+Each browser gets a ``ClientSession`` when it connects. The session signs the browser
+in (``app.ui.sign_in``: the access token when the server requires one, then the
+reviewer's personal key) before anything else is added to that browser's scene or
+panel. Afterwards it shows a case and a frame, and turns every button, hotkey and
+gesture into a call on the shared ``ReviewApp`` (which owns the workspace and the
+frames). Names and messages are shown as plain text (``app.ui.plain_text``).
 """
 
 from __future__ import annotations
 
-import hmac
 import threading
 
 from annotations.boxes import Box
@@ -20,16 +20,17 @@ from app.ui.display_panel import DisplayPanel
 from app.ui.export_panel import ExportPanel
 from app.ui.frame_view import FrameView
 from app.ui.frames import FULL_WINDOW
-from app.ui.header import header_markdown
+from app.ui.header import header_html
 from app.ui.inset import covering, render_inset
 from app.ui.place import PlaceMemory
+from app.ui.plain_text import html_lines, html_text, name_html
 from app.ui.playback import Playback
 from app.ui.propose_panel import ProposePanel
 from app.ui.review_panel import ReviewPanel
+from app.ui.sign_in import KEY_ITEM, SignInGate, run_javascript
 from app.ui.stats_panel import StatsPanel
 from app.ui.stretch import Stretch
 from app.ui.timeline import render_timeline, timeline_css
-
 
 
 class ClientSession:
@@ -48,55 +49,26 @@ class ClientSession:
         self._timeline_key = None
         self._history: tuple = ((), ())
         self._lock = threading.RLock()
-        self._gate: list = []
         self._direction = 1
 
-    # --- access: token, then reviewer name ----------------------------------------
+    # --- access: the sign-in gate, then the reviewer ---------------------------------
     def start(self) -> None:
         self.client.gui.configure_theme(control_width="large", show_share_button=False)
-        if self.app.token is not None:
-            self._ask_token()
-        else:
-            self._ask_name()
+        self.gate = SignInGate(self, self._signed_in)
+        self.gate.start()
 
-    def _clear_gate(self) -> None:
-        for handle in self._gate:
-            handle.remove()
-        self._gate = []
+    def _signed_in(self, reviewer) -> None:
+        self.reviewer = reviewer.name
+        self._build()
 
-    def _ask_token(self) -> None:
-        gui = self.client.gui
-        note = gui.add_markdown("**tiptrack review** - this server needs its access token.")
-        field = gui.add_text("Access token", initial_value="", hint="printed by tiptrack serve when it started")
-        button = gui.add_button("Enter")
-        message = gui.add_markdown("")
-        self._gate = [note, field, button, message]
+    def roles_on(self, case: str) -> frozenset[str]:
+        """The signed-in reviewer's roles on ``case`` (annotator_a / annotator_b, reviewer, adjudicator)."""
+        return frozenset() if self.reviewer is None else self.app.workspace.roles_on(self.reviewer, case)
 
-        @button.on_click
-        def _(_event) -> None:
-            if hmac.compare_digest(field.value.strip().encode(), self.app.token.encode()):
-                self._clear_gate()
-                self._ask_name()
-            else:
-                message.content = "Wrong token."
-
-    def _ask_name(self) -> None:
-        gui = self.client.gui
-        note = gui.add_markdown("**tiptrack review** - who is reviewing? Your name goes into every decision.")
-        field = gui.add_text("Reviewer name", initial_value="")
-        button = gui.add_button("Start review")
-        message = gui.add_markdown("")
-        self._gate = [note, field, button, message]
-
-        @button.on_click
-        def _(_event) -> None:
-            name = " ".join(field.value.split())
-            if not name:
-                message.content = "Enter your name first."
-                return
-            self.reviewer = name
-            self._clear_gate()
-            self._build()
+    def sign_out(self) -> None:
+        """Forget this browser's key and start again at the sign-in gate."""
+        self.client.local_storage.remove_item(KEY_ITEM)
+        run_javascript(self.client, "window.location.reload();")
 
     # --- the review screen --------------------------------------------------------
     def _build(self) -> None:
@@ -104,8 +76,9 @@ class ClientSession:
         cases = self.app.case_names()
         self.place = PlaceMemory(self.client, self.reviewer)
         place = self.place.load()
-        self.header = gui.add_markdown(f"Reviewer: **{self.reviewer}**")
-        self.status_line = gui.add_markdown("Ready.")
+        # HTML lines with escaped text, not markdown: names and messages are shown as written.
+        self.header = gui.add_html(html_lines(f"Reviewer: <b>{name_html(self.reviewer)}</b>"))
+        self.status_line = gui.add_html(html_lines("Ready."))
         self.case_picker = gui.add_dropdown("Case", options=cases or ["(no cases)"], initial_value=cases[0] if cases else None)
         self.slider = gui.add_slider("Frame", min=0, max=1, step=1, initial_value=0,
                                      hint="click or drag on the timeline to go to a frame")
@@ -123,6 +96,7 @@ class ClientSession:
             self.stats = StatsPanel(self, gui)
         with tabs.add_tab("Export"):
             self.export = ExportPanel(self, gui)
+        gui.add_button("Sign out", hint="forget your sign-in key in this browser").on_click(lambda _event: self.sign_out())
 
         self.view = FrameView(self.client, on_box=self._box_given, on_refused=self.say, on_view=self._view_changed)
         self._wire()
@@ -247,8 +221,8 @@ class ClientSession:
             self.review.show_queue(len(queue))
             self._render_timeline()
             self.stretch.render()
-            self.header.content = header_markdown(self.reviewer, self.case, self.frame, self.last_frame(), state,
-                                                  proposal, running, len(queue))
+            self.header.content = header_html(self.reviewer, self.case, self.frame, self.last_frame(), state,
+                                              proposal, running, len(queue))
             if int(self.slider.value) != self.frame:
                 self.slider.value = self.frame
         source.prefetch(self.frame, self._direction, self.window, self.level)
@@ -296,7 +270,7 @@ class ClientSession:
         self.place.remember(view=view)
 
     def say(self, text: str) -> None:
-        self.status_line.content = text
+        self.status_line.content = html_lines(html_text(text))  # messages name people and cases: plain text
 
     # --- review actions -----------------------------------------------------------
     def decide(self, action: str, box: Box | None = None) -> None:

@@ -87,7 +87,7 @@ class Stretch:
             self.pending = (frames, revisions, timer)
             timer.start()
             flagged = sum(1 for s in session.states if first <= s.frame <= last and s.severity > 0) - len(frames)
-            session.say(f"Accept the tracker's proposals on **{len(frames)}** frames ({actions.frame_span(frames)})? "
+            session.say(f"Accept the tracker's proposals on {len(frames)} frames ({actions.frame_span(frames)})? "
                         f"Press Shift+P again or Confirm to accept them, Escape to cancel. "
                         f"{max(flagged, 0)} flagged frame(s) of the stretch are left for you.")
             self.render()

@@ -22,7 +22,7 @@ CHROMIUM_ARGS = [
 VIEWPORT = {"width": 1280, "height": 800}
 TIMEOUT_MS = 60_000
 
-BROWSER_TEST_FILES = {"test_access.py", "test_crash_restart.py", "test_real_run_session.py"}
+BROWSER_TEST_FILES = {"test_access.py", "test_crash_restart.py", "test_sign_in.py", "test_real_run_session.py"}
 
 
 def is_browser_test(name: str) -> bool:
@@ -39,11 +39,14 @@ def pytest_collection_modifyitems(config, items):
 
 @pytest.fixture(scope="session")
 def demo_template(tmp_path_factory) -> Path:
-    """A small demo workspace (2 synthetic cases x 16 frames of 256 px), built once per test run."""
+    """A small demo workspace (2 synthetic cases x 16 frames of 256 px), built once per test run,
+    with the test reviewers (tests/e2e/reviewers.py) on its roster."""
     from app.commands.demo import build_demo_workspace
+    from tests.e2e.reviewers import add_test_reviewers
 
     folder = tmp_path_factory.mktemp("demo-template") / "workspace"
     build_demo_workspace(folder, cases=2, frames=16, size=256)
+    add_test_reviewers(folder)
     return folder
 
 
@@ -118,7 +121,7 @@ def unread_app(workspace_dir, tmp_path):
         workspace.import_case("unread", first.sequence_path, *folders, annotator_a="ann_a", annotator_b="ann_b")
         for frame in (0, first.frames // 2, first.frames - 1):
             tip = next(box for box in (states[frame].a, states[frame].b, states[frame].box) if box is not None)
-            workspace.decide("unread", frame, "setup", "draw", box=tip)
+            workspace.decide("unread", frame, "erin", "draw", box=tip)
     app = ReviewApp(workspace_dir, host="127.0.0.1", port=0)
     yield app
     app.stop()

@@ -15,6 +15,7 @@ import math
 import zipfile
 
 from annotations.boxes import Box
+from annotations.roster import ADJUDICATOR, REVIEWER, Role
 from annotations.store import Workspace
 from app.ui.actions import review_queue
 from tests.e2e.conftest import wait_until
@@ -51,12 +52,13 @@ def test_p0_from_empty_folders_in_under_20_key_presses_on_the_catheters_end(real
         folder.mkdir()
     with Workspace.open(tmp_path / "workspace", create=True) as workspace:
         workspace.import_case("p0", run, *folders, annotator_a="reader_a", annotator_b="reader_b")
+        _, key = workspace.add_reviewer("dr_vale", [Role(REVIEWER), Role(ADJUDICATOR)], added_by="tests")
     app = ReviewApp(tmp_path / "workspace", host="127.0.0.1", port=0)
     try:
         workspace = app.workspace
         page = new_page()
         ui = ReviewPage(page, app.url).open()
-        ui.sign_in("dr_vale")
+        ui.sign_in("dr_vale", key)
         session = session_of(app, "dr_vale")
         assert session.info.frames == len(CATHETER_END)
 

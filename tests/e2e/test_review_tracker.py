@@ -34,8 +34,7 @@ def test_the_shipped_tracker_by_default_named_on_each_proposal_and_runs_never_mi
     pick_tracker(ui, "ncc")
     wait_until(lambda: session.propose.tracker.value == "ncc", what="the choice")
     page.wait_for_timeout(1000)
-    page.reload()
-    ui.sign_in("pia")
+    ui.reload()  # signed in again with the key the browser keeps
     session = session_of(app, "pia")
     assert session.propose.tracker.value == "ncc"
     page.get_by_role("tab", name="Tracker").click()

@@ -78,8 +78,7 @@ def test_zoom_and_pan_survive_steps_decisions_draws_and_a_reload(review_app, new
 
     # A reload comes back to the same case, frame and view (kept in the browser, per reviewer).
     page.wait_for_timeout(1000)  # the place is written a moment after it changes
-    page.reload()
-    ui.sign_in("mia")
+    ui.reload()  # signed in again with the key the browser keeps
     session = session_of(app, "mia")
     assert (session.case, session.frame) == (case, 5)
     assert position(settled_pose(session)) == position(view)
