@@ -131,8 +131,14 @@ CREATE TABLE reviewer_roles (
 ALTER TABLE cases ADD COLUMN revision INTEGER NOT NULL DEFAULT 0;
 """
 
+# Decisions taken together (one reviewer's "accept these proposals") share a batch number (NULL:
+# a decision of its own). Undo and redo take a batch back and bring it back as one.
+_V3 = """
+ALTER TABLE decisions ADD COLUMN batch INTEGER;
+"""
+
 # One entry per schema version; never edit a released entry, append a new one.
-MIGRATIONS: tuple[str, ...] = (_V1, _V2)
+MIGRATIONS: tuple[str, ...] = (_V1, _V2, _V3)
 SCHEMA_VERSION = len(MIGRATIONS)
 
 

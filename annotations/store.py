@@ -14,7 +14,8 @@ Rules the store keeps:
   of the readings its reviewer saw; when those differ from the current ones the frame is
   flagged ``needs_rereview`` (and leaves the flag when a reviewer decides again).
 * Decisions are never deleted; undo marks one as undone and redo brings it back, both
-  recorded in the audit log, which triggers keep append-only.
+  recorded in the audit log, which triggers keep append-only. Decisions taken as a batch
+  (``decide_batch``: all or none) are undone and redone as one (``annotations.store_history``).
 * A tracker proposal is a reading of source ``tracker``, never a label: it becomes one
   only through ``decide(..., action="accept_proposal")``.
 
@@ -31,7 +32,7 @@ import sqlite3
 import threading
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterable, Sequence
+from typing import Iterable, Mapping, Sequence
 
 from annotations.boxes import Box
 from annotations.case_files import CaseFiles, SequenceFacts, read_case_files
@@ -39,6 +40,7 @@ from annotations import roster
 from annotations.errors import BadInputError, ConflictError, StorageError
 from annotations.names import same_person
 from annotations.protocol import (
+    BOX_ACTIONS,
     FrameComparison,
     Thresholds,
     order_flags,
@@ -55,12 +57,12 @@ from annotations.store_records import (
     FrameState,
     ImportResult,
     case_thresholds,
-    current_decision,
     default_user,
     now,
     write_audit,
 )
-from annotations.store_review import acting_person, bump_case, decide_in, save_reading_in
+from annotations.store_history import history_in, redo_in, undo_in
+from annotations.store_review import acting_person, decide_in, refusals_in, save_reading_in
 from annotations.store_state import comparison_of, frame_rows, one_frame, state_of, state_record
 
 __all__ = ["Workspace", "CaseInfo", "FrameState", "AuditEntry", "ImportResult", "SequenceFacts", "ConflictError",
@@ -364,75 +366,90 @@ class Workspace:
             save_reading_in(connection, case_row, frame, reader, side, boxes, expected_revision)
             return self._frame_state_in(connection, case, frame)
 
-    def undo(self, case: str, reviewer: str) -> FrameState | None:
-        """Take back the reviewer's latest decision in force in this case (None: nothing to undo).
+    def decide_batch(self, case: str, reviewer: str, action: str, revisions: Mapping[int, int],
+                     reason: str | None = None) -> list[FrameState]:
+        """The same decision (one that takes no box) on every frame of ``revisions``, which maps each
+        frame to the revision its reviewer saw: all of them or none, in one transaction, as one batch
+        that ``undo`` takes back and ``redo`` brings back as a whole. Returns the new states in frame order.
 
-        ConflictError when someone else has decided that frame since.
+        ConflictError (naming the frames) when any of them changed since; BadInputError when the action
+        is impossible on any of them.
+        """
+        if not revisions:
+            raise BadInputError("a batch needs at least one frame", f"case {case}")
+        if action in BOX_ACTIONS:
+            raise BadInputError(f"{action} needs a box per frame and cannot be taken as a batch", f"case {case}")
+        with self._transaction() as connection:
+            case_row = self._case_row(connection, case)
+            frames = sorted(int(frame) for frame in revisions)
+            marks = ",".join("?" * len(frames))
+            current = dict(connection.execute(
+                f"SELECT frame, revision FROM frames WHERE case_id = ? AND frame IN ({marks})", (case_row["id"], *frames)
+            ).fetchall())
+            missing = [frame for frame in frames if frame not in current]
+            if missing:
+                raise BadInputError(f"case {case!r} has no frame {missing[0]} (frames 0..{case_row['frames'] - 1})", "frame")
+            changed = [frame for frame in frames if current[frame] != revisions[frame]]
+            if changed:
+                shown = ", ".join(str(frame) for frame in changed[:8]) + (" ..." if len(changed) > 8 else "")
+                raise ConflictError(f"{len(changed)} of the {len(frames)} frames changed since you saw them (frames {shown})",
+                                    f"case {case}")
+            batch = connection.execute("SELECT COALESCE(MAX(batch), 0) + 1 FROM decisions").fetchone()[0]
+            states = []
+            for frame in frames:
+                state, who = decide_in(connection, case_row, frame, reviewer, action, None, reason, None, batch=batch)
+                new_state = self._frame_state_in(connection, case, frame)
+                write_audit(connection, who, "decide", case, frame, state_record(state),
+                            dict(state_record(new_state), action=action, reason=reason, batch=batch))
+                states.append(new_state)
+        return states
+
+    def refusals(self, case: str, frame: int, reviewer: str, actions: Iterable[str]) -> dict[str, str]:
+        """Why each of ``actions`` would be refused on this frame now ({action: reason}, the possible ones left
+        out): the same check as ``decide``, nothing written. Box actions are not asked (they need the box)."""
+        with self._reading() as connection:
+            return refusals_in(connection, self._case_row(connection, case), frame, reviewer, list(actions))
+
+    def history(self, case: str, reviewer: str) -> tuple[tuple[int, ...], tuple[int, ...]]:
+        """(frames ``undo`` would take back, frames ``redo`` would bring back) for this reviewer in this case."""
+        with self._reading() as connection:
+            case_row = self._case_row(connection, case)
+            try:
+                reviewer = acting_person(connection, reviewer, case).name
+            except BadInputError:  # not on the roster: no decisions of theirs
+                return (), ()
+            return history_in(connection, case_row, reviewer)
+
+    def undo(self, case: str, reviewer: str) -> FrameState | None:
+        """Take back the reviewer's latest decision in force in this case (None: nothing to undo); a batch
+        (``decide_batch``) is taken back as a whole, and the state of its first frame returned.
+
+        ConflictError when someone else has decided that frame (any frame of the batch) since.
         """
         with self._transaction() as connection:
             case_row = self._case_row(connection, case)
             reviewer = acting_person(connection, reviewer, case).name
-            decision = connection.execute(
-                "SELECT d.*, f.frame AS frame FROM decisions d JOIN frames f ON f.id = d.frame_id "
-                "WHERE f.case_id = ? AND d.reviewer = ? AND d.undone_at IS NULL ORDER BY d.id DESC LIMIT 1",
-                (case_row["id"], reviewer),
-            ).fetchone()
-            if decision is None:
-                return None
-            frame = decision["frame"]
-            current = current_decision(connection, decision["frame_id"])
-            if current["id"] != decision["id"]:
-                raise ConflictError(
-                    f"frame {frame} was decided again by {current['reviewer']} after your decision; undo there is theirs",
-                    f"case {case}",
-                )
-            before = self._frame_state_in(connection, case, frame)
-            connection.execute("UPDATE frames SET revision = revision + 1 WHERE id = ?", (decision["frame_id"],))
-            bump_case(connection, case_row["id"])
-            sequence = connection.execute("SELECT COALESCE(MAX(undo_seq), 0) + 1 FROM decisions").fetchone()[0]
-            connection.execute(
-                "UPDATE decisions SET undone_at = ?, undo_seq = ?, undo_revision = ? WHERE id = ?",
-                (now(), sequence, before.revision + 1, decision["id"]),
-            )
-            after = self._frame_state_in(connection, case, frame)
-            write_audit(connection, reviewer, "undo", case, frame, state_record(before),
-                        dict(state_record(after), undone_decision=decision["id"]))
-        return after
+            states = undo_in(connection, case_row, reviewer, self._frame_state_in)
+        return states[0] if states else None
 
     def redo(self, case: str, reviewer: str) -> FrameState | None:
-        """Bring back the reviewer's most recently undone decision (None: nothing to redo).
+        """Bring back the reviewer's most recently undone decision, or batch (None: nothing to redo);
+        returns the state of its (first) frame.
 
-        ConflictError when the frame changed since the undo.
+        ConflictError when the frame (any frame of the batch) changed since the undo.
         """
         with self._transaction() as connection:
             case_row = self._case_row(connection, case)
             reviewer = acting_person(connection, reviewer, case).name
-            decision = connection.execute(
-                "SELECT d.*, f.frame AS frame, f.revision AS revision FROM decisions d JOIN frames f ON f.id = d.frame_id "
-                "WHERE f.case_id = ? AND d.reviewer = ? AND d.undone_at IS NOT NULL AND d.redo_closed = 0 "
-                "ORDER BY d.undo_seq DESC LIMIT 1",
-                (case_row["id"], reviewer),
-            ).fetchone()
-            if decision is None:
-                return None
-            frame = decision["frame"]
-            if decision["revision"] != decision["undo_revision"]:
-                connection.execute("UPDATE decisions SET redo_closed = 1 WHERE id = ?", (decision["id"],))
-                write_audit(connection, reviewer, "redo_refused", case, frame, None, {"decision": decision["id"]})
-                # Commit the closed redo chain, then tell the reviewer.
-                conflict = ConflictError(f"frame {frame} changed since your undo; decide it again", f"case {case}")
-            else:
-                conflict = None
-                before = self._frame_state_in(connection, case, frame)
-                connection.execute("UPDATE decisions SET undone_at = NULL, undo_seq = NULL WHERE id = ?", (decision["id"],))
-                connection.execute("UPDATE frames SET revision = revision + 1 WHERE id = ?", (decision["frame_id"],))
-                bump_case(connection, case_row["id"])
-                after = self._frame_state_in(connection, case, frame)
-                write_audit(connection, reviewer, "redo", case, frame, state_record(before),
-                            dict(state_record(after), redone_decision=decision["id"]))
-        if conflict is not None:
+            states, conflict = redo_in(connection, case_row, reviewer, self._frame_state_in)
+        if conflict is not None:  # raised once the closed redo chain is committed
             raise conflict
-        return after
+        return states[0] if states else None
+
+    def data_version(self) -> int:
+        """A number that changes whenever another connection (another process) commits to this workspace."""
+        with self._lock:
+            return self._connection.execute("PRAGMA data_version").fetchone()[0]
 
     # --- the roster (annotations.roster) --------------------------------------------
     def reviewers(self) -> list[Reviewer]:

@@ -19,7 +19,7 @@ from annotations import roster
 from annotations.boxes import Box
 from annotations.errors import BadInputError, ConflictError
 from annotations.names import same_person
-from annotations.protocol import ACCEPT_PROPOSAL, DRAW, review_outcome
+from annotations.protocol import ACCEPT_PROPOSAL, BOX_ACTIONS, refusal, review_outcome
 from annotations.store_records import (
     ANNOTATORS,
     FrameState,
@@ -68,9 +68,19 @@ def check_revision(state: FrameState, expected_revision: int | None, case: str) 
         )
 
 
+def _protocol_context(case_row, readings, state: FrameState, person: Person) -> dict:
+    """What ``review_outcome`` is told of a frame besides the readings: who read it, the reviewer's
+    roles, the frame's size, the proposal, and the thresholds a refusal names."""
+    annotator_a, annotator_b = (_readers(case_row, readings, side) for side in ANNOTATORS)
+    return dict(proposal=state.proposal, annotator_a=annotator_a, annotator_b=annotator_b, height=case_row["height"],
+                width=case_row["width"], roles=person.roles, thresholds=case_thresholds(case_row),
+                pixel_spacing_mm=case_row["pixel_spacing_mm"])
+
+
 def decide_in(connection, case_row, frame: int, reviewer: str, action: str, box: Box | None, reason: str | None,
-              expected_revision: int | None) -> tuple[FrameState, str]:
-    """Record one decision; returns (the state before, the name it was recorded under)."""
+              expected_revision: int | None, batch: int | None = None) -> tuple[FrameState, str]:
+    """Record one decision (one of ``batch``, when taken with others); returns (the state before,
+    the name it was recorded under)."""
     case = case_row["name"]
     if reason is not None and len(reason) > MAX_REASON_LENGTH:
         raise BadInputError(f"a reason has at most {MAX_REASON_LENGTH} characters, this one {len(reason)}", f"frame {frame}")
@@ -79,16 +89,12 @@ def decide_in(connection, case_row, frame: int, reviewer: str, action: str, box:
     frame_row, readings, decision = one_frame(connection, case_row, frame)
     state = state_of(case_row, thresholds, frame_row, readings, decision)
     check_revision(state, expected_revision, case)
-    annotator_a, annotator_b = (_readers(case_row, readings, side) for side in ANNOTATORS)
-    outcome = review_outcome(
-        comparison_of(case_row, thresholds, frame, readings), action, person.name, box=box, proposal=state.proposal,
-        annotator_a=annotator_a, annotator_b=annotator_b, height=case_row["height"], width=case_row["width"],
-        roles=person.roles,
-    )
+    outcome = review_outcome(comparison_of(case_row, thresholds, frame, readings), action, person.name, box=box,
+                             **_protocol_context(case_row, readings, state, person))
     frame_id = frame_row["id"]
     stamp = now()
     reading_id = None
-    if action == DRAW:
+    if action in BOX_ACTIONS:
         reading_id = connection.execute(
             "INSERT INTO readings (frame_id, source, boxes, reviewer, created_at) VALUES (?, 'reviewer', ?, ?, ?)",
             (frame_id, boxes_json([outcome.box]), person.name, stamp),
@@ -103,15 +109,31 @@ def decide_in(connection, case_row, frame: int, reviewer: str, action: str, box:
     )
     connection.execute(
         "INSERT INTO decisions (frame_id, reviewer, action, status, box, visible, source, reason, reading_id, basis, "
-        "created_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+        "created_at, batch) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
         (
             frame_id, person.name, action, outcome.status, box_json(outcome.box), int(outcome.visible), outcome.source,
-            reason, reading_id, json.dumps(basis_of(readings)), stamp,
+            reason, reading_id, json.dumps(basis_of(readings)), stamp, batch,
         ),
     )
     connection.execute("UPDATE frames SET revision = revision + 1 WHERE id = ?", (frame_id,))
     bump_case(connection, case_row["id"])
     return state, person.name
+
+
+def refusals_in(connection, case_row, frame: int, reviewer: str, actions) -> dict[str, str]:
+    """Why each of ``actions`` would be refused on this frame now ({action: reason}; the possible
+    ones left out): the check ``decide_in`` makes, nothing written. Box actions are not asked."""
+    try:
+        person = acting_person(connection, reviewer, case_row["name"])
+    except BadInputError as exc:  # not on the roster: nothing is theirs to decide
+        return {action: exc.reason for action in actions if action not in BOX_ACTIONS}
+    thresholds = case_thresholds(case_row)
+    frame_row, readings, decision = one_frame(connection, case_row, frame)
+    state = state_of(case_row, thresholds, frame_row, readings, decision)
+    comparison = comparison_of(case_row, thresholds, frame, readings)
+    context = _protocol_context(case_row, readings, state, person)
+    answers = {action: refusal(comparison, action, person.name, **context) for action in actions}
+    return {action: reason for action, reason in answers.items() if reason is not None}
 
 
 def _readers(case_row, readings: dict, side: str) -> tuple[str, ...]:

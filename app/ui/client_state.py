@@ -11,23 +11,26 @@ frames). Names and messages are shown as plain text (``app.ui.plain_text``).
 from __future__ import annotations
 
 import threading
-import time
-
-import numpy as np
 
 from annotations.boxes import Box
-from annotations.protocol import DRAW
-from app.ui import actions
+from annotations.protocol import ACCEPT_PROPOSAL, DISAGREEMENT, Proposal
+from app.ui import actions, keys
+from app.ui.camera_view import View
+from app.ui.display_panel import DisplayPanel
 from app.ui.export_panel import ExportPanel
-from app.ui.frame_view import BOX_STYLES, FrameView, render_inset
+from app.ui.frame_view import FrameView
 from app.ui.frames import FULL_WINDOW
+from app.ui.header import header_html
+from app.ui.inset import covering, render_inset
+from app.ui.place import PlaceMemory
 from app.ui.plain_text import html_lines, html_text, name_html
+from app.ui.playback import Playback
 from app.ui.propose_panel import ProposePanel
+from app.ui.review_panel import ReviewPanel
 from app.ui.sign_in import KEY_ITEM, SignInGate, run_javascript
 from app.ui.stats_panel import StatsPanel
-from app.ui.timeline import legend_html, render_timeline, status_legend_html
-
-DEFAULT_FRAME_TIME_MS = 66.7
+from app.ui.stretch import Stretch
+from app.ui.timeline import render_timeline, timeline_css
 
 
 class ClientSession:
@@ -41,8 +44,10 @@ class ClientSession:
         self.state = None  # the FrameState on screen: its revision is what this reviewer saw
         self.states: list = []  # every frame of the case, for the timeline
         self.cursor = actions.FlaggedCursor()
-        self.playing = False
         self.view: FrameView | None = None
+        self.stretch = Stretch(self)
+        self._timeline_key = None
+        self._history: tuple = ((), ())
         self._lock = threading.RLock()
         self._direction = 1
 
@@ -69,53 +74,49 @@ class ClientSession:
     def _build(self) -> None:
         gui = self.client.gui
         cases = self.app.case_names()
+        self.place = PlaceMemory(self.client, self.reviewer)
+        place = self.place.load()
         # HTML lines with escaped text, not markdown: names and messages are shown as written.
         self.header = gui.add_html(html_lines(f"Reviewer: <b>{name_html(self.reviewer)}</b>"))
         self.status_line = gui.add_html(html_lines("Ready."))
         self.case_picker = gui.add_dropdown("Case", options=cases or ["(no cases)"], initial_value=cases[0] if cases else None)
-        self.slider = gui.add_slider("Frame", min=0, max=1, step=1, initial_value=0)
-        self.timeline = gui.add_image(render_timeline([], [], 0), label=None, format="png")
-        gui.add_html(status_legend_html())
-        self.play_button = gui.add_button("Play", hint="play at the run's frame rate (space)")
+        self.slider = gui.add_slider("Frame", min=0, max=1, step=1, initial_value=0,
+                                     hint="click or drag on the timeline to go to a frame")
+        self.timeline = gui.add_html("")
+        self.playback = Playback(self, gui)
         # Hidden until the first frame is shown, so that no button is pressed before there is a case.
         tabs = gui.add_tab_group(visible=False)
         with tabs.add_tab("Review"):
-            self.next_button = gui.add_button(actions.NEXT_FLAGGED.label, hint="key N")
-            self.previous_button = gui.add_button(actions.PREVIOUS_FLAGGED.label, hint="shift+N")
-            self.inset = gui.add_image(render_inset(_blank(), {}, None), label=None, format="jpeg")
-            self.buttons = {}
-            for spec in actions.DECISION_BUTTONS:
-                self.buttons[spec.action] = gui.add_button(spec.label, hint=f"{spec.description} (key {spec.hotkey})")
-            self.reason = gui.add_text("Reason", initial_value="", hint="why you decided so (stored with the decision)")
-            self.undo_button = gui.add_button(actions.UNDO.label, hint="key Z")
-            self.redo_button = gui.add_button(actions.REDO.label, hint="key Y")
-            gui.add_markdown("Drag on the image to draw a box; drag a pink handle to move or resize the label. "
-                             "Keys: A, B, C, P, V, K decide; Z/Y undo/redo; N next flagged; arrows step; space plays.")
+            self.review = ReviewPanel(self, gui)
         with tabs.add_tab("Display"):
-            self.window_slider = gui.add_slider("Window", min=1, max=255, step=1, initial_value=255)
-            self.level_slider = gui.add_slider("Level", min=0, max=255, step=1, initial_value=128)
-            self.reset_window = gui.add_button("Reset window")
-            self.fit_button = gui.add_button("Fit view")
-            gui.add_html(legend_html([(color, name) for color, name, _ in BOX_STYLES.values()], thick=True))
+            self.display = DisplayPanel(self, gui)
         with tabs.add_tab("Tracker"):
-            self.propose = ProposePanel(self, gui)
+            self.propose = ProposePanel(self, gui, tracker=place.tracker)
         with tabs.add_tab("Statistics"):
             self.stats = StatsPanel(self, gui)
         with tabs.add_tab("Export"):
             self.export = ExportPanel(self, gui)
         gui.add_button("Sign out", hint="forget your sign-in key in this browser").on_click(lambda _event: self.sign_out())
 
-        self.view = FrameView(self.client, on_box_drawn=self._box_drawn, on_box_edited=self._box_edited)
+        self.view = FrameView(self.client, on_box=self._box_given, on_refused=self.say, on_view=self._view_changed)
         self._wire()
+        keys.add_commands(gui, self)
+        keys.install_shim(self.client, frame_slider_uuid=self.slider._impl.uuid)
+        if place.window is not None and place.level is not None:
+            self.window, self.level = place.window, place.level
+            self.display.window_slider.value, self.display.level_slider.value = round(place.window), round(place.level)
         if cases:
-            self.open_case(cases[0])
+            case = place.case if place.case in cases else cases[0]
+            kept = place.view if case == place.case else None
+            self.open_case(case, place.frame if case == place.case else 0)
+            if kept is not None:
+                self.view.restore(kept)
+                self.place.remember(view=kept)
         else:
             self.say("This workspace has no cases yet: add one with tiptrack import.")
         tabs.visible = True
 
     def _wire(self) -> None:
-        gui = self.client.gui
-
         @self.case_picker.on_update
         def _(event) -> None:
             if event.client is not None and self.case_picker.value in self.app.case_names():
@@ -124,64 +125,40 @@ class ClientSession:
         @self.slider.on_update
         def _(event) -> None:
             if event.client is not None and int(self.slider.value) != self.frame:
+                self.playback.stop()
                 self.go_to(int(self.slider.value))
 
-        for spec in actions.DECISION_BUTTONS:
-            self.buttons[spec.action].on_click(lambda _event, action=spec.action: self.decide(action))
-        self.undo_button.on_click(lambda _event: self.take_back("undo"))
-        self.redo_button.on_click(lambda _event: self.take_back("redo"))
-        self.next_button.on_click(lambda _event: self.step_flagged(+1))
-        self.previous_button.on_click(lambda _event: self.step_flagged(-1))
-        self.play_button.on_click(lambda _event: self.toggle_play())
-        self.fit_button.on_click(lambda _event: self.view.fit())
-
-        @self.window_slider.on_update
-        def _(event) -> None:
-            if event.client is not None:
-                self.set_window(float(self.window_slider.value), self.level)
-
-        @self.level_slider.on_update
-        def _(event) -> None:
-            if event.client is not None:
-                self.set_window(self.window, float(self.level_slider.value))
-
-        @self.reset_window.on_click
-        def _(_event) -> None:
-            self.window_slider.value, self.level_slider.value = 255, 128
-            self.set_window(*FULL_WINDOW)
-
-        commands = [
-            *[(spec, lambda action=spec.action: self.decide(action)) for spec in actions.DECISION_BUTTONS],
-            (actions.UNDO, lambda: self.take_back("undo")),
-            (actions.REDO, lambda: self.take_back("redo")),
-            (actions.NEXT_FLAGGED, lambda: self.step_flagged(+1)),
-            (actions.PREVIOUS_FLAGGED, lambda: self.step_flagged(-1)),
-        ]
-        for spec, run in commands:
-            command = gui.add_command(spec.label, description=spec.description, hotkey=spec.hotkey, modifier=spec.modifier)
-            command.on_trigger(lambda _event, run=run: run())
-        for label, key, run in (
-            ("Next frame", "arrowright", lambda: self.go_to(self.frame + 1)),
-            ("Previous frame", "arrowleft", lambda: self.go_to(self.frame - 1)),
-            ("Play or pause", "space", self.toggle_play),
-        ):
-            gui.add_command(label, hotkey=key).on_trigger(lambda _event, run=run: run())
 
     # --- navigation ---------------------------------------------------------------
-    def open_case(self, case: str) -> None:
+    @property
+    def playing(self) -> bool:
+        return self.playback.playing
+
+    def last_frame(self) -> int:
+        return self.info.frames - 1 if self.case is not None else 0
+
+    def open_case(self, case: str, frame: int = 0) -> None:
         with self._lock:
-            self.stop_play()
+            self.playback.stop()
+            self.stretch.reset()
             self.case = case
             info = self.app.case_info(case)
             self.info = info
             self.states = self.app.workspace.frame_states(case)
             self.cursor = actions.FlaggedCursor()
+            self._timeline_key = None
             self.slider.max = max(info.frames - 1, 1)
             self.slider.disabled = info.frames < 2
+            self.playback.button.disabled = info.frames < 2
+            for field in (self.review.stretch_from, self.review.stretch_to):
+                field.max = max(info.frames - 1, 0)
             if self.case_picker.value != case:
                 self.case_picker.value = case
+                self.place.remember(view=None)  # another case: its own fitted view
+            self._history = self.app.workspace.history(case, self.reviewer)
             self.frame = -1
-            self.go_to(0)
+            self.go_to(frame)
+            self.propose.show_models(self.states)
             self.stats.refresh()
 
     def go_to(self, frame: int) -> None:
@@ -191,29 +168,61 @@ class ClientSession:
                 return
             frame = min(max(int(frame), 0), self.info.frames - 1)
             self._direction = 1 if frame >= self.frame else -1
+            if frame != self.frame:
+                self.status_line.content = ""  # what was said was about the frame left
             self.frame = frame
+            self.stretch.seen.add(frame)
             self._set_state(self.app.workspace.frame_state(self.case, frame))
             self._render()
+            self.place.remember(case=self.case, frame=frame)
+
+    def step(self, direction: int) -> None:
+        self.playback.stop()
+        self.go_to(self.frame + direction)
+
+    def _shown_proposal(self, state):
+        """The proposal to show: the running tracker's (provisional) while it runs, else the stored one."""
+        run = self.app.runs.get(self.case)
+        if run is None:
+            return state.proposal, None
+        arrived = run.proposals.get(state.frame)
+        if arrived is None:
+            return None, run
+        return Proposal(arrived.box, arrived.confidence, run.describe(), tuple(arrived.flags)), run
 
     def _render(self) -> None:
         source = self.app.frames(self.case)
         jpeg = source.jpeg(self.frame, self.window, self.level)
         state = self.state
-        boxes = {
-            "a": state.a,
-            "b": state.b,
-            "consensus": state.consensus,
-            "proposal": None if state.proposal is None else state.proposal.box,
-            "final": state.box,
-        }
-        editable = state.box or state.consensus or boxes["proposal"] or state.a or state.b
-        inset = render_inset(source.windowed(self.frame, self.window, self.level), boxes, editable)
+        proposal, running = self._shown_proposal(state)
+        boxes = {"a": state.a, "b": state.b, "consensus": state.consensus,
+                 "proposal": None if proposal is None else proposal.box, "final": state.box}
+        disagree = state.protocol_status == DISAGREEMENT
+        if state.box is not None:
+            editable = [state.box]
+        elif disagree:
+            editable = [state.a, state.b]  # the mean of two readers apart is no one's box
+            boxes["consensus"] = None
+        else:
+            editable = [b for b in (state.consensus, boxes["proposal"], state.a, state.b) if b is not None][:1]
+        focus = covering([state.box, state.a, state.b]) if disagree else (editable[0] if editable else None)
+        inset = render_inset(source.windowed(self.frame, self.window, self.level), boxes, focus)
+        absent = None if state.visible else f"tip not visible ({state.status}{', ' + state.decided_by if state.decided_by else ''})"
+        refusals = self.app.workspace.refusals(self.case, self.frame, self.reviewer, self.review.buttons)
+        if running is not None:
+            refusals[ACCEPT_PROPOSAL] = "the tracker is running on this case; its proposals can be accepted when stored"
+        queue = actions.review_queue(self.states)
         with self.client.atomic():
             self.view.show_frame(jpeg, self.info.width, self.info.height)
-            self.view.show_boxes(boxes, editable)
-            self.inset.image = inset
+            self.view.show_boxes(boxes, [box for box in editable if box is not None], absent=absent)
+            self.review.inset.image = inset
+            self.review.show_refusals(refusals)
+            self.review.show_history(*self._history)
+            self.review.show_queue(len(queue))
             self._render_timeline()
-            self._render_header()
+            self.stretch.render()
+            self.header.content = header_html(self.reviewer, self.case, self.frame, self.last_frame(), state,
+                                              proposal, running, len(queue))
             if int(self.slider.value) != self.frame:
                 self.slider.value = self.frame
         source.prefetch(self.frame, self._direction, self.window, self.level)
@@ -226,94 +235,80 @@ class ClientSession:
     def _render_timeline(self) -> None:
         statuses = [s.status for s in self.states]
         flagged = [s.severity > 0 for s in self.states]
-        self.timeline.image = render_timeline(statuses, flagged, self.frame)
-
-    def _render_header(self) -> None:
-        state = self.state
-        flags = ", ".join(state.flags) if state.flags else "none"
-        decided = f" by {name_html(state.decided_by)}" if state.decided_by else ""
-        confidence = ""
-        if state.proposal is not None and state.proposal.confidence is not None:
-            confidence = f" | tracker confidence {state.proposal.confidence:.2f}"
-        label = "none" if state.box is None else "[" + ", ".join(f"{v:.1f}" for v in state.box.as_list()) + "]"
-        if not state.visible:
-            label = "tip not visible"
-        self.header.content = html_lines(
-            f"Reviewer <b>{name_html(self.reviewer)}</b> | case <b>{html_text(self.case)}</b> | frame <b>{self.frame}</b> of {self.info.frames - 1}",
-            f"Status: <b>{state.status}</b>{decided} | severity {state.severity:.0f}{confidence}",
-            f"Flags: {html_text(flags)} | label: {label}",
-        )
+        key = (tuple(statuses), tuple(flagged))
+        if key != self._timeline_key:  # the slider's thumb marks the frame: the strip changes with the states only
+            self._timeline_key = key
+            self.timeline.content = timeline_css(self.slider._impl.uuid, render_timeline(statuses, flagged))
 
     def step_flagged(self, direction: int) -> None:
         with self._lock:
             if self.case is None:
                 return
-            queue = [state.frame for state in self.app.workspace.review_queue(self.case)]
+            self.playback.stop()
+            queue = actions.review_queue(self.states)
             target = self.cursor.step(queue, self.frame, direction)
             if target is None:
-                self.say("No more flagged frames in that direction." if queue else "No flagged frames left in this case.")
+                self.say("No flagged frames left in this case.")
                 return
             self.go_to(target)
-            self.say(f"Flagged frame {target} (severity {self.state.severity:.0f}, {len(queue)} flagged)")
+            self.say(f"Flagged frame {target} (severity {self.state.severity:.0f}; "
+                     f"{self.cursor.position + 1} of {len(queue)} flagged, most severe first)")
 
     def set_window(self, window: float, level: float) -> None:
         with self._lock:
             self.window, self.level = window, level
+            self.place.remember(window=window, level=level)
             if self.case is not None and self.state is not None:
                 self._render()
 
-    # --- play ---------------------------------------------------------------------
-    def toggle_play(self) -> None:
-        if self.playing:
-            self.stop_play()
-        else:
-            self.playing = True
-            self.play_button.label = "Pause"
-            threading.Thread(target=self._play, name="play", daemon=True).start()
+    def fit_view(self) -> None:
+        if self.view is not None:
+            self.view.fit()
+            self.place.remember(view=None)  # the fitted view, for whatever window comes back
 
-    def stop_play(self) -> None:
-        self.playing = False
-        if hasattr(self, "play_button"):
-            self.play_button.label = "Play"
+    def _view_changed(self, view: View) -> None:
+        self.place.remember(view=view)
 
-    def _play(self) -> None:
-        period = (self.info.frame_time_ms or DEFAULT_FRAME_TIME_MS) / 1000.0
-        next_time = time.perf_counter()
-        while self.playing and self.app.running:
-            if self.frame >= self.info.frames - 1:
-                break
-            self.go_to(self.frame + 1)
-            next_time += period
-            time.sleep(max(0.0, next_time - time.perf_counter()))
-        self.stop_play()
-
-    # --- review actions -----------------------------------------------------------
     def say(self, text: str) -> None:
         self.status_line.content = html_lines(html_text(text))  # messages name people and cases: plain text
 
+    # --- review actions -----------------------------------------------------------
     def decide(self, action: str, box: Box | None = None) -> None:
         with self._lock:
             if self.state is None or self.reviewer is None:
                 return
+            if action == ACCEPT_PROPOSAL and self.case in self.app.runs:
+                self.say("Not saved: the tracker is running on this case; its proposals can be accepted when stored.")
+                return
             outcome = actions.decide(
                 self.app.workspace, self.case, self.frame, self.reviewer, action,
-                expected_revision=self.state.revision, box=box, reason=self.reason.value.strip(),
+                expected_revision=self.state.revision, box=box, reason=self.review.reason.value.strip(),
             )
-            self._acknowledge(outcome)
-            if outcome.ok and action != DRAW:
-                self.reason.value = ""
+            self.acknowledge(outcome, actions.SPOKEN.get(action, action))
+            if outcome.ok and box is None:
+                self.review.reason.value = ""
+
+    def _box_given(self, box: Box, action: str) -> None:
+        self.decide(action, box=box)
 
     def take_back(self, which: str) -> None:
         with self._lock:
             if self.case is None:
                 return
+            undo_frames, redo_frames = self._history
             method = actions.undo if which == "undo" else actions.redo
-            self._acknowledge(method(self.app.workspace, self.case, self.reviewer))
+            outcome = method(self.app.workspace, self.case, self.reviewer, undo_frames if which == "undo" else redo_frames)
+            self.acknowledge(outcome, which)
 
-    def _acknowledge(self, outcome: actions.Outcome) -> None:
+    def acknowledge(self, outcome: actions.Outcome, spoken: str) -> None:
         """Show the store's answer; by now the action is on disk (or was refused)."""
+        self._history = self.app.workspace.history(self.case, self.reviewer)
         if outcome.ok:
-            self.app.frames_changed(self.case, [outcome.frame], by=self)
+            frames = list(outcome.frames)
+            notice = f"{self.reviewer}: {spoken}, frame{'s' if len(frames) > 1 else ''} {actions.frame_span(frames)}"
+            self.app.frames_changed(self.case, frames, by=self, notice=notice)
+            if len(frames) > 1:
+                self.states = self.app.workspace.frame_states(self.case)
             if outcome.frame != self.frame:
                 self.go_to(outcome.frame)
             else:
@@ -323,38 +318,61 @@ class ClientSession:
             self.stats.refresh_soon()
             return
         if outcome.conflict:
-            self.client.add_notification("Someone else changed this frame", outcome.message, color="red", auto_close_seconds=8)
+            self.client.add_notification("Someone else changed this frame", outcome.message, color="red",
+                                         auto_close_seconds=8)
             self.states = self.app.workspace.frame_states(self.case)
             self.go_to(self.frame)  # show the state now in force
+        else:
+            self._render()
         self.say(outcome.message)
 
-    def _box_drawn(self, box: Box) -> None:
-        self.decide(DRAW, box=box)
-
-    def _box_edited(self, box: Box) -> None:
-        self.decide(DRAW, box=box)
-
     # --- changes made elsewhere ---------------------------------------------------
-    def frames_changed(self, frames: list[int] | None, *, refresh_view: bool) -> None:
-        """Another session or a tracker run changed frames of this case."""
+    def frames_changed(self, frames: list[int] | None, *, notice: str | None = None) -> None:
+        """Another reviewer, a tracker run or another program changed frames of this case: show the
+        new states (open frame and timeline) and say who changed the open frame."""
         with self._lock:
             if self.case is None or self.state is None:
                 return
-            self.states = self.app.workspace.frame_states(self.case)
-            if refresh_view and (frames is None or self.frame in frames):
-                self.state = self.states[self.frame]
-                self._render()
-            elif 0 <= self.frame < len(self.states):
-                self.states[self.frame] = self.state  # the timeline shows what this reviewer sees
-            self._render_timeline()
+            states = self.app.workspace.frame_states(self.case)
+            changed = [s.frame for s, old in zip(states, self.states) if s.revision != old.revision]
+            before = self.states[self.frame]
+            self.states = states
+            self._history = self.app.workspace.history(self.case, self.reviewer)
+            self.stretch.changed(changed)
+            self.state = states[self.frame]
+            self._render()  # the open frame, the timeline and the provisional proposals of a run
+            self.propose.show_models(states)
+            state = self.state
+            decided_again = (before.decision_id, before.status) != (state.decision_id, state.status)
+            if self.frame in changed and (notice is not None or decided_again):  # a new proposal shows in the header
+                told = notice or f"frame {self.frame} is now {state.status}" + (
+                    f" (by {state.decided_by})" if state.decided_by else "")
+                self.client.add_notification(f"Frame {self.frame} changed", told, color="blue", auto_close_seconds=5)
             self.stats.refresh_soon()
 
+    def cases_changed(self, names: list[str]) -> None:
+        """Cases were imported (or removed) while the server runs."""
+        with self._lock:
+            if self.view is None:
+                return
+            before = set(self.case_picker.options)
+            options = names or ["(no cases)"]
+            if list(self.case_picker.options) != options:
+                self.case_picker.options = options
+            if self.case is None and names:
+                self.open_case(names[0])
+            new = [name for name in names if name not in before]
+            if new:
+                self.say(f"New case{'s' if len(new) > 1 else ''} in the workspace: {', '.join(new)} (pick it under Case).")
+
     def close(self) -> None:
-        self.playing = False
-        stats = getattr(self, "stats", None)  # absent when the session closes before its panels exist
+        playback = getattr(self, "playback", None)  # absent when the session closes before its panels exist
+        if playback is not None:
+            playback.stop()
+        place = getattr(self, "place", None)
+        if place is not None:
+            place.cancel()
+        stats = getattr(self, "stats", None)
         if stats is not None:
             stats.cancel()
-
-
-def _blank() -> np.ndarray:
-    return np.zeros((64, 64), dtype=np.uint8)
+        self.stretch.cancel(quiet=True)

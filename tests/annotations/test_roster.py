@@ -127,7 +127,8 @@ def test_a_reviewer_is_a_second_reader_and_an_adjudicator_settles_disputes(works
         workspace.decide("case1", 1, "dr_r", "accept_consensus")
     with pytest.raises(BadInputError, match="readers agreed"):
         workspace.decide("case1", 0, "dr_r", "not_visible")
-    assert workspace.decide("case1", 1, "dr_c", "accept_consensus").decided_by == "dr_c"
+    # The adjudicator settles it with a reader's box (the consensus of readers apart is refused to anyone).
+    assert workspace.decide("case1", 1, "dr_c", "accept_a").decided_by == "dr_c"
     assert workspace.decide("case1", 5, "dr_r", "draw", box=Box(10, 10, 22, 22)).decided_by == "dr_r"
 
 

@@ -5,7 +5,8 @@ keys are random, so they are kept here for ``ReviewPage.sign_in`` to type."""
 
 from __future__ import annotations
 
-REVIEWERS = ("alice", "bob", "carol", "dave", "erin")
+REVIEWERS = ("alice", "bob", "carol", "dave", "erin", "ines", "kim", "lee", "mia", "noor", "olga", "pia", "quinn",
+             "rosa", "sam")
 SECRETS: dict[str, str] = {}
 
 

@@ -65,17 +65,19 @@ def test_two_reviewers_sign_in_with_their_own_keys_and_self_adjudication_is_refu
     ann_session.go_to(frame)
     alice_session.go_to(frame)
     before = app.workspace.frame_state(case, frame)
-    ann.click("Accept consensus")
+    assert ann.button("Accept consensus").is_disabled()  # the button says no; the key asks the store
+    ann.focus_canvas()
+    ann.page.keyboard.press("c")
     ann.expect_text("Not saved:")
     ann.expect_text("made reading A of this frame and cannot accept the consensus of their own reading")
     assert ann.page.get_by_text("Saved: accept consensus").count() == 0
     after = app.workspace.frame_state(case, frame)
     assert (after.revision, after.decided_by) == (before.revision, None), "the store refused it"
 
-    alice.click("Accept consensus")
-    alice.expect_text(f"Saved: accept consensus, frame {frame}")
+    alice.click("Accept B")  # the readers disagree: the adjudicator takes one reader's box
+    alice.expect_text(f"Saved: accept B, frame {frame}")
     state = app.workspace.frame_state(case, frame)
-    assert (state.action, state.decided_by) == ("accept_consensus", "alice")
+    assert (state.action, state.decided_by) == ("accept_b", "alice")
 
     # A reload signs in again with the key the browser remembered; Sign out forgets it.
     ann.page.reload()
@@ -112,7 +114,7 @@ def test_a_decision_that_cannot_be_saved_says_so(review_app, new_page):
     ui.sign_in("carol")
     session = session_of(app, "carol")
     case = session.case
-    frame = next(s.frame for s in app.workspace.frame_states(case) if s.consensus is not None)
+    frame = next(s.frame for s in app.workspace.frame_states(case) if s.status == "confirmed")  # readers agree
     session.go_to(frame)
     before = app.workspace.frame_state(case, frame)
     # The disk under the workspace turns read-only while the server runs.
