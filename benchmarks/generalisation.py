@@ -5,7 +5,8 @@
                                         [--propose-every 10] [--workers 2] [--json OUT]
 
 A tracker is named as ``tiptrack track --tracker`` names it; ``siamese=FILE`` is the Siamese
-tracker with other weights (several may be compared in one run). Two modes, on every run:
+tracker with other weights, ``siamese|KEY=VALUE|...`` with other settings (tracker/settings.py);
+several may be compared in one run. Two modes, on every run:
 
 - track: initialised on the first frame where the target is visible (its labelled box) and run to
   the end; scored on the frames where the target is visible: median and mean centre error, frames
@@ -43,12 +44,21 @@ _tracker_cache: dict[str, object] = {}
 
 
 def build(spec: str):
-    """The tracker a spec names (``name`` or ``siamese=WEIGHTS``), one per process and spec."""
+    """The tracker a spec names, one per process and spec: ``name``, ``siamese=WEIGHTS``, and for the
+    Siamese tracker settings after a bar, ``siamese|memory_weight=0|window_influence=0.3``."""
     if spec not in _tracker_cache:
         from tracker.builder import build_tracker
+        from tracker.models.config import parse_overrides
+        from tracker.runtime import SiameseTracker
 
-        name, _, weights = spec.partition("=")
-        _tracker_cache[spec] = build_tracker(name, weights=weights or None)
+        base, *settings = spec.split("|")
+        name, _, weights = base.partition("=")
+        if settings:
+            if name != "siamese":
+                raise ValueError(f"only the siamese tracker takes settings: {spec!r}")
+            _tracker_cache[spec] = SiameseTracker(weights or None, settings=parse_overrides(settings))
+        else:
+            _tracker_cache[spec] = build_tracker(name, weights=weights or None)
     return _tracker_cache[spec]
 
 
@@ -273,7 +283,7 @@ def benchmark(runs: list[EvalRun], specs: list[str], every: int | None, workers:
     propose: dict[tuple, dict] = defaultdict(dict)
     for mode, spec, set_name, name, records in done:
         (track if mode == "track" else propose)[(set_name, spec)][name] = records
-    report = {"track": {}, "propose": {}, "families": {}, "real_runs": {}}
+    report = {"track": {}, "propose": {}, "families": {}, "real_runs": {}, "per_run": {}}
     sets = [s for s in SET_NAMES if any(run.set == s for run in runs)]
     for spec in specs:
         for set_name in sets:
@@ -285,6 +295,10 @@ def benchmark(runs: list[EvalRun], specs: list[str], every: int | None, workers:
                 report["families"][(set_name, spec)] = per_family(members, track[(set_name, spec)])
         for name, figures in real_run_figures(track[("real", spec)]).items():
             report["real_runs"][(name, spec)] = figures
+        for set_name in sets:
+            for name, records in track[(set_name, spec)].items():
+                figures = track_figures([records])
+                report["per_run"][(set_name, spec, name)] = {k: figures.get(k) for k in ("frames", "median_px", "over_5px")}
     return report
 
 
