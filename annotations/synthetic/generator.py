@@ -79,12 +79,11 @@ class SyntheticCase:
 
 
 def generate_case(seed: int, frames: int = 90, size: int = 512, look: str | None = None,
-                  frame_time_ms: float | None = None, label_offset_px: float = 0.0,
+                  frame_time_ms: float | None = None,
                   families: Mapping[str, FamilyChoice] | None = None) -> SyntheticCase:
     """A synthetic run; the same arguments always give the same case. ``families`` pins, restricts
     or excludes family values (families.py); ``look`` pins the look family and ``frame_time_ms`` the
-    frame rate. Labels are in the frames' pixel-corner coordinates; ``label_offset_px`` puts them
-    that far up and left instead, in x and y (``train.label_offset_px``)."""
+    frame rate. Labels are in the frames' pixel-corner coordinates."""
     scene = build_scene(seed, frames, size, look, frame_time_ms, families)
     anatomy, motion, tree, bolus = scene.anatomy, scene.motion, scene.tree, scene.bolus
     fov = scene.field_of_view
@@ -158,7 +157,7 @@ def generate_case(seed: int, frames: int = 90, size: int = 512, look: str | None
         cover.append(seen.cover)
 
     # The labels in the frames' pixel-corner coordinates (the scene's points are cv2's).
-    to_labels = TO_CORNERS - label_offset_px
+    to_labels = TO_CORNERS
     coil_ends = None
     if scene.wire is not None:
         coil_ends = np.stack([scene.coil_end(f) for f in range(frames)]).astype(np.float32) + to_labels

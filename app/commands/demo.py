@@ -14,7 +14,8 @@ Build a demo workspace of synthetic X-ray runs (made-up patients, two simulated
 annotators who mostly agree and sometimes do not) the first time, then serve it like
 `tiptrack serve`. The runs take the target devices in turn: a guidewire's coil tip, a
 guiding catheter's end, a balloon's and a stent's marker, a microcatheter's tip. A second
-run reuses the workspace and every decision made in it."""
+run reuses the workspace and every decision made in it. Its one reviewer (named after the
+login name) signs in with the link printed at each start."""
 
 DEMO_CASES = 5  # one run per target device
 DEMO_FRAMES = 60
@@ -63,4 +64,4 @@ def run(args: argparse.Namespace) -> int:
     build_demo_workspace(folder, cases=args.cases, frames=args.frames)
     if not fresh:
         print(f"reusing the demo workspace in {folder}", flush=True)
-    return serve(folder, args.host, args.port, args.token)
+    return serve(folder, args.host, args.port, args.token, args.allow_origin)

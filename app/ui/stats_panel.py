@@ -7,6 +7,7 @@ import threading
 import numpy as np
 
 from annotations.stats import CaseData, case_statistics, frame_series
+from app.ui.plain_text import markdown_text
 from viser import uplot
 
 REFRESH_DELAY_S = 0.5
@@ -35,7 +36,7 @@ def summary_markdown(name: str, pixel_spacing_mm: float | None, states) -> str:
     alpha = result["krippendorff_alpha"]
     states_text = ", ".join(f"{key.replace('_', ' ')} {value}" for key, value in result["states"].items() if value)
     lines = [
-        f"**{name}**: {result['frames']} frames, {result['pairs']} with both readers, "
+        f"**{markdown_text(name)}**: {result['frames']} frames, {result['pairs']} with both readers, "
         f"{result['trusted_frames']} trusted, confirmation rate {figure(result, 'confirmation_rate')}",
         f"Centre distance px: mean {figure(distance_px, 'mean')}, median {figure(distance_px, 'median')}, "
         f"p95 {figure(distance_px, 'p95')}",
@@ -65,7 +66,10 @@ class StatsPanel:
             (
                 uplot.Series(label="frame"),
                 uplot.Series(label="IoU A-B", stroke="#0a84ff", width=2),
-                uplot.Series(label="tracker confidence", stroke="#e0b000", width=2),
+                # Points, no line: a line would join frames across those without a proposal (uPlot breaks
+                # lines only at nulls, and the data arrive as floats, NaN where there is none).
+                uplot.Series(label="tracker confidence", stroke="#e0b000", width=0,
+                             points={"show": True, "size": 5, "space": 0, "fill": "#e0b000", "stroke": "#e0b000"}),
             ),
             title="IoU and tracker confidence",
             scales={"x": uplot.Scale(time=False), "y": uplot.Scale(auto=False, range=(0.0, 1.0))},
