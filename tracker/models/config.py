@@ -63,13 +63,13 @@ class TrainConfig:
     relative_rotation_deg: float = 8.0  # the search turned further, up to this: the tip turning
     # between the template's frame and the search frame (a wire advancing round a bend, a torque)
     scale_range: float = 0.1
-    intensity_range: float = 0.1  # log-gain and offset (x 128 grey levels) of a pair's display chain
-    gamma_range: float = 0.0  # gamma between 1 / (1 + r) and 1 + r
-    saturation_fraction: float = 0.0  # pairs whose darkest and brightest grey levels are clipped
-    few_levels_fraction: float = 0.0  # pairs left with 16-64 grey levels (a wide window on 12-16 bit data)
-    jpeg_fraction: float = 0.0  # pairs whose crops went through JPEG (quality 30-95)
-    noise_sigma: float = 6.0  # grey levels, upper bound of the per-crop Gaussian noise
-    blur_sigma: float = 1.2  # upper bound of the per-crop Gaussian blur
+    intensity_range: float = 0.4  # log-gain and offset (x 128 grey levels) of a pair's display chain
+    gamma_range: float = 0.6  # gamma between 1 / (1 + r) and 1 + r
+    saturation_fraction: float = 0.3  # pairs whose darkest and brightest grey levels are clipped
+    few_levels_fraction: float = 0.2  # pairs left with 16-64 grey levels (a wide window on 12-16 bit data)
+    jpeg_fraction: float = 0.3  # pairs whose crops went through JPEG (quality 30-95)
+    noise_sigma: float = 10.0  # grey levels, upper bound of the per-crop Gaussian noise
+    blur_sigma: float = 1.5  # upper bound of the per-crop Gaussian blur
     synthetic_cases: int = 128  # runs of the synthetic generator, when training on it
     synthetic_frames: int = 60
     synthetic_size: int = 512
