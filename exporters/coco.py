@@ -19,6 +19,7 @@ and the label's status and provenance (``status``, ``trusted``, ``source``,
 from __future__ import annotations
 
 from exporters.common import BOX, CATEGORY_NAME, SPLITS, ExportContext, ExportOptions, ExportResult, run_export
+from exporters.manifest import tool_version
 
 FORMAT = "coco"
 CATEGORIES = [{"id": 1, "name": CATEGORY_NAME, "supercategory": "guidewire"}]
@@ -29,11 +30,9 @@ def export(cases, out, options: ExportOptions = ExportOptions(), protected=()) -
 
 
 def write(context: ExportContext) -> None:
-    from app import __version__
-
     datasets = {
         split: {
-            "info": {"description": f"tiptrack {split} split", "version": __version__},
+            "info": {"description": f"tiptrack {split} split", "version": tool_version()},
             "licenses": [],
             "categories": CATEGORIES,
             "videos": [],

@@ -9,6 +9,7 @@ import io
 import json
 import os
 from collections import Counter
+from importlib.metadata import PackageNotFoundError, version
 from typing import TYPE_CHECKING, Sequence
 
 from exporters.splits import SPLITS
@@ -21,6 +22,14 @@ BOX = "box"
 ABSENT = "absent"
 UNCONFIRMED = "unconfirmed"
 CATEGORY_NAME = "tip"
+
+
+def tool_version() -> str:
+    """The installed package's version, which exports record (pyproject.toml holds the one version)."""
+    try:
+        return version("tiptrack")
+    except PackageNotFoundError:  # a checkout on the path that was never installed
+        return "0+unknown"
 
 
 DECISION_COLUMNS = (
@@ -63,8 +72,6 @@ def _thresholds(cases: Sequence[PlannedCase]):
 
 
 def build_manifest(context: ExportContext) -> dict:
-    from app import __version__
-
     status_counts: Counter = Counter()
     per_split = {split: {"cases": 0, "frames": 0, BOX: 0, ABSENT: 0, UNCONFIRMED: 0} for split in SPLITS}
     for planned in context.cases:
@@ -82,7 +89,7 @@ def build_manifest(context: ExportContext) -> dict:
             files[path.relative_to(context.root).as_posix()] = sha256_file(path)
     return {
         "tool": "tiptrack",
-        "version": __version__,
+        "version": tool_version(),
         "format": context.format,
         "created": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
         "options": {

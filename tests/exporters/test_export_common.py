@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import importlib.metadata
 import io
 import json
 import zipfile
@@ -62,9 +63,7 @@ def test_manifest_lists_every_file_with_its_checksum(identified_case, tmp_path):
     assert set(manifest["files"]) == on_disk - {"manifest.json"}
     for name, checksum in manifest["files"].items():
         assert hashlib.sha256((result.path / name).read_bytes()).hexdigest() == checksum
-    from app import __version__
-
-    assert manifest["version"] == __version__ and manifest["format"] == "coco"
+    assert manifest["version"] == importlib.metadata.version("tiptrack") and manifest["format"] == "coco"
     assert manifest["thresholds"] == {"max_center_mm": 0.6, "min_iou": 0.3}
     assert manifest["status_counts"] == {
         "adjudicated": 1, "confirmed": 1, "confirmed_absent": 1, "disagreement": 1,
