@@ -1,6 +1,6 @@
 """End-to-end latency of ``tiptrack stream``: capture to receipt over loopback.
 
-    python -m app.stream.bench [--tracker siamese] [--frames 300] [--fps 15]
+    python -m benchmarks.stream_latency [--tracker siamese] [--frames 300] [--fps 15]
 
 Writes a synthetic run, starts a real ``tiptrack stream`` process, subscribes from this
 process and prints a table: latency from capture to receipt (p50, p95), sustained
@@ -17,7 +17,6 @@ import socket
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np

@@ -1,4 +1,4 @@
-"""Server-side step time of the review UI: ``python -m app.ui.bench``.
+"""Server-side step time of the review UI: ``python -m benchmarks.review_ui``.
 
 Builds synthetic runs of each size, serves them, connects two reviewers in headless
 Chromium (so that every message really goes out, and live updates are on: the workspace
@@ -75,7 +75,7 @@ def sign_in(browser, url: str, key: str):
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m app.ui.bench", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.review_ui", description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", type=int, nargs="+", default=[512, 1024], help="frame sizes in px (default 512 1024)")
     parser.add_argument("--frames", type=int, default=40, help="frames per run (default 40)")
     parser.add_argument("--pace-ms", type=float, default=66.7, help="time between steps in ms (default 66.7: 15 fps)")
