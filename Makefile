@@ -23,6 +23,7 @@ demo: setup
 	$(VENV)/bin/tiptrack demo
 
 test: setup browser
+	$(VENV)/bin/ruff check .
 	$(PY) -m pytest -q
 
 # The recipe of the shipped weights (tracker/weights/default.pt): about 100 minutes on 2 CPU cores. It is

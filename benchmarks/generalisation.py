@@ -23,7 +23,6 @@ beside the others, never instead of them.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import time
 from collections import defaultdict

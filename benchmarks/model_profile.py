@@ -22,7 +22,6 @@ import torch
 
 from annotations.boxes import Box
 from tracker.models.config import Config
-from tracker.models.fuse import fuse_batchnorm
 from tracker.models.siamese import build_model, parameter_count
 from tracker.models.weights import DEFAULT_WEIGHTS
 
@@ -87,7 +86,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     rows = [profile(name, args.threads, args.frames, args.device, backend)
             for name in args.configs.split(",") for backend in args.backends.split(",")]
-    print(f"| config | backend | parameters | template ms | network ms/frame | update ms/frame | update p95 ms | frames/s |")
+    print("| config | backend | parameters | template ms | network ms/frame | update ms/frame | update p95 ms | frames/s |")
     print("|---|---|---:|---:|---:|---:|---:|---:|")
     for row in rows:
         print(f"| {row['config']} | {row['backend']} | {row['parameters']:,} | {row['template_ms']:.2f} | {row['track_ms']:.2f} | "

@@ -38,7 +38,6 @@ from tracker.models.mirror import MirrorAverage
 from tracker.models.onnx_runtime import OnnxNetwork, exportable
 from tracker.models.siamese import decode
 from tracker.models.weights import load_weights
-from tracker.settings import TrackerSettings
 from tracker.training.processing import crop_transform, warp_crop
 
 TRACKED, LOST = "tracked", "lost"

@@ -39,7 +39,8 @@ def _percent(value) -> str:
 def _markdown(report: dict) -> str:
     lines = [f"# Annotator agreement: {report['workspace']}", ""]
     lines += [
-        "| case | frames | pairs | confirmed | dist px mean / median / p95 | dist mm mean / median / p95 | IoU q1 / median / q3 | alpha x / y |",
+        "| case | frames | pairs | confirmed | dist px mean / median / p95 | dist mm mean / median / p95 "
+        "| IoU q1 / median / q3 | alpha x / y |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for stats in report["cases"] + [dict(report["overall"], case="**overall**")]:

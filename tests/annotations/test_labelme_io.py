@@ -539,4 +539,5 @@ def test_size_is_taken_from_embedded_image_data_when_not_declared(case):
     write_raw(case, "frame_0002.json", json.dumps({**document, "imageData": base64.b64encode(png_bytes(20, 20)).decode()}))
     result = read(case)
     assert list(result.readings) == [1]
-    assert only_problem(result, "annotator_a/frame_0002.json") == "imageHeight 20 does not match the sequence (48); imageWidth 20 does not match the sequence (64)"
+    assert only_problem(result, "annotator_a/frame_0002.json") == (
+        "imageHeight 20 does not match the sequence (48); imageWidth 20 does not match the sequence (64)")

@@ -24,7 +24,8 @@ SIZE = dict(height=512, width=512)
 
 
 def reading(*boxes: Box, frame: int = 0, who: str = "a", flags=()) -> Reading:
-    return Reading(frame=frame, file=f"annotator_{who}/frame_{frame:04d}.json", checksum=f"{who}{frame}", boxes=tuple(boxes), flags=tuple(flags))
+    return Reading(frame=frame, file=f"annotator_{who}/frame_{frame:04d}.json", checksum=f"{who}{frame}", boxes=tuple(boxes),
+                   flags=tuple(flags))
 
 
 BOX = Box.from_center(100, 100, 12)

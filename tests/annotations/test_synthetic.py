@@ -399,8 +399,6 @@ def test_dicom_reads_back_with_frames_spacing_and_identifiers(written_case):
 
 
 def test_sequence_loader_reads_the_calibration(written_case):
-    from annotations.sequence import open_sequence
-
     case, out = written_case
     with open_sequence(out / "run.dcm") as sequence:
         assert len(sequence) == 40 and sequence.modality == "XA"

@@ -6,7 +6,6 @@ with generous timeouts, rather than sleeping.
 
 from __future__ import annotations
 
-import os
 import shutil
 import time
 from pathlib import Path

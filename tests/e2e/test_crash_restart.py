@@ -10,7 +10,6 @@ import sys
 import time
 from pathlib import Path
 
-from tests.e2e.conftest import wait_until
 from tests.e2e.review_page import ReviewPage
 
 REPO_ROOT = Path(__file__).resolve().parents[2]

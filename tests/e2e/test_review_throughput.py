@@ -89,12 +89,10 @@ def test_a_played_stretch_is_accepted_with_one_confirmation_and_undone_with_one_
 
 def test_disabled_buttons_stale_messages_not_visible_timeline_and_plots(review_app, new_page, tmp_path):
     app = review_app
-    workspace = app.workspace
     page = new_page()
     ui = ReviewPage(page, app.url).open()
     ui.sign_in("rosa")
     session = session_of(app, "rosa")
-    case = session.case
     assert ui.button("Accept proposal").is_disabled()  # no proposals in this case yet
     only_b = next((s for s in session.states if s.a is None and s.b is not None), None)
     if only_b is not None:
