@@ -28,18 +28,18 @@ test: setup browser
 
 # The recipe of the shipped weights (tracker/weights/default.pt): about 100 minutes on 2 CPU cores. It is
 # deterministic on one kind of CPU, and writes the shipped bits only on the kind that trained each step:
-# steps 1-2 an Intel Xeon with AVX-512 (stops 25-26), step 3 an AMD EPYC with AVX-512 (stop 38). On
+# steps 1-2 an Intel Xeon with AVX-512 (2026-12-17/18), step 3 an AMD EPYC with AVX-512 (2026-12-21). On
 # another kind the numerical kernels round differently from the first epoch and it trains another network
-# (tracker/weights/HISTORY.md, stop 39); each run's history.json names the CPU it trained on.
+# (docs/tracker.md, siamese-light-b29ee53f3f09); each run's history.json names the CPU it trained on.
 # 1. Training seed 2 of the recipe on 128 synthetic runs, which the release before chose among seeds 2, 3,
 #    5 and 6 (each alone, the fewest failures on seeds 9700-9747), released on its own
-#    (runs/n128-s2/parent.pt: the weights shipped at stop 25, siamese-light-37874ebf9add).
+#    (runs/n128-s2/parent.pt: the weights shipped on 2026-12-17, siamese-light-37874ebf9add).
 # 2. Four fine-tunes of it (seeds 10-13, 128 new synthetic runs each, 5 epochs at a tenth of the learning
-#    rate), averaged (runs/g1/default.pt: the network shipped at stops 26-37). These two steps learn the
-#    synthetic labels of before stop 37, half a pixel up and left of the tip (train.label_offset_px=0.5):
-#    trained on the corrected labels from the start, the recipe failed more frames (HISTORY, stop 37).
+#    rate), averaged (runs/g1/default.pt: the network shipped 2026-12-18 to 21). These two steps learn the
+#    synthetic labels of before 2026-12-21, half a pixel up and left of the tip (train.label_offset_px=0.5):
+#    trained on the corrected labels from the start, the recipe failed more frames (docs/tracker.md).
 # 3. Four fine-tunes of that average on the corrected labels (seeds 26-29), averaged again: the shipped
-#    network (stop 38), which answers the tip in pixel corners unbiased.
+#    network (siamese-light-b29ee53f3f09), which answers the tip in pixel corners unbiased.
 # Each fine-tune trains on one thread, so two run at a time; each is deterministic, so the order does not
 # matter.
 FINE_TUNES := 10 11 12 13

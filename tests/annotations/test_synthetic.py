@@ -206,8 +206,8 @@ def _centroid(layer: np.ndarray) -> np.ndarray:
                                         ((20.2, 20.0), (90.2, 90.0))])
 def test_a_label_made_from_a_drawn_point_lies_on_it_in_corner_coordinates(start, end):
     """The labels, boxes and crops count pixel i as [i, i + 1); cv2 draws point p on pixel index p.
-    A wire drawn through points must be centred on those points plus TO_CORNERS: the labels of the
-    stops before 37 lay half a pixel up and left of the drawn tip."""
+    A wire drawn through points must be centred on those points plus TO_CORNERS: the generator's labels
+    before 2026-12-21 lay half a pixel up and left of the drawn tip."""
     points = resample(np.array([start, end], np.float32), 1.0)
     wire = Guidewire(path=points, along=np.arange(len(points), dtype=np.float32), tip_segment=1e6,
                      shaft_width=1.0, tip_width=3.0, shaft_density=0.2, tip_density=0.5)

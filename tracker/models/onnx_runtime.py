@@ -2,7 +2,7 @@
 
 The network is small (136k parameters) and runs one crop at a time, so PyTorch's eager mode
 spends most of a call between operators: a 96 px search crop takes 10.5 ms on one thread of
-the AMD EPYC of stop 31, against 2.6 ms for the same graph in onnxruntime (the outputs agree
+an AMD EPYC with AVX-512, against 2.6 ms for the same graph in onnxruntime (the outputs agree
 to 6e-6). ``OnnxNetwork`` answers ``track`` as ``SiameseNet.track`` does, from a graph exported
 in memory from the same fused network (``onnx_export.track_graph``), one graph per crop size,
 built on first use and kept for the process: the export takes about 1.3 s, the session 0.05 s.
