@@ -37,10 +37,7 @@ TRACKER_FLAGS = (FLAG_LOW_CONFIDENCE, FLAG_FORWARD_BACKWARD, FLAG_TRACKER_DEVIAT
 
 @dataclass(frozen=True)
 class PropagationSettings:
-    low_confidence: float = 0.8  # P(centre error <= 2 px) under which a proposal is flagged. With the
-    # calibration fitted on 400 fresh runs (163000-163399) 0.8 flags 2.3 % of their frames and 43 % of
-    # the failed ones (> 5 px), about what 0.5 flagged under the calibration before (2.1 %, 40 %), whose
-    # confidences were lower than the share of frames within 2 px below 0.9; 0.5 would flag 1.1 % and 25 %
+    low_confidence: float = 0.8  # calibrated confidence under which a proposal is flagged (docs/tracker.md)
     forward_backward_px: float = 4.0
     deviation_px: float = 5.0
 
