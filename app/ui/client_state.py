@@ -108,9 +108,9 @@ class ClientSession:
         if cases:
             case = place.case if place.case in cases else cases[0]
             kept = place.view if case == place.case else None
+            self.view.kept_view = kept
             self.open_case(case, place.frame if case == place.case else 0)
             if kept is not None:
-                self.view.restore(kept)
                 self.place.remember(view=kept)
         else:
             self.say("This workspace has no cases yet: add one with tiptrack import.")

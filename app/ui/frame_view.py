@@ -79,6 +79,7 @@ class FrameView:
         self._handle_side = 0.0
         self._absent: list = []
         self._gesture: _Gesture | None = None
+        self.kept_view: View | None = None  # shown instead of the fitted view at the first frame (a reload)
 
     # --- the image plane ----------------------------------------------------------
     def show_frame(self, jpeg: bytes, width: int, height: int) -> None:
@@ -101,7 +102,9 @@ class FrameView:
             # The frame was encoded ahead (app.ui.frames); hand viser the bytes as they are.
             self._image._data = jpeg
         if resized:
-            self.fit()
+            kept, self.kept_view = self.kept_view, None
+            # A kept view goes straight up: fitting first would race the browser's echo of the fit.
+            self.restore(kept) if kept is not None else self.fit()
 
     def fit(self) -> None:
         self.camera.fit()

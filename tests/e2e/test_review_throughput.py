@@ -125,8 +125,12 @@ def test_disabled_buttons_stale_messages_not_visible_timeline_and_plots(review_a
     box = track.bounding_box()
     last = session.info.frames - 1
     target = round(last * 0.75)
+    before = session.frame
     page.mouse.click(box["x"] + box["width"] * target / last, box["y"] + box["height"] / 2)
-    wait_until(lambda: session.frame == target, what=f"frame {target} from the timeline")
+    # within a frame: the slider maps the pointer over its whole width, a few pixels wider than the track
+    wait_until(lambda: session.frame != before, what=f"frame {target} from the timeline")
+    page.wait_for_timeout(300)
+    assert abs(session.frame - target) <= 1, (session.frame, target)
 
     # A click on a plot of the Statistics tab shows the frame under it.
     page.get_by_role("tab", name="Statistics").click()
