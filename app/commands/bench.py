@@ -72,7 +72,15 @@ def run(args: argparse.Namespace) -> int:
         factories[name] = lambda name=name: build_checked_tracker(name, weights, args.device)
     if not factories:
         raise BadInputError("none of the trackers could be loaded", "--trackers")
-    sequences = read_bench_data(args.data)
+    sequences = []
+    for sequence in read_bench_data(args.data):
+        if sequence.first_labelled is None:  # nothing to start the trackers on, nothing to score
+            print(f"tiptrack: warning: skipping {sequence.name}: the tip is visible in none of its frames",
+                  file=sys.stderr)
+        else:
+            sequences.append(sequence)
+    if not sequences:
+        raise BadInputError("no sequence has a frame where the tip is visible", args.data)
 
     def progress(sequence: str, tracker: str, summary: dict) -> None:
         error = summary["center_error_px"]["mean"]

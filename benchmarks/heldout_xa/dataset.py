@@ -34,6 +34,11 @@ def run_seeds(seed: int, runs: int) -> list[int]:
 
 
 ATTEMPTS = 20
+FAMILY_DRAWS = 5  # families drawn again for a run when none of their scenes shows the target in frame 0
+
+
+class NoVisibleScene(RuntimeError):
+    """No scene of these families shows its target in frame 0."""
 
 
 def scene_seed(seed: int, attempt: int) -> int:
@@ -62,7 +67,7 @@ def generate_run(seed: int, families: dict[str, str], size: int = 512, frames: i
         run.scene.notes["attempt"] = attempt
         run.scene.notes["seed"] = int(seed)
         return run
-    raise RuntimeError(f"no scene of seed {seed} shows its target in frame 0 in {ATTEMPTS} draws "
+    raise NoVisibleScene(f"no scene of seed {seed} shows its target in frame 0 in {ATTEMPTS} draws "
                        f"({', '.join(sorted(set(reasons)))}) with families {families}")
 
 
@@ -142,8 +147,15 @@ def generate_set(out: str | os.PathLike, runs: int, seed: int, size: int = 512, 
     entries = []
     for index, (run_seed, preset) in enumerate(zip(seeds, presets)):
         started = time.perf_counter()
-        families = draw_families(np.random.default_rng([run_seed, 0xFA]), pins, preset)
-        run = generate_run(run_seed, families, size, frames)
+        for draw in range(FAMILY_DRAWS):
+            key = [run_seed, 0xFA] if draw == 0 else [run_seed, 0xFA, draw]
+            families = draw_families(np.random.default_rng(key), pins, preset)
+            try:
+                run = generate_run(run_seed, families, size, frames)
+                break
+            except NoVisibleScene:  # e.g. a faint microcatheter tip under dense contrast and strong noise
+                if draw == FAMILY_DRAWS - 1:
+                    raise
         name = f"run_{index:03d}"
         truth = write_run(run, out / name, name)
         seconds = time.perf_counter() - started

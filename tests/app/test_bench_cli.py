@@ -79,3 +79,21 @@ def test_bench_reads_the_got10k_export_of_a_workspace(tiny_dataset, tmp_path, ca
     assert sequence["pixel_spacing_mm"] == pytest.approx(truth["pixel_spacing_mm"], abs=1e-4)
     # Only double-confirmed frames carry a box in the export: those are the ones scored.
     assert 0 < report["trackers"]["ncc"]["frames_scored"] <= 7
+
+
+def test_bench_skips_a_sequence_where_the_tip_is_never_visible_and_refuses_a_set_of_them(tiny_dataset, tmp_path, capsys):
+    import shutil
+
+    data = tmp_path / "data"
+    shutil.copytree(tiny_dataset, data)
+    truth_path = data / "case_001" / "ground_truth.json"
+    truth = json.loads(truth_path.read_text(encoding="utf-8"))
+    truth["visible"] = [False] * len(truth["boxes"])
+    truth_path.write_text(json.dumps(truth), encoding="utf-8")
+    assert main(["bench", str(data), "--trackers", "ncc", "--out", str(tmp_path / "b")]) == 0
+    assert "skipping case_001: the tip is visible in none of its frames" in capsys.readouterr().err
+    report = json.loads((tmp_path / "b" / "bench.json").read_text(encoding="utf-8"))
+    assert [s["name"] for s in report["sequences"]] == ["case_000"]
+    shutil.rmtree(data / "case_000")
+    assert main(["bench", str(data), "--trackers", "ncc", "--out", str(tmp_path / "c")]) == 2
+    assert "no sequence has a frame where the tip is visible" in capsys.readouterr().err
