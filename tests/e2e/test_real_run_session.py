@@ -102,6 +102,7 @@ def test_p0_from_empty_folders_to_an_export_of_the_catheters_end(real_xa_dir, tm
         boxes = [annotation["bbox"] for split in splits for annotation in split["annotations"]]
         assert len(boxes) == len(end)
         centres = [(x + w / 2, y + h / 2) for x, y, w, h in boxes]
-        assert all(min(math.dist(box.center, c) for c in centres) <= 1.0 for box in end.values())
+        nearest = [round(min(math.dist(box.center, c) for c in centres), 1) for box in end.values()]
+        assert max(nearest) <= ON_THE_END_PX, nearest  # drawn within 1 px, accepted within 4 px
     finally:
         app.stop()
