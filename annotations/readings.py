@@ -36,3 +36,23 @@ class Reading:
     def box(self) -> Box | None:
         """The tip box this reading stands for (the first tip shape), or None for 'no tip drawn'."""
         return self.boxes[0] if self.boxes else None
+
+
+LABELME = "labelme"  # read from an annotator's LabelMe file
+BROWSER = "browser"  # drawn by the reader in the review UI (``Workspace.save_reading``)
+
+
+@dataclass(frozen=True)
+class ReadingOrigin:
+    """Where one annotator's reading of a frame came from: who read it, and how."""
+
+    reader: str  # the annotator's name: the case's annotator for a file, the signed-in reader for the browser
+    origin: str  # LABELME or BROWSER
+    file: str | None = None  # a LabelMe file, relative to the annotator folder's parent
+    at: str | None = None  # when the store took it (ISO 8601, UTC)
+
+    def to_dict(self, *, with_file: bool = True) -> dict:
+        record = {"reader": self.reader, "from": self.origin}
+        if with_file and self.file:
+            record["file"] = self.file
+        return record

@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from annotations.boxes import Box
+from annotations.readings import ReadingOrigin
 
 # Frame states that count as a trusted label (double confirmation or adjudication).
 TRUSTED_STATES = frozenset({"confirmed", "confirmed_absent", "adjudicated", "second_reader"})
@@ -25,6 +26,8 @@ class FrameLabel:
     reviewer: str | None = None
     reason: str | None = None
     flags: tuple[str, ...] = ()
+    reading_a: ReadingOrigin | None = None  # who made annotator A's reading, from a LabelMe file or in the browser
+    reading_b: ReadingOrigin | None = None
 
     @property
     def trusted(self) -> bool:

@@ -62,7 +62,7 @@ from annotations.store_records import (
     write_audit,
 )
 from annotations.store_history import history_in, redo_in, undo_in
-from annotations.store_review import acting_person, decide_in, refusals_in, save_reading_in
+from annotations.store_review import acting_person, decide_in, refusals_in, save_reading_in, withdraw_reading_in
 from annotations.store_state import comparison_of, frame_rows, one_frame, state_of, state_record
 
 __all__ = ["Workspace", "CaseInfo", "FrameState", "AuditEntry", "ImportResult", "SequenceFacts", "ConflictError",
@@ -358,12 +358,26 @@ class Workspace:
         ``annotator_a`` or ``annotator_b``; ``boxes`` empty for "no tip here").
 
         The reader must be that annotator of the case (the roster's role). The reading
-        supersedes the current one of that side, as a changed file would; an import keeps it
-        while the annotator's folder has no file for that frame. Returns the new state.
+        supersedes the current one of that side, as a changed file would, and the protocol
+        reconciles it as it does files. An import keeps it while the annotator's folder has no
+        file for that frame, or only the file it was drawn over; a file new or changed since
+        supersedes it (``annotations.store_import``). Returns the new state.
         """
         with self._transaction() as connection:
             case_row = self._case_row(connection, case)
             save_reading_in(connection, case_row, frame, reader, side, boxes, expected_revision)
+            return self._frame_state_in(connection, case, frame)
+
+    def withdraw_reading(self, case: str, frame: int, reader: str, side: str,
+                         expected_revision: int | None = None) -> FrameState:
+        """Take back annotator A's or B's reading of a frame that they made in the browser (their undo
+        of a first reading): that side has no reading of the frame again. Returns the new state.
+
+        BadInputError for a reading from a file (it lives in the annotator's folder) or none at all.
+        """
+        with self._transaction() as connection:
+            case_row = self._case_row(connection, case)
+            withdraw_reading_in(connection, case_row, frame, reader, side, expected_revision)
             return self._frame_state_in(connection, case, frame)
 
     def decide_batch(self, case: str, reviewer: str, action: str, revisions: Mapping[int, int],
@@ -564,6 +578,8 @@ class Workspace:
                     reviewer=state.decided_by,
                     reason=state.reason,
                     flags=state.flags,
+                    reading_a=state.reading_a,
+                    reading_b=state.reading_b,
                 ))
             result.append(ReconciledCase(
                 name=info.name,

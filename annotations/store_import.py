@@ -4,6 +4,12 @@ Readings are compared with the current ones field by field (file, checksum, boxe
 flags): an unchanged file adds no row; a changed one supersedes the old reading, bumps
 the frame's revision and is written to the audit log, with ``needs_rereview`` when the
 decision in force was based on other readings.
+
+Readings drawn in the browser (``Workspace.save_reading``) meet files by one rule: the
+newer reading of a side counts. A browser reading stands while the folder has no file for
+its frame, and while the file there is the one the store had already read when the reader
+drew over it; a file that is new or changed since then supersedes the browser reading
+(kept in the history and the audit log, and counted in ``ImportResult.browser_replaced``).
 """
 
 from __future__ import annotations
@@ -145,6 +151,8 @@ def _import_frame(connection, case: str, frame_row, readings_a, readings_b, who,
         ).fetchone()
         if new is None and current is not None and current["file"] is None:
             continue  # drawn in the browser (Workspace.save_reading): kept while the folder has no file for it
+        if new is not None and _drawn_over(connection, frame_id, source, new):
+            continue  # the reader drew over this very file in the browser since: the newer reading stands
         new_record = None if new is None else {
             "file": new.file, "checksum": new.checksum, "boxes": [b.as_list() for b in new.boxes], "flags": list(new.flags),
         }
@@ -158,6 +166,8 @@ def _import_frame(connection, case: str, frame_row, readings_a, readings_b, who,
                 "INSERT INTO readings (frame_id, source, file, checksum, boxes, flags, created_at) VALUES (?, ?, ?, ?, ?, ?, ?)",
                 (frame_id, source, new.file, new.checksum, boxes_json(new.boxes), json.dumps(list(new.flags)), stamp),
             )
+        if current is not None and current["file"] is None and new is not None:
+            result.browser_replaced.append((frame, source))
         if current is None:
             result.readings_added += 1
         elif new is None:
@@ -175,3 +185,18 @@ def _import_frame(connection, case: str, frame_row, readings_a, readings_b, who,
         if stale:
             result.needs_rereview.append(frame)
         write_audit(connection, who, "reading_changed", case, frame, before, dict(after, needs_rereview=stale))
+
+
+def _drawn_over(connection, frame_id: int, source: str, new: Reading) -> bool:
+    """Whether ``new`` is the file the store last read for this side and a reading made in the
+    browser came after it (the reader drew over the file, or withdrew what they drew over it)."""
+    last_file = connection.execute(
+        "SELECT id, file, checksum FROM readings WHERE frame_id = ? AND source = ? AND file IS NOT NULL "
+        "ORDER BY id DESC LIMIT 1", (frame_id, source),
+    ).fetchone()
+    if last_file is None or (last_file["file"], last_file["checksum"]) != (new.file, new.checksum):
+        return False
+    return connection.execute(
+        "SELECT 1 FROM readings WHERE frame_id = ? AND source = ? AND file IS NULL AND id > ? LIMIT 1",
+        (frame_id, source, last_file["id"]),
+    ).fetchone() is not None

@@ -12,7 +12,7 @@ from typing import Iterable
 from annotations.boxes import Box
 from annotations.case_files import problem_frame_flags
 from annotations.protocol import FLAG_NEEDS_REREVIEW, Proposal, Thresholds
-from annotations.readings import Problem
+from annotations.readings import Problem, ReadingOrigin
 
 ANNOTATORS = ("annotator_a", "annotator_b")
 
@@ -62,6 +62,8 @@ class FrameState:
     center_distance_px: float | None = None
     center_distance_mm: float | None = None
     iou: float | None = None
+    reading_a: ReadingOrigin | None = None  # who made reading A and how (None: no reading A)
+    reading_b: ReadingOrigin | None = None
 
     @property
     def needs_rereview(self) -> bool:
@@ -92,6 +94,7 @@ class ImportResult:
     readings_removed: int = 0
     changed_frames: list[int] = field(default_factory=list)
     needs_rereview: list[int] = field(default_factory=list)  # frames whose decision saw other readings
+    browser_replaced: list[tuple[int, str]] = field(default_factory=list)  # (frame, side): a new file replaced a browser reading
     summary: dict[str, int] = field(default_factory=dict)
     problems: list[Problem] = field(default_factory=list)
 

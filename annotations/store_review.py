@@ -145,24 +145,32 @@ def _readers(case_row, readings: dict, side: str) -> tuple[str, ...]:
     return tuple(names)
 
 
-def save_reading_in(connection, case_row, frame: int, reader: str, side: str, boxes: Sequence[Box],
-                    expected_revision: int | None) -> tuple[FrameState, str]:
-    """Store an annotator's reading drawn in the browser; returns (state before, the reader's name).
-
-    ``side`` is ``annotator_a`` or ``annotator_b``; the reader must be that annotator of the
-    case (the roster's role, or the case's annotator name in a workspace without a roster).
-    """
+def _checked_reader(connection, case_row, reader: str, side: str, frame: int) -> Person:
+    """The person saving or withdrawing a reading of ``side``: that annotator of the case (the roster's
+    role, or the case's annotator name in a workspace without a roster)."""
     case = case_row["name"]
     if side not in ANNOTATORS:
         raise BadInputError(f"a reading is annotator_a's or annotator_b's, not {side!r}", f"frame {frame}")
     person = acting_person(connection, reader, case)
-    letter = side[-1].upper()
     if person.roles is not None:
         allowed = side in person.roles
     else:
         allowed = same_person(person.name, case_row[side])
     if not allowed:
-        raise BadInputError(f"{person.name} is not annotator {letter} of case {case!r}", f"frame {frame}")
+        raise BadInputError(f"{person.name} is not annotator {side[-1].upper()} of case {case!r}", f"frame {frame}")
+    return person
+
+
+def save_reading_in(connection, case_row, frame: int, reader: str, side: str, boxes: Sequence[Box],
+                    expected_revision: int | None) -> tuple[FrameState, str]:
+    """Store an annotator's reading drawn in the browser; returns (state before, the reader's name).
+
+    ``side`` is ``annotator_a`` or ``annotator_b``; the reader must be that annotator of the
+    case. The row is an annotator reading like an imported file's, with no file and the
+    reader's name in ``reviewer``: that is what marks it as made in the browser, by them.
+    """
+    case = case_row["name"]
+    person = _checked_reader(connection, case_row, reader, side, frame)
     boxes = [box if isinstance(box, Box) else Box.from_list(list(box)) for box in boxes]
     for box in boxes:
         if box.clipped(case_row["width"], case_row["height"]) is None:
@@ -191,3 +199,25 @@ def save_reading_in(connection, case_row, frame: int, reader: str, side: str, bo
                 {side: {"boxes": [b.as_list() for b in boxes], "checksum": checksum}})
     return state, person.name
 
+
+def withdraw_reading_in(connection, case_row, frame: int, reader: str, side: str,
+                        expected_revision: int | None) -> tuple[FrameState, str]:
+    """Take back a reading its annotator made in the browser, leaving that side unread; returns
+    (state before, the reader's name). A reading from a file is refused: it lives in the folder."""
+    case = case_row["name"]
+    person = _checked_reader(connection, case_row, reader, side, frame)
+    frame_row, readings, decision = one_frame(connection, case_row, frame)
+    state = state_of(case_row, case_thresholds(case_row), frame_row, readings, decision)
+    check_revision(state, expected_revision, case)
+    current = readings.get(side)
+    letter = side[-1].upper()
+    if current is None:
+        raise BadInputError(f"annotator {letter} has no reading of frame {frame} to take back", f"frame {frame}")
+    if current["file"] is not None:
+        raise BadInputError(f"reading {letter} of frame {frame} is the file {current['file']}: change or remove the "
+                            "file, or draw over it", f"frame {frame}")
+    connection.execute("UPDATE readings SET superseded_at = ? WHERE id = ?", (now(), current["id"]))
+    connection.execute("UPDATE frames SET revision = revision + 1 WHERE id = ?", (frame_row["id"],))
+    bump_case(connection, case_row["id"])
+    write_audit(connection, person.name, "withdraw_reading", case, frame, {side: reading_record(current)}, None)
+    return state, person.name

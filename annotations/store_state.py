@@ -23,7 +23,7 @@ from annotations.protocol import (
     order_flags,
     severity,
 )
-from annotations.readings import Reading
+from annotations.readings import BROWSER, LABELME, Reading, ReadingOrigin
 from annotations.store_records import FrameState, basis_of, box_from_json, problem_flags
 
 
@@ -36,6 +36,16 @@ def reading_from_row(row, frame: int) -> Reading:
         boxes=tuple(Box.from_list(b) for b in json.loads(row["boxes"])),
         flags=tuple(json.loads(row["flags"])),
     )
+
+
+def origin_of(case_row, row, side: str) -> ReadingOrigin | None:
+    """Who made an annotator's reading row and how: a file is the case's annotator's, a reading
+    drawn in the browser (no file) its reader's."""
+    if row is None:
+        return None
+    if row["file"] is None:
+        return ReadingOrigin(reader=row["reviewer"] or case_row[side], origin=BROWSER, at=row["created_at"])
+    return ReadingOrigin(reader=case_row[side], origin=LABELME, file=row["file"], at=row["created_at"])
 
 
 def frame_rows(connection, case_row, frame: int | None = None):
@@ -106,6 +116,8 @@ def state_of(case_row, thresholds: Thresholds, frame_row, readings: dict, decisi
         revision=frame_row["revision"], frame_key=frame_row["frame_key"], protocol_status=comparison.status,
         center_distance_px=comparison.center_distance_px, center_distance_mm=comparison.center_distance_mm,
         iou=comparison.iou,
+        reading_a=origin_of(case_row, readings.get("annotator_a"), "annotator_a"),
+        reading_b=origin_of(case_row, readings.get("annotator_b"), "annotator_b"),
     )
     if decision is None:
         ordered = order_flags(flags)

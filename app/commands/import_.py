@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from annotations.case_files import read_case_files
@@ -24,7 +25,9 @@ protocol. Importing the same case again is harmless: unchanged files change noth
 changed annotator files update the readings, and every review decision is kept; a
 decision whose readings changed underneath it is flagged needs_rereview. The source
 files are only read, never modified. Threshold options apply to a new case, or replace
-a re-imported case's thresholds when given."""
+a re-imported case's thresholds when given. Readings drawn in the browser stay while the
+folder has no file for their frame (or only the file they were drawn over); a file that is
+new or changed since replaces them, and each such frame is named."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -64,6 +67,9 @@ def run(args: argparse.Namespace) -> int:
             name, files, thresholds=thresholds, labels=labels, annotator_a=args.annotator_a, annotator_b=args.annotator_b,
         )
     print_problems(result.problems)
+    for frame, side in result.browser_replaced:
+        print(f"tiptrack: note: frame {frame}: {side.replace('_', ' ')}'s file, new or changed, replaces the reading "
+              "made in the browser (kept in the history)", file=sys.stderr)
     if result.created:
         what = f"added case {name!r}"
     elif result.changed:
