@@ -9,7 +9,9 @@ Each JSON has ``videos`` (one per case, with pixel spacing and frame time), ``im
 with ``video_id`` and ``frame_id`` (the 0-based frame index), ``annotations`` with
 ``bbox`` ``[x, y, w, h]``, ``area``, ``iscrowd`` 0, ``instance_id`` (one tip per video)
 and the label's status and provenance (``status``, ``trusted``, ``source``,
-``reviewer``, ``reason``, ``flags``), and the fixed category map ``{1: "tip"}``.
+``reviewer``, ``reason``, ``flags``, and ``readings``: who made annotator A's and B's
+readings and whether from a LabelMe file or in the browser, also on each image), and the
+fixed category map ``{1: "tip"}``.
 ``file_name`` is relative to ``OUT/images``. An image without annotations whose
 ``status`` is trusted is a confirmed "no tip visible" frame; with
 ``--include-unconfirmed`` images of unconfirmed frames without a box are added with
@@ -63,6 +65,7 @@ def write(context: ExportContext) -> None:
                 "status": label.status,
                 "trusted": label.trusted,
                 "tip_visible": role == BOX,
+                "readings": attributes["readings"],  # also on a "no tip" image, which has no annotation
             })
             if role == BOX:
                 annotation_id += 1

@@ -133,7 +133,8 @@ class ExportContext:
         write_json_atomic(self.path(relative), obj)
 
     def label_attributes(self, planned: PlannedCase, label: FrameLabel) -> dict:
-        """Status and provenance of a label, de-identified when asked."""
+        """Status and provenance of a label, de-identified when asked: who decided it, and the
+        readings it was made from (``readings``, see ``reading_origins``)."""
         return {
             "status": label.status,
             "trusted": label.trusted,
@@ -141,7 +142,21 @@ class ExportContext:
             "reviewer": self.deid.reviewer(label.reviewer),
             "reason": self.deid.free_text(label.reason, planned.identifying),
             "flags": list(self.deid.flags(label.flags)),
+            "readings": self.reading_origins(label),
         }
+
+    def reading_origins(self, label: FrameLabel) -> dict:
+        """Annotator A's and B's readings behind a label: ``{"a": {"reader", "from", "file"}, "b": ...}``,
+        ``from`` being ``labelme`` (with the file, relative to the annotator folder's parent) or ``browser``;
+        None for a side that has no reading. De-identified: readers by pseudonym, no file names."""
+        def origin(found):
+            if found is None:
+                return None
+            record = found.to_dict(with_file=not self.deid.enabled)
+            record["reader"] = self.deid.reviewer(found.reader)
+            return record
+
+        return {"a": origin(label.reading_a), "b": origin(label.reading_b)}
 
     def frame_key(self, label: FrameLabel) -> str:
         return self.deid.frame_key(label.frame_key)

@@ -9,8 +9,10 @@ Layout::
 A frame whose trusted label says "no tip visible" gets a file with no shape and the
 flag ``tip_not_visible``. With ``--include-unconfirmed`` the other frames are added;
 their flag ``unconfirmed`` is set and the status sits in the file's ``tiptrack`` key
-(labelme keeps unknown top-level keys as ``other_data``). Frames left out by the
-selection rule get neither a JSON nor a PNG.
+(labelme keeps unknown top-level keys as ``other_data``), with the label's provenance:
+who decided it, and ``readings``, who made annotator A's and B's readings and whether from
+a LabelMe file or in the browser. Frames left out by the selection rule get neither a JSON
+nor a PNG.
 """
 
 from __future__ import annotations

@@ -26,6 +26,8 @@ CATEGORY_NAME = "tip"
 DECISION_COLUMNS = (
     "case", "split", "frame", "frame_key", "status", "trusted", "visible", "box",
     "source", "reviewer", "reason", "flags", "exported",
+    # The annotator readings behind the label: reader, "labelme" or "browser", and the LabelMe file.
+    "reader_a", "reading_a_from", "reading_a_file", "reader_b", "reading_b_from", "reading_b_file",
 )
 
 
@@ -37,6 +39,10 @@ def decisions_csv(context: ExportContext) -> str:
         for frame in range(planned.case.frames):
             label = planned.label(frame)
             attributes = context.label_attributes(planned, label)
+            readings = []
+            for side in ("a", "b"):
+                origin = attributes["readings"][side] or {}
+                readings += [origin.get("reader", ""), origin.get("from", ""), origin.get("file", "")]
             writer.writerow([
                 planned.name,
                 planned.split,
@@ -51,6 +57,7 @@ def decisions_csv(context: ExportContext) -> str:
                 attributes["reason"] or "",
                 ";".join(attributes["flags"]),
                 context.exported.get((planned.name, frame), ""),
+                *readings,
             ])
     return buffer.getvalue()
 
@@ -60,6 +67,28 @@ def _thresholds(cases: Sequence[PlannedCase]):
     if len(distinct) == 1:
         return cases[0].case.thresholds
     return {p.name: p.case.thresholds for p in cases}
+
+
+def reading_counts(context: ExportContext) -> dict:
+    """Where the readings behind the exported frames came from: LabelMe files or the browser, in all
+    and per case, side and reader (de-identified: readers by pseudonym)."""
+    origins: Counter = Counter()
+    readers: Counter = Counter()
+    for planned in context.cases:
+        for frame in range(planned.case.frames):
+            if not context.exported.get((planned.name, frame)):
+                continue
+            label = planned.label(frame)
+            for side, found in (("annotator_a", label.reading_a), ("annotator_b", label.reading_b)):
+                if found is not None:
+                    origins[found.origin] += 1
+                    readers[(planned.name, side, context.deid.reviewer(found.reader), found.origin)] += 1
+    return {
+        "of": "the annotator readings behind the exported frames (decisions.csv has them frame by frame)",
+        "from": {"labelme": origins.get("labelme", 0), "browser": origins.get("browser", 0)},
+        "readers": [{"case": case, "side": side, "reader": reader, "from": origin, "frames": count}
+                    for (case, side, reader, origin), count in sorted(readers.items())],
+    }
 
 
 def build_manifest(context: ExportContext) -> dict:
@@ -97,6 +126,7 @@ def build_manifest(context: ExportContext) -> dict:
         "status_counts": dict(sorted(status_counts.items())),
         "exported": {BOX: exported.get(BOX, 0), ABSENT: exported.get(ABSENT, 0), UNCONFIRMED: exported.get(UNCONFIRMED, 0)},
         "splits": per_split,
+        "readings": reading_counts(context),
         "cases": [context.sequence_info(p) for p in context.cases],
         "files": files,
     }
