@@ -40,6 +40,7 @@ class Reading:
 
 LABELME = "labelme"  # read from an annotator's LabelMe file
 BROWSER = "browser"  # drawn by the reader in the review UI (``Workspace.save_reading``)
+NO_READING = ""  # ``expected_reading`` of a reader who saw no reading of their side
 
 
 @dataclass(frozen=True)
@@ -50,6 +51,7 @@ class ReadingOrigin:
     origin: str  # LABELME or BROWSER
     file: str | None = None  # a LabelMe file, relative to the annotator folder's parent
     at: str | None = None  # when the store took it (ISO 8601, UTC)
+    checksum: str = ""  # the reading's identity: its file's sha256, or the hash of what was drawn
 
     def to_dict(self, *, with_file: bool = True) -> dict:
         record = {"reader": self.reader, "from": self.origin}

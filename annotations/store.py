@@ -353,9 +353,14 @@ class Workspace:
         return new_state
 
     def save_reading(self, case: str, frame: int, reader: str, side: str, boxes: Sequence[Box],
-                     expected_revision: int | None = None) -> FrameState:
+                     expected_revision: int | None = None, *, expected_reading: str | None = None) -> FrameState:
         """Store annotator A's or B's reading of a frame, drawn in the browser (``side``:
         ``annotator_a`` or ``annotator_b``; ``boxes`` empty for "no tip here").
+
+        ConflictError when the frame changed since ``expected_revision``, or when that side's
+        reading is no longer ``expected_reading`` (the checksum of the reading the reader saw,
+        ``readings.NO_READING`` for none): a reader checks their own side only, since the other
+        reader's work is hidden from them.
 
         The reader must be that annotator of the case (the roster's role). The reading
         supersedes the current one of that side, as a changed file would, and the protocol
@@ -365,11 +370,11 @@ class Workspace:
         """
         with self._transaction() as connection:
             case_row = self._case_row(connection, case)
-            save_reading_in(connection, case_row, frame, reader, side, boxes, expected_revision)
+            save_reading_in(connection, case_row, frame, reader, side, boxes, expected_revision, expected_reading)
             return self._frame_state_in(connection, case, frame)
 
     def withdraw_reading(self, case: str, frame: int, reader: str, side: str,
-                         expected_revision: int | None = None) -> FrameState:
+                         expected_revision: int | None = None, *, expected_reading: str | None = None) -> FrameState:
         """Take back annotator A's or B's reading of a frame that they made in the browser (their undo
         of a first reading): that side has no reading of the frame again. Returns the new state.
 
@@ -377,7 +382,7 @@ class Workspace:
         """
         with self._transaction() as connection:
             case_row = self._case_row(connection, case)
-            withdraw_reading_in(connection, case_row, frame, reader, side, expected_revision)
+            withdraw_reading_in(connection, case_row, frame, reader, side, expected_revision, expected_reading)
             return self._frame_state_in(connection, case, frame)
 
     def decide_batch(self, case: str, reviewer: str, action: str, revisions: Mapping[int, int],

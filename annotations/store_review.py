@@ -161,8 +161,19 @@ def _checked_reader(connection, case_row, reader: str, side: str, frame: int) ->
     return person
 
 
+def check_reading(readings: dict, side: str, expected_reading: str | None, frame: int, case: str) -> None:
+    """A reader's own check: their side's reading is still the one they saw (``expected_reading``, its
+    checksum or NO_READING; None: not checked). The message names nothing of the other side."""
+    if expected_reading is None:
+        return
+    current = readings.get(side)
+    if ("" if current is None else current["checksum"] or "") != expected_reading:
+        raise ConflictError(f"reading {side[-1].upper()} of frame {frame} changed since it was shown "
+                            "(in another browser, or by an import)", f"case {case}")
+
+
 def save_reading_in(connection, case_row, frame: int, reader: str, side: str, boxes: Sequence[Box],
-                    expected_revision: int | None) -> tuple[FrameState, str]:
+                    expected_revision: int | None, expected_reading: str | None = None) -> tuple[FrameState, str]:
     """Store an annotator's reading drawn in the browser; returns (state before, the reader's name).
 
     ``side`` is ``annotator_a`` or ``annotator_b``; the reader must be that annotator of the
@@ -179,6 +190,7 @@ def save_reading_in(connection, case_row, frame: int, reader: str, side: str, bo
     frame_row, readings, decision = one_frame(connection, case_row, frame)
     state = state_of(case_row, case_thresholds(case_row), frame_row, readings, decision)
     check_revision(state, expected_revision, case)
+    check_reading(readings, side, expected_reading, frame, case)
     boxes_text = boxes_json(boxes)
     # A browser reading has no file; its checksum stands for its content, as a file's does.
     checksum = hashlib.sha256(f"{side}\0{person.name}\0{boxes_text}".encode("utf-8")).hexdigest()
@@ -200,8 +212,8 @@ def save_reading_in(connection, case_row, frame: int, reader: str, side: str, bo
     return state, person.name
 
 
-def withdraw_reading_in(connection, case_row, frame: int, reader: str, side: str,
-                        expected_revision: int | None) -> tuple[FrameState, str]:
+def withdraw_reading_in(connection, case_row, frame: int, reader: str, side: str, expected_revision: int | None,
+                        expected_reading: str | None = None) -> tuple[FrameState, str]:
     """Take back a reading its annotator made in the browser, leaving that side unread; returns
     (state before, the reader's name). A reading from a file is refused: it lives in the folder."""
     case = case_row["name"]
@@ -209,6 +221,7 @@ def withdraw_reading_in(connection, case_row, frame: int, reader: str, side: str
     frame_row, readings, decision = one_frame(connection, case_row, frame)
     state = state_of(case_row, case_thresholds(case_row), frame_row, readings, decision)
     check_revision(state, expected_revision, case)
+    check_reading(readings, side, expected_reading, frame, case)
     current = readings.get(side)
     letter = side[-1].upper()
     if current is None:

@@ -44,8 +44,10 @@ def origin_of(case_row, row, side: str) -> ReadingOrigin | None:
     if row is None:
         return None
     if row["file"] is None:
-        return ReadingOrigin(reader=row["reviewer"] or case_row[side], origin=BROWSER, at=row["created_at"])
-    return ReadingOrigin(reader=case_row[side], origin=LABELME, file=row["file"], at=row["created_at"])
+        return ReadingOrigin(reader=row["reviewer"] or case_row[side], origin=BROWSER, at=row["created_at"],
+                             checksum=row["checksum"] or "")
+    return ReadingOrigin(reader=case_row[side], origin=LABELME, file=row["file"], at=row["created_at"],
+                         checksum=row["checksum"] or "")
 
 
 def frame_rows(connection, case_row, frame: int | None = None):

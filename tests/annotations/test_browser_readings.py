@@ -9,6 +9,7 @@ import pytest
 from annotations.boxes import Box
 from annotations.case_files import read_case_files
 from annotations.errors import BadInputError, ConflictError
+from annotations.readings import NO_READING
 from annotations.roster import ADJUDICATOR, REVIEWER, Role
 from annotations.store import Workspace
 from tests.app.labelled_case import A_BOXES, B_BOXES, BOX, FRAMES, save_labelme, write_case
@@ -25,15 +26,16 @@ def import_folders(workspace, case, **options):
 def empty_case(tmp_path):
     """A run with two empty annotator folders, dr_a and dr_b its annotators, dr_c an adjudicator and
     dr_r a reviewer on the roster."""
-    case = write_case(tmp_path / "case", a_boxes={}, b_boxes={})
+    case = write_case(tmp_path / "case")
     for folder in (case["a"], case["b"]):
-        folder.mkdir(parents=True, exist_ok=True)
+        for path in folder.glob("*.json"):
+            path.unlink()
     workspace = Workspace.open(tmp_path / "ws", create=True)
     workspace.add_reviewer("dr_a", [Role("annotator_a", CASE), Role(ADJUDICATOR)])
     workspace.add_reviewer("dr_b", [Role("annotator_b", CASE), Role(REVIEWER)])
     workspace.add_reviewer("dr_c", [Role(ADJUDICATOR)])
     workspace.add_reviewer("dr_r", [Role(REVIEWER)])
-    import_folders(workspace, case)
+    assert import_folders(workspace, case).summary["unlabeled"] == FRAMES
     yield workspace, case
     workspace.close()
 
@@ -186,3 +188,23 @@ def test_a_team_without_labelme_files_makes_a_double_confirmed_dataset(empty_cas
     assert reconciled.labels[2].source == "annotator_a" and reconciled.labels[2].reviewer == "dr_c"
     assert {(label.reading_a.reader, label.reading_a.origin) for label in reconciled.labels} == {("dr_a", "browser")}
     assert {(label.reading_b.reader, label.reading_b.origin) for label in reconciled.labels} == {("dr_b", "browser")}
+
+
+def test_a_reader_checks_their_own_side_only_and_learns_nothing_of_the_other(empty_case):
+    workspace, _ = empty_case
+    seen = workspace.frame_state(CASE, 0)
+    assert seen.reading_a is None
+    workspace.save_reading(CASE, 0, "dr_b", "annotator_b", [BOX])  # B reads the frame meanwhile
+    state = workspace.save_reading(CASE, 0, "dr_a", "annotator_a", [BOX], expected_reading=NO_READING)
+    assert state.status == "confirmed"
+    # A's reading changes in A's other browser; the first browser's stale move is refused, naming no state.
+    workspace.save_reading(CASE, 0, "dr_a", "annotator_a", [BOX.translated(1, 0)])
+    with pytest.raises(ConflictError) as refused:
+        workspace.save_reading(CASE, 0, "dr_a", "annotator_a", [BOX.translated(2, 0)],
+                               expected_reading=state.reading_a.checksum)
+    assert "reading A of frame 0 changed since it was shown" in refused.value.reason
+    assert "confirmed" not in str(refused.value) and "dr_b" not in str(refused.value)
+    with pytest.raises(ConflictError):
+        workspace.withdraw_reading(CASE, 0, "dr_a", "annotator_a", expected_reading=NO_READING)
+    current = workspace.frame_state(CASE, 0).reading_a.checksum
+    assert workspace.withdraw_reading(CASE, 0, "dr_a", "annotator_a", expected_reading=current).reading_a is None
