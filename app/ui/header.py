@@ -27,6 +27,19 @@ def proposal_text(proposal, running) -> str:
     return f"Proposal: {html_text(proposal.model_version)}, confidence {proposal.confidence:.2f}{flags}"
 
 
+def readings_text(state) -> str:
+    """Who made each reading of the frame and how (escaped HTML), for the reviewer."""
+    parts = []
+    for letter, origin in (("A", state.reading_a), ("B", state.reading_b)):
+        if origin is None:
+            parts.append(f"{letter} none")
+        elif origin.origin == "browser":
+            parts.append(f"{letter} {name_html(origin.reader)}, in the browser")
+        else:
+            parts.append(f"{letter} {name_html(origin.reader)}, file {html_text(origin.file)}")
+    return "Readings: " + " | ".join(parts)
+
+
 def header_html(reviewer: str, case: str, frame: int, last: int, state, proposal, running, flagged_left: int) -> str:
     decided = f" by {name_html(state.decided_by)}" if state.decided_by else ""
     if not state.visible:
@@ -40,4 +53,16 @@ def header_html(reviewer: str, case: str, frame: int, last: int, state, proposal
         f"<b>{flagged_left}</b> flagged left",
         f"Status: <b>{html_text(state.status)}</b>{decided} | label: {label} | open flags: {html_text(open_flags)}",
         proposal_text(proposal, running),
+        readings_text(state),
+    )
+
+
+def reading_header_html(reviewer: str, side: str, case: str, frame: int, last: int, mine, unread_left: int) -> str:
+    """The header while reading: the mode, and the reader's own reading only (blind double reading)."""
+    letter = side[-1].upper()
+    return html_lines(
+        f"<b>Reading as {letter}</b>: {name_html(reviewer)} | case <b>{html_text(case)}</b> | frame <b>{frame}</b> of "
+        f"{last} | <b>{unread_left}</b> not read yet",
+        f"Your reading {letter}: {html_text(mine.describe())}",
+        "The other reading, the consensus, the label and the proposal are hidden while you read.",
     )
