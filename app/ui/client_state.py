@@ -6,6 +6,10 @@ reviewer's personal key) before anything else is added to that browser's scene o
 panel. Afterwards it shows a case and a frame, and turns every button, hotkey and
 gesture into a call on the shared ``ReviewApp`` (which owns the workspace and the
 frames). Names and messages are shown as plain text (``app.ui.plain_text``).
+
+The screen has a mode: Review (decisions) or, for annotator A or B of the case, reading that
+side (``app.ui.reading``): boxes and "not visible" are then the reader's own reading, and the
+screen shows nothing of the other reader's work.
 """
 
 from __future__ import annotations
@@ -13,14 +17,15 @@ from __future__ import annotations
 import threading
 
 from annotations.boxes import Box
-from annotations.protocol import ACCEPT_PROPOSAL, DISAGREEMENT, Proposal
-from app.ui import actions, keys
+from annotations.protocol import ACCEPT_PROPOSAL, DISAGREEMENT, NOT_VISIBLE, Proposal
+from annotations.readings import BROWSER
+from app.ui import actions, keys, reading
 from app.ui.camera_view import View
 from app.ui.display_panel import DisplayPanel
 from app.ui.export_panel import ExportPanel
 from app.ui.frame_view import FrameView
 from app.ui.frames import FULL_WINDOW
-from app.ui.header import header_html
+from app.ui.header import header_html, reading_header_html
 from app.ui.inset import covering, render_inset
 from app.ui.place import PlaceMemory
 from app.ui.plain_text import html_lines, html_text, name_html
@@ -30,7 +35,11 @@ from app.ui.review_panel import ReviewPanel
 from app.ui.sign_in import KEY_ITEM, SignInGate, run_javascript
 from app.ui.stats_panel import StatsPanel
 from app.ui.stretch import Stretch
-from app.ui.timeline import render_timeline, timeline_css
+from app.ui.timeline import STATUS_COLORS, render_timeline, timeline_css
+
+
+NO_READING_HINT = "reading is for annotator A or B of this case (the roster: tiptrack reviewers)"
+READING_HINT = "Review: decide frames | Reading as A / B: enter your own reading, blind to the other reader's"
 
 
 class ClientSession:
@@ -42,6 +51,7 @@ class ClientSession:
         self.frame = 0
         self.window, self.level = FULL_WINDOW
         self.state = None  # the FrameState on screen: its revision is what this reviewer saw
+        self.reading: str | None = None  # the side this reviewer reads (annotator_a / _b); None: Review mode
         self.states: list = []  # every frame of the case, for the timeline
         self.cursor = actions.FlaggedCursor()
         self.view: FrameView | None = None
@@ -80,6 +90,8 @@ class ClientSession:
         self.header = gui.add_html(html_lines(f"Reviewer: <b>{name_html(self.reviewer)}</b>"))
         self.status_line = gui.add_html(html_lines("Ready."))
         self.case_picker = gui.add_dropdown("Case", options=cases or ["(no cases)"], initial_value=cases[0] if cases else None)
+        self.mode_picker = gui.add_dropdown("Mode", options=[reading.REVIEW], initial_value=reading.REVIEW, disabled=True,
+                                            hint=NO_READING_HINT)
         self.slider = gui.add_slider("Frame", min=0, max=1, step=1, initial_value=0,
                                      hint="click or drag on the timeline to go to a frame")
         self.timeline = gui.add_html("")
@@ -128,6 +140,10 @@ class ClientSession:
                 self.playback.stop()
                 self.go_to(int(self.slider.value))
 
+        @self.mode_picker.on_update
+        def _(event) -> None:
+            if event.client is not None:
+                self.set_mode(self.mode_picker.value)
 
     # --- navigation ---------------------------------------------------------------
     @property
@@ -156,6 +172,8 @@ class ClientSession:
                 self.case_picker.value = case
                 self.place.remember(view=None)  # another case: its own fitted view
             self._history = self.app.workspace.history(case, self.reviewer)
+            remembered = self.place.place.mode if self.place.place.case == case else None
+            self._apply_mode(reading.default_mode(self.roles_on(case), remembered))
             self.frame = -1
             self.go_to(frame)
             self.propose.show_models(self.states)
@@ -176,6 +194,40 @@ class ClientSession:
             self._render()
             self.place.remember(case=self.case, frame=frame)
 
+    def _apply_mode(self, mode: str) -> None:
+        """Put the mode picker, the banner and ``self.reading`` in ``mode`` (one of this case's options)."""
+        options = reading.mode_options(self.roles_on(self.case))
+        if mode not in options:
+            mode = reading.REVIEW
+        self.reading = reading.side_of(mode)
+        if list(self.mode_picker.options) != options:
+            self.mode_picker.options = options
+        if self.mode_picker.value != mode:
+            self.mode_picker.value = mode
+        self.mode_picker.disabled = len(options) < 2
+        self.mode_picker.hint = NO_READING_HINT if len(options) < 2 else READING_HINT
+        self.review.show_mode(self.reading)
+        self.place.remember(mode=mode)
+
+    def set_mode(self, mode: str) -> None:
+        """The reviewer picked a mode: Review, or reading a side they hold on the case."""
+        with self._lock:
+            if self.case is None:
+                return
+            if mode not in reading.mode_options(self.roles_on(self.case)):
+                self._apply_mode(reading.REVIEW if self.reading is None else reading.MODE_LABELS[self.reading])
+                self.say(f"Not allowed: {self.reviewer} reads no side of case {self.case} ({mode}).")
+                return
+            self.playback.stop()
+            self.stretch.cancel(quiet=True)
+            self._apply_mode(mode)
+            self.cursor = actions.FlaggedCursor()
+            self._timeline_key = None
+            self._render()
+            self.stats.refresh()
+            self.say(f"{mode}: your boxes are your reading {reading.letter(self.reading)}, not decisions."
+                     if self.reading is not None else "Review: boxes and keys are decisions.")
+
     def step(self, direction: int) -> None:
         self.playback.stop()
         self.go_to(self.frame + direction)
@@ -191,6 +243,9 @@ class ClientSession:
         return Proposal(arrived.box, arrived.confidence, run.describe(), tuple(arrived.flags)), run
 
     def _render(self) -> None:
+        if self.reading is not None:
+            self._render_reading()
+            return
         source = self.app.frames(self.case)
         jpeg = source.jpeg(self.frame, self.window, self.level)
         state = self.state
@@ -227,24 +282,73 @@ class ClientSession:
                 self.slider.value = self.frame
         source.prefetch(self.frame, self._direction, self.window, self.level)
 
+    def _render_reading(self) -> None:
+        """The frame as its reader sees it: the image and their own reading, nothing of the other side's."""
+        source = self.app.frames(self.case)
+        jpeg = source.jpeg(self.frame, self.window, self.level)
+        side = self.reading
+        mine = reading.own_reading(self.state, side)
+        boxes = {reading.BOX_KEYS[side]: mine.box}
+        letter = reading.letter(side)
+        absent = f"tip not visible (your reading {letter})" if mine.read and mine.box is None else None
+        inset = render_inset(source.windowed(self.frame, self.window, self.level), boxes, mine.box,
+                             caption=f"your reading {letter} only")
+        not_here = f"you are reading as {letter}: decisions are made in Review mode (Mode, above)"
+        refusals = {action: not_here for action in self.review.buttons if action != NOT_VISIBLE}
+        if mine.origin is None:
+            take_back = f"you have no reading {letter} of this frame"
+        elif mine.origin.origin != BROWSER:
+            take_back = f"your reading {letter} of this frame is the file {mine.origin.file}: draw over it instead"
+        else:
+            take_back = None
+        unread = reading.unread_frames(self.states, side)
+        with self.client.atomic():
+            self.view.show_frame(jpeg, self.info.width, self.info.height)
+            self.view.show_boxes(boxes, [mine.box] if mine.box is not None else [], absent=absent)
+            self.review.inset.image = inset
+            self.review.show_refusals(refusals)
+            self.review.show_reading_history(letter, take_back)
+            self.review.show_queue(len(unread))
+            self._render_timeline()
+            self.stretch.render()
+            self.header.content = reading_header_html(self.reviewer, side, self.case, self.frame, self.last_frame(),
+                                                      mine, len(unread))
+            if int(self.slider.value) != self.frame:
+                self.slider.value = self.frame
+        source.prefetch(self.frame, self._direction, self.window, self.level)
+
     def _set_state(self, state) -> None:
         self.state = state
         if 0 <= state.frame < len(self.states):
             self.states[state.frame] = state
 
     def _render_timeline(self) -> None:
-        statuses = [s.status for s in self.states]
-        flagged = [s.severity > 0 for s in self.states]
-        key = (tuple(statuses), tuple(flagged))
+        if self.reading is not None:  # the reader's own readings, no status or flag made from the other side's
+            statuses = reading.timeline_statuses(self.states, self.reading)
+            flagged, colors = [False] * len(statuses), reading.READING_COLORS
+        else:
+            statuses = [s.status for s in self.states]
+            flagged, colors = [s.severity > 0 for s in self.states], STATUS_COLORS
+        key = (self.reading, tuple(statuses), tuple(flagged))
         if key != self._timeline_key:  # the slider's thumb marks the frame: the strip changes with the states only
             self._timeline_key = key
-            self.timeline.content = timeline_css(self.slider._impl.uuid, render_timeline(statuses, flagged))
+            strip = render_timeline(statuses, flagged, colors=colors)
+            self.timeline.content = timeline_css(self.slider._impl.uuid, strip)
 
     def step_flagged(self, direction: int) -> None:
         with self._lock:
             if self.case is None:
                 return
             self.playback.stop()
+            if self.reading is not None:
+                target = reading.next_unread(self.states, self.reading, self.frame, direction)
+                if target is None:
+                    self.say(f"You have read every frame of this case as {reading.letter(self.reading)}.")
+                    return
+                self.go_to(target)
+                left = len(reading.unread_frames(self.states, self.reading))
+                self.say(f"Frame {target}: not read yet ({left} frame{'s' if left != 1 else ''} left to read)")
+                return
             queue = actions.review_queue(self.states)
             target = self.cursor.step(queue, self.frame, direction)
             if target is None:
@@ -277,6 +381,13 @@ class ClientSession:
         with self._lock:
             if self.state is None or self.reviewer is None:
                 return
+            if self.reading is not None:
+                if action == NOT_VISIBLE:
+                    self.save_reading([], actions.SPOKEN[NOT_VISIBLE])
+                else:
+                    self.say(f"Not saved: you are reading as {reading.letter(self.reading)}; decisions are made in "
+                             "Review mode (Mode, above).")
+                return
             if action == ACCEPT_PROPOSAL and self.case in self.app.runs:
                 self.say("Not saved: the tracker is running on this case; its proposals can be accepted when stored.")
                 return
@@ -289,11 +400,39 @@ class ClientSession:
                 self.review.reason.value = ""
 
     def _box_given(self, box: Box, action: str) -> None:
+        with self._lock:
+            if self.reading is not None:
+                self.save_reading([box], actions.SPOKEN.get(action, action))
+                return
         self.decide(action, box=box)
+
+    def save_reading(self, boxes: list[Box], verb: str) -> None:
+        """Save the reader's own reading of the frame shown (``boxes`` empty: tip not visible)."""
+        with self._lock:
+            if self.state is None or self.reading is None:
+                return
+            seen = reading.own_reading(self.state, self.reading)
+            outcome = reading.save(self.app.workspace, self.case, self.frame, self.reviewer, self.reading, boxes,
+                                   seen=seen, verb=verb)
+            self.acknowledge(outcome, reading.spoken(self.reading))
+
+    def take_back_reading(self) -> None:
+        with self._lock:
+            if self.state is None or self.reading is None:
+                return
+            seen = reading.own_reading(self.state, self.reading)
+            outcome = reading.take_back(self.app.workspace, self.case, self.frame, self.reviewer, self.reading, seen=seen)
+            self.acknowledge(outcome, reading.spoken(self.reading))
 
     def take_back(self, which: str) -> None:
         with self._lock:
             if self.case is None:
+                return
+            if self.reading is not None:  # Z takes back the reading of the frame shown; nothing to redo
+                if which == "undo":
+                    self.take_back_reading()
+                else:
+                    self.say("Nothing to redo while reading: draw your box again.")
                 return
             undo_frames, redo_frames = self._history
             method = actions.undo if which == "undo" else actions.redo
@@ -318,8 +457,8 @@ class ClientSession:
             self.stats.refresh_soon()
             return
         if outcome.conflict:
-            self.client.add_notification("Someone else changed this frame", outcome.message, color="red",
-                                         auto_close_seconds=8)
+            title = "Your reading changed elsewhere" if self.reading is not None else "Someone else changed this frame"
+            self.client.add_notification(title, outcome.message, color="red", auto_close_seconds=8)
             self.states = self.app.workspace.frame_states(self.case)
             self.go_to(self.frame)  # show the state now in force
         else:
@@ -336,6 +475,7 @@ class ClientSession:
             states = self.app.workspace.frame_states(self.case)
             changed = [s.frame for s, old in zip(states, self.states) if s.revision != old.revision]
             before = self.states[self.frame]
+            mine_before = None if self.reading is None else reading.own_reading(before, self.reading)
             self.states = states
             self._history = self.app.workspace.history(self.case, self.reviewer)
             self.stretch.changed(changed)
@@ -343,6 +483,13 @@ class ClientSession:
             self._render()  # the open frame, the timeline and the provisional proposals of a run
             self.propose.show_models(states)
             state = self.state
+            if self.reading is not None:  # a reader hears of their own reading only, never of the other side's
+                mine = reading.own_reading(state, self.reading)
+                if mine.checksum != mine_before.checksum:
+                    self.client.add_notification(f"Frame {self.frame} changed",
+                                                 f"your reading {reading.letter(self.reading)} is now {mine.describe()}",
+                                                 color="blue", auto_close_seconds=5)
+                return
             decided_again = (before.decision_id, before.status) != (state.decision_id, state.status)
             if self.frame in changed and (notice is not None or decided_again):  # a new proposal shows in the header
                 told = notice or f"frame {self.frame} is now {state.status}" + (

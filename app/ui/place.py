@@ -1,4 +1,4 @@
-"""Where a reviewer was: case, frame, view (zoom and pan), window/level and tracker choice, kept in
+"""Where a reviewer was: case, frame, view (zoom and pan), window/level, tracker choice and mode, kept in
 their browser (localStorage, one entry per reviewer name) so that a reload comes back to it.
 
 Written shortly after it changes (a burst of steps or a wheel zoom writes once), read once
@@ -27,11 +27,13 @@ class Place:
     window: float | None = None
     level: float | None = None
     tracker: str | None = None
+    mode: str | None = None  # the mode (Review, Reading as A or B) last used on ``case``
 
     def to_json(self) -> str:
         return json.dumps({
             "case": self.case, "frame": self.frame, "view": None if self.view is None else self.view.to_dict(),
             "window": self.window, "level": self.level, "tracker": self.tracker,
+            "mode": self.mode,
         })
 
     @classmethod
@@ -60,6 +62,7 @@ class Place:
             window=number_of("window"),
             level=number_of("level"),
             tracker=text_of("tracker"),
+            mode=text_of("mode"),
         )
 
 

@@ -1,6 +1,7 @@
 """The Review tab: the decision buttons, undo and redo, the key help, the flagged walk, the stretch
 accept and the inset. Buttons that cannot apply to the frame shown are disabled, their hint
-saying why (the store's own refusal, ``Workspace.refusals``)."""
+saying why (the store's own refusal, ``Workspace.refusals``). While the reviewer reads as
+annotator A or B (``app.ui.reading``) a banner says so and the buttons say what they do there."""
 
 from __future__ import annotations
 
@@ -8,6 +9,13 @@ import numpy as np
 
 from app.ui import actions
 from app.ui.inset import render_inset
+from app.ui.plain_text import html_lines
+
+READING_HELP = ("<b>Reading as {letter}</b>: what you draw, move or resize, and V (tip not visible), is your own "
+                "reading {letter} of the frame, not a decision. Z takes back your reading of this frame; N / Shift+N "
+                "go to the next / previous frame you have not read. You see your reading only: the other reader's, "
+                "the consensus, the label, the proposal and the statistics are hidden until you switch Mode to "
+                "Review. Two agreeing readings confirm a frame; a reading alone is not trusted.")
 
 
 def update(handle, **props) -> None:
@@ -34,6 +42,8 @@ class ReviewPanel:
         self.undo_button.on_click(lambda _event: session.take_back("undo"))
         self.redo_button.on_click(lambda _event: session.take_back("redo"))
         gui.add_markdown(actions.KEY_HELP)
+        # Below the buttons, so that they stay where they are in either mode.
+        self.reading_banner = gui.add_html("", visible=False)
         self.next_button = gui.add_button(actions.NEXT_FLAGGED.label, hint="key N")
         self.previous_button = gui.add_button(actions.PREVIOUS_FLAGGED.label, hint="shift+N")
         self.next_button.on_click(lambda _event: session.step_flagged(+1))
@@ -69,9 +79,28 @@ class ReviewPanel:
                 what = f"frame {frames[0]}" if len(frames) == 1 else f"{len(frames)} frames ({actions.frame_span(frames)})"
                 update(button, disabled=False, hint=f"{name} your decision on {what} (key {key})")
 
+    def show_mode(self, side: str | None) -> None:
+        """The banner that names the reading mode (hidden in Review mode)."""
+        if side is None:
+            update(self.reading_banner, visible=False)
+        else:
+            update(self.reading_banner, content=html_lines(READING_HELP.format(letter=side[-1].upper())), visible=True)
+
+    def show_reading_history(self, letter: str, can_take_back: str | None) -> None:
+        """Undo / Redo while reading: Undo takes back the reader's browser reading of the frame
+        (``can_take_back``: None when it can, else why not); there is nothing to redo."""
+        update(self.undo_button, disabled=can_take_back is not None,
+               hint=f"take back your reading {letter} of this frame (key Z)" if can_take_back is None
+               else f"Not here: {can_take_back}")
+        update(self.redo_button, disabled=True, hint="nothing to redo while reading: draw your box again (key Y)")
+
     def show_queue(self, flagged: int) -> None:
         update(self.next_button, disabled=flagged == 0)
         update(self.previous_button, disabled=flagged == 0)
+
+    def show_stretch_off(self, why: str) -> None:
+        update(self.stretch_text, content=why)
+        update(self.stretch_button, disabled=True, label=actions.ACCEPT_STRETCH.label, color=None)
 
     def show_stretch(self, first: int, last: int, frames: list[int], pending: bool) -> None:
         if not frames:

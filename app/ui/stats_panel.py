@@ -87,6 +87,13 @@ class StatsPanel:
         frames, distance, iou, confidence = series_of(states)
         if len(frames) < 2:
             return
+        if session.reading is not None:  # blind double reading: nothing of the other reader's work
+            hidden = np.full(len(frames), np.nan)
+            self.distance_plot.data = (frames, hidden)
+            self.agreement_plot.data = (frames, hidden, hidden)
+            self.summary.content = ("Hidden while you read: the agreement between the readers would show the "
+                                    "other reading. Switch Mode to Review to see it.")
+            return
         self.distance_plot.data = (frames, distance)
         self.agreement_plot.data = (frames, iou, confidence)
         self.summary.content = summary_markdown(session.case, session.info.pixel_spacing_mm, states)

@@ -53,6 +53,9 @@ class Stretch:
     def render(self) -> None:
         first, last = self.span()
         review = self.session.review
+        if self.session.reading is not None:
+            review.show_stretch_off("Proposals are accepted in Review mode, not while reading.")
+            return
         if not self.typed:
             update(review.stretch_from, value=first)
             update(review.stretch_to, value=last)
@@ -65,6 +68,9 @@ class Stretch:
             if session.case is None:
                 return
             session.playback.stop()
+            if session.reading is not None:
+                session.say("Not saved: proposals are accepted in Review mode, not while reading.")
+                return
             if session.case in session.app.runs:
                 session.say("The tracker is running on this case; accept its proposals when they are stored.")
                 return

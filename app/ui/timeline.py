@@ -42,15 +42,16 @@ def cell_edges(frames: int, width: int) -> np.ndarray:
     return edges.round().astype(int)
 
 
-def render_timeline(statuses: list[str], flagged: list[bool], *, width: int = 640, height: int = 24) -> np.ndarray:
-    """RGB strip: status colour per frame and a dark tick along the top of flagged frames."""
+def render_timeline(statuses: list[str], flagged: list[bool], *, width: int = 640, height: int = 24,
+                    colors: dict[str, tuple[int, int, int]] = STATUS_COLORS) -> np.ndarray:
+    """RGB strip: status colour per frame (``colors``) and a dark tick along the top of flagged frames."""
     frames = max(len(statuses), 1)
     strip = np.full((height, width, 3), 255, dtype=np.uint8)
     edges = cell_edges(frames, width)
     tick = max(3, height // 5)
     for index, status in enumerate(statuses):
         left, right = edges[index], max(edges[index + 1], edges[index] + 1)
-        strip[:, left:right] = STATUS_COLORS.get(status, UNKNOWN_COLOR)
+        strip[:, left:right] = colors.get(status, UNKNOWN_COLOR)
         if flagged[index]:
             strip[:tick, left:right] = FLAG_COLOR
     return strip
