@@ -35,6 +35,14 @@ class ReviewPage:
         row = self.page.locator("div.mantine-Flex-root", has=self.page.locator(f"label:text-is('{label}')"))
         return row.locator("input:not([type=hidden]), textarea").first
 
+    def mode_field(self):
+        """The Mode dropdown: Review, or Reading as A / B for an annotator of the case."""
+        return self.page.get_by_role("combobox", name="Mode", exact=True)
+
+    def pick_mode(self, mode: str) -> None:
+        self.mode_field().click()
+        self.page.get_by_role("option", name=mode, exact=True).click()
+
     def go_to_frame(self, frame: int) -> None:
         """Type the frame number into the box beside the frame slider."""
         field = self.text_field("Frame")

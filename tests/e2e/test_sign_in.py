@@ -62,6 +62,10 @@ def test_two_reviewers_sign_in_with_their_own_keys_and_self_adjudication_is_refu
     assert app.workspace.roles_on(READER_A, case) == {"annotator_a", "adjudicator"}
     assert ann_session.roles_on(case) == {"annotator_a", "adjudicator"}
 
+    # A's case opens in reading mode (blind to B); to act as an adjudicator, A switches to Review.
+    wait_until(lambda: ann_session.reading == "annotator_a", what="A reading their side")
+    ann.pick_mode("Review")
+    wait_until(lambda: ann_session.reading is None, what="A in Review mode")
     ann_session.go_to(frame)
     alice_session.go_to(frame)
     before = app.workspace.frame_state(case, frame)
