@@ -207,6 +207,7 @@ class ClientSession:
         self.mode_picker.disabled = len(options) < 2
         self.mode_picker.hint = NO_READING_HINT if len(options) < 2 else READING_HINT
         self.review.show_mode(self.reading)
+        self.display.show_mode(self.reading)
         self.place.remember(mode=mode)
 
     def set_mode(self, mode: str) -> None:

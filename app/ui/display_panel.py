@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from app.ui import reading
 from app.ui.frames import FULL_WINDOW
 from app.ui.inset import BOX_STYLES
 from app.ui.timeline import legend_html, status_legend_html
@@ -16,7 +17,7 @@ class DisplayPanel:
         self.fit_button = gui.add_button("Fit view", hint="show the whole frame again (key F)")
         session.playback.add_settings(gui)
         gui.add_html(legend_html([(color, name) for color, name, _ in BOX_STYLES.values()], thick=True))
-        gui.add_html(status_legend_html())
+        self.status_legend = gui.add_html(status_legend_html())
         self.window_slider.on_update(self._window_moved)
         self.level_slider.on_update(self._window_moved)
         self.reset_window.on_click(lambda _event: self.show(*FULL_WINDOW))
@@ -25,6 +26,12 @@ class DisplayPanel:
     def _window_moved(self, event) -> None:
         if event.client is not None:
             self.session.set_window(float(self.window_slider.value), float(self.level_slider.value))
+
+    def show_mode(self, side: str | None) -> None:
+        """The timeline's legend: review statuses, or while reading, the reader's own readings."""
+        content = status_legend_html() if side is None else reading.legend()
+        if self.status_legend.content != content:
+            self.status_legend.content = content
 
     def show(self, window: float, level: float) -> None:
         """Set the sliders (a window kept from before, or the reset) and window the frame so."""

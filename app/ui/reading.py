@@ -21,6 +21,7 @@ from annotations.errors import ConflictError, TiptrackError
 from annotations.readings import NO_READING, ReadingOrigin
 from annotations.roster import ANNOTATOR_A, ANNOTATOR_B, CASE_ROLES
 from app.ui.actions import Outcome
+from app.ui.timeline import legend_html
 
 REVIEW = "Review"
 MODE_LABELS = {ANNOTATOR_A: "Reading as A", ANNOTATOR_B: "Reading as B"}
@@ -32,6 +33,11 @@ READING_COLORS: dict[str, tuple[int, int, int]] = {
     "unread": (175, 175, 175),
 }
 READING_LEGEND = (("read", "your box"), ("read_absent", "your 'not visible'"), ("unread", "not read yet"))
+
+
+def legend() -> str:
+    """The timeline's legend while reading."""
+    return legend_html([(READING_COLORS[key], name) for key, name in READING_LEGEND])
 
 
 def letter(side: str) -> str:

@@ -123,6 +123,7 @@ def test_two_annotators_read_blind_in_the_browser_and_their_agreement_confirms_f
     assert box_text(workspace.frame_state(CASE, agree).a) not in shown and "single_a" not in shown
     assert "a" not in b.view._outlines or not b.view._outlines["a"].visible  # A's box is not in B's scene
     assert all(not node.visible for kind, node in b.view._outlines.items() if kind != "b")
+    assert "not read yet" in b.display.status_legend.content  # the timeline's legend is the reader's
 
     read_box(b_page, b, agree, tips[agree].translated(0.5, 0.0), "B")
     read_box(b_page, b, disagree, away, "B")
