@@ -330,7 +330,7 @@ class ClientSession:
         else:
             statuses = [s.status for s in self.states]
             flagged, colors = [s.severity > 0 for s in self.states], STATUS_COLORS
-        key = (self.reading, tuple(statuses), tuple(flagged))
+        key = (tuple(statuses), tuple(flagged), self.reading)
         if key != self._timeline_key:  # the slider's thumb marks the frame: the strip changes with the states only
             self._timeline_key = key
             strip = render_timeline(statuses, flagged, colors=colors)
