@@ -62,6 +62,7 @@ def main(argv: list[str] | None = None) -> int:
                 page.get_by_role("button", name="Accept A", exact=True).wait_for()
                 page.get_by_role("button", name="Next flagged", exact=True).click()  # both readers' boxes, flags
                 page.evaluate("document.activeElement && document.activeElement.blur && document.activeElement.blur()")
+                page.evaluate("document.querySelectorAll('*').forEach(e => { if (e.scrollTop) e.scrollTop = 0; })")
                 # viser warns that WebGL runs in software, which is this headless browser's doing, not the UI's.
                 page.add_style_tag(content=".mantine-Notifications-root { display: none !important; }")
                 time.sleep(4.0)  # software WebGL: let the frame, boxes and inset draw
