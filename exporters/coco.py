@@ -21,6 +21,7 @@ fixed category map ``{1: "tip"}``.
 from __future__ import annotations
 
 from exporters.common import BOX, CATEGORY_NAME, SPLITS, ExportContext, ExportOptions, ExportResult, run_export
+from exporters.manifest import tool_version
 
 FORMAT = "coco"
 CATEGORIES = [{"id": 1, "name": CATEGORY_NAME, "supercategory": "guidewire"}]
@@ -31,11 +32,9 @@ def export(cases, out, options: ExportOptions = ExportOptions(), protected=()) -
 
 
 def write(context: ExportContext) -> None:
-    from app import __version__
-
     datasets = {
         split: {
-            "info": {"description": f"tiptrack {split} split", "version": __version__},
+            "info": {"description": f"tiptrack {split} split", "version": tool_version()},
             "licenses": [],
             "categories": CATEGORIES,
             "videos": [],
