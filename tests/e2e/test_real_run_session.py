@@ -15,11 +15,9 @@ import math
 import zipfile
 from pathlib import Path
 
-from annotations.boxes import Box
 from annotations.labelme_io import read_annotator_folder
 from annotations.roster import ADJUDICATOR, REVIEWER, Role
 from annotations.store import Workspace
-from tests.e2e.conftest import wait_until
 from tests.e2e.review_page import ReviewPage, session_of, settled_pose
 
 LABELS = Path(__file__).resolve().parents[1] / "data" / "real_xa" / "p0_guiding_catheter_end"

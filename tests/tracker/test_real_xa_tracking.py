@@ -23,7 +23,7 @@ LABELS = Path(__file__).resolve().parents[1] / "data" / "real_xa"
 TARGETS = {t["name"]: t for t in json.loads((LABELS / "targets.json").read_text(encoding="utf-8"))["targets"]}
 WITHIN_PX = 4.0  # the issue's bar for a real run: the 12 px box's third, about the labels' precision
 # Targets the shipped network follows on every visible frame (the bar for the others is below).
-FOLLOWED = {"rubo_guiding_catheter_end", "gdcm_device_catheter_end"}
+FOLLOWED = {"rubo_balloon_distal_end", "gdcm_device_catheter_end", "p1_guiding_catheter_end"}
 
 
 def track_errors(real_xa_dir: Path, name: str) -> list[float]:
@@ -45,7 +45,7 @@ def test_follows_a_device_end_on_every_visible_frame_of_a_real_run(real_xa_dir, 
     assert errors and max(errors) <= WITHIN_PX, [round(e, 1) for e in errors]
 
 
-@pytest.mark.parametrize("name", sorted(set(TARGETS) - FOLLOWED - {"p1_guiding_catheter_end"}))
+@pytest.mark.parametrize("name", sorted(set(TARGETS) - FOLLOWED))
 @pytest.mark.xfail(strict=True, reason="the shipped network does not hold this end on every frame (docs/tracker.md)")
 def test_real_runs_the_shipped_network_does_not_follow_yet(real_xa_dir, name):
     errors = track_errors(real_xa_dir, name)
