@@ -69,12 +69,14 @@ def test_p0_from_empty_folders_to_an_export_of_the_catheters_end(real_xa_dir, tm
         page.get_by_role("tab", name="Tracker").click()
         assert session.propose.tracker.value == "siamese"
         ui.click("Propose")
-        ui.expect_text("Stored 34 proposal(s) for p0", timeout=300_000)
+        ui.expect_text("proposal(s) for p0", timeout=300_000)
         page.get_by_role("tab", name="Review").click()
         proposals = {s.frame: s.proposal for s in workspace.frame_states("p0") if s.proposal is not None}
-        assert len(proposals) == 34 and all(p.model_version.startswith("siamese-light-") for p in proposals.values())
+        assert all(p.model_version.startswith("siamese-light-") for p in proposals.values())
+        assert set(proposals) >= set(range(len(end))) - set(DRAWN)  # a proposal on every frame not drawn
+        proposals = {frame: p for frame, p in proposals.items() if frame not in DRAWN}
 
-        # Each proposal: accepted where it sits on the end, the end drawn where it does not.
+        # Each proposal: accepted where it sits on the end, moved onto it where it is near, the end drawn elsewhere.
         for frame, proposal in sorted(proposals.items()):
             if math.dist(proposal.box.center, end[frame].center) <= ON_THE_END_PX:
                 ui.go_to_frame(frame)
@@ -82,6 +84,13 @@ def test_p0_from_empty_folders_to_an_export_of_the_catheters_end(real_xa_dir, tm
                 ui.focus_canvas()
                 page.keyboard.press("p")
                 ui.expect_text(f"Saved: accept proposal, frame {frame}")
+            elif all(abs(a - b) < 16 for a, b in zip(proposal.box.center, end[frame].center)):
+                # the proposal's box lies over the end's: moved onto it by its centre, as a reader would
+                ui.go_to_frame(frame)
+                ui.expect_text(f"frame {frame} of")
+                ui.drag_image(settled_pose(session), proposal.box.center, end[frame].center)
+                ui.expect_text(f"Saved: move box, frame {frame}")
+                assert workspace.frame_state("p0", frame).box.center_distance(end[frame]) < 1.0
             else:
                 draw(frame)
         states = workspace.frame_states("p0")
