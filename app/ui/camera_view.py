@@ -43,10 +43,11 @@ class View:
         values = (*position, *look_at, fov)
         if len(position) != 3 or len(look_at) != 3 or not all(math.isfinite(v) for v in values):
             return None
-        if not 0.01 < fov < 3.0 or position[2] >= 0 or abs(position[0] - look_at[0]) > 1e-6 \
-                or abs(position[1] - look_at[1]) > 1e-6:
+        # Straight on, within the float noise of a browser's pan (a few 1e-6 image px)
+        if not 0.01 < fov < 3.0 or position[2] >= 0 or abs(position[0] - look_at[0]) > 1e-3 \
+                or abs(position[1] - look_at[1]) > 1e-3:
             return None
-        return cls(position, look_at, fov)
+        return cls(position, (position[0], position[1], look_at[2]), fov)
 
     @property
     def distance(self) -> float:

@@ -197,3 +197,15 @@ def test_a_place_kept_in_the_browser_is_read_as_untrusted_input():
                  '{"view": {"position": [1e999, 2, -3], "look_at": [1, 2, 0], "fov": 0.7}}'):
         place = Place.from_json(text)
         assert (place.case, place.frame, place.view, place.window, place.tracker) == (None, 0, None, None, None), text
+
+
+def test_a_view_kept_after_a_pan_comes_back_within_the_browsers_float_noise():
+    from app.ui.camera_view import View
+
+    # as a browser reported it after a right-button pan: look_at and position 5e-6 px apart
+    panned = {"position": [186.27968078815437, 122.68567005781097, -233.61616205059707],
+              "look_at": [186.27967577265952, 122.68566692312956, 0.0], "fov": 0.6981317007977318}
+    view = View.from_dict(panned)
+    assert view is not None and view.position == tuple(panned["position"])
+    assert view.look_at[:2] == view.position[:2]  # straight on again
+    assert View.from_dict({**panned, "look_at": [190.0, 122.7, 0.0]}) is None  # turned: not a straight view
