@@ -66,7 +66,8 @@ def serve(workspace, host: str, port: int, token: str | None, allowed_origins=()
     """Start the review server for ``workspace`` and run until interrupted."""
     from annotations.errors import BadInputError, printable
     from annotations.store import Workspace
-    from app.ui.server import ReviewApp, access_token, is_loopback
+    from app.loopback import is_loopback
+    from app.ui.server import ReviewApp, access_token
     from app.ui.sign_in import sign_in_link
 
     if not 0 <= port <= 65535:

@@ -15,7 +15,6 @@ A robot acts on what the stream publishes, so the control socket is guarded like
 from __future__ import annotations
 
 import hmac
-import ipaddress
 import json
 import math
 import re
@@ -23,6 +22,7 @@ import secrets
 
 from annotations.boxes import Box
 from annotations.errors import BadInputError
+from app.loopback import is_loopback
 
 MIN_SECRET_LENGTH = 16
 MAX_REQUEST_BYTES = 64 * 1024
@@ -31,7 +31,6 @@ MAX_BOX_FRACTION = 0.5  # a tip's box is at most half the frame's shorter side
 SECRET_VARIABLE = "TIPTRACK_CONTROL_SECRET"
 
 _TCP = re.compile(r"tcp://(?P<host>\[[^\]]+\]|[^:/\[\]]+):(?P<port>[^:/]+)")
-_LOOPBACK_NAMES = {"localhost", "127.0.0.1", "::1", "[::1]"}
 
 
 def parse_address(address: str, option: str) -> tuple[str, int] | None:
@@ -50,15 +49,6 @@ def parse_address(address: str, option: str) -> tuple[str, int] | None:
     return match.group("host"), int(port_text)
 
 
-def is_loopback_host(host: str) -> bool:
-    if host in _LOOPBACK_NAMES:
-        return True
-    try:
-        return ipaddress.ip_address(host.strip("[]")).is_loopback
-    except ValueError:
-        return False
-
-
 def default_control_address(publish: str) -> str | None:
     """Loopback, on the port after the publish port (None for a publish address without a port)."""
     parsed = parse_address(publish, "--publish")
@@ -74,7 +64,7 @@ def control_needs_secret(address: str) -> bool:
     parsed = parse_address(address, "--control")
     if parsed is None:
         return address.startswith("ipc://")  # a socket file other users may reach; inproc stays in-process
-    return not is_loopback_host(parsed[0])
+    return not is_loopback(parsed[0])
 
 
 def checked_secret(secret: str | None, where: str) -> str:

@@ -27,24 +27,15 @@ import viser
 from annotations.errors import BadInputError
 from annotations.roster import MIN_SECRET_LENGTH
 from annotations.store import Workspace
+from app.loopback import is_loopback
 from app.ui.client_state import ClientSession
 from app.ui.frames import FrameSource
 from app.ui.sign_in import SignInGuard, SignInLinks
 from app.ui.watcher import WorkspaceWatcher
 
-LOOPBACK_NAMES = {"localhost", "localhost.localdomain", "ip6-localhost"}
 MIN_TOKEN_LENGTH = MIN_SECRET_LENGTH
 # Close code for a websocket refused by policy (RFC 6455).
 POLICY_VIOLATION = 1008
-
-
-def is_loopback(host: str) -> bool:
-    if host in LOOPBACK_NAMES:
-        return True
-    try:
-        return ipaddress.ip_address(host.strip("[]")).is_loopback
-    except ValueError:
-        return False
 
 
 def access_token(host: str, token: str | None) -> tuple[str | None, bool]:

@@ -15,7 +15,8 @@ from app.ui.frame_view import _edited_box
 from app.ui.inset import render_inset
 from app.ui.frames import FrameSource, window_level_lut
 from app.ui.pointer import POINTER_OFFSET_CSS_PX, CameraPose, fit_view, image_to_screen, is_straight, screen_to_image
-from app.ui.server import access_token, is_loopback
+from app.loopback import is_loopback
+from app.ui.server import access_token
 from app.ui.timeline import STATUS_COLORS, render_timeline, timeline_css
 
 
