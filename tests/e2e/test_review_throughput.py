@@ -120,14 +120,19 @@ def test_disabled_buttons_stale_messages_not_visible_timeline_and_plots(review_a
 
     # The timeline is the frame slider's track: a click on it goes to the frame under the pointer.
     track = page.locator(f'[id="{session.slider._impl.uuid}"] .mantine-Slider-track')
-    box = track.bounding_box()
     last = session.info.frames - 1
-    target = round(last * 0.75)
     before = session.frame
-    page.mouse.click(box["x"] + box["width"] * target / last, box["y"] + box["height"] / 2)
-    # within a frame: the slider maps the pointer over its whole width, a few pixels wider than the track
-    wait_until(lambda: session.frame != before, what=f"frame {target} from the timeline")
+    target = round(last * 0.75) if abs(round(last * 0.75) - before) > 2 else round(last * 0.4)
+    for _ in range(3):  # a click while the panel re-renders can be lost: measured and clicked again
+        box = track.bounding_box()
+        page.mouse.click(box["x"] + box["width"] * target / last, box["y"] + box["height"] / 2)
+        try:
+            wait_until(lambda: session.frame != before, timeout=10, what=f"frame {target} from the timeline")
+            break
+        except AssertionError:
+            continue
     page.wait_for_timeout(300)
+    # within a frame: the slider maps the pointer over its whole width, a few pixels wider than the track
     assert abs(session.frame - target) <= 1, (session.frame, target)
 
     # A click on a plot of the Statistics tab shows the frame under it.
