@@ -231,7 +231,8 @@ class ClientSession:
 
     def step(self, direction: int) -> None:
         self.playback.stop()
-        self.go_to(self.frame + direction)
+        with self._lock:  # keys arrive on several threads: each step starts where the one before ended
+            self.go_to(self.frame + direction)
 
     def _shown_proposal(self, state):
         """The proposal to show: the running tracker's (provisional) while it runs, else the stored one."""
