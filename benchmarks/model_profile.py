@@ -1,7 +1,7 @@
 """Per-frame cost of the network configurations on this machine's CPU: a table.
 
     python -m benchmarks.model_profile [--threads 2] [--frames 200] [--configs light,resnet18,resnet50]
-                                     [--backends auto,onnxruntime,torch]
+                                     [--backends auto,onnxruntime,torch] [--config model.backbone_width=24]
 
 For each configuration: parameters, template time (once per init), network time per
 search crop (``track``, by PyTorch or onnxruntime: ``--backends``) and the whole tracker's ``update`` in the tracking state
@@ -37,7 +37,10 @@ def _time(function, repeats: int) -> np.ndarray:
     return np.asarray(times)
 
 
-def profile(backbone: str, threads: int, frames: int, device: str = "cpu", backend: str = "auto") -> dict:
+def profile(backbone: str, threads: int, frames: int, device: str = "cpu", backend: str = "auto",
+            overrides: tuple[str, ...] = ()) -> dict:
+    """``overrides``: config values (``model.backbone_width=24``) of a network not shipped."""
+    from tracker.models.config import parse_overrides
     from tracker.runtime import SiameseTracker
     from tracker.training.trainer import save_weights
 
@@ -45,8 +48,10 @@ def profile(backbone: str, threads: int, frames: int, device: str = "cpu", backe
     config = Config()
     config.model.backbone = backbone
     config.model.name = backbone
+    if overrides:
+        config.merge(parse_overrides(list(overrides)))
     with tempfile.TemporaryDirectory() as folder:
-        if backbone == "light" and DEFAULT_WEIGHTS.is_file():
+        if backbone == "light" and not overrides and DEFAULT_WEIGHTS.is_file():
             weights = str(DEFAULT_WEIGHTS)
         else:
             weights = str(Path(folder) / "untrained.pt")
@@ -58,7 +63,7 @@ def profile(backbone: str, threads: int, frames: int, device: str = "cpu", backe
     network = tracker._inference(tracker.settings.mirror_average)  # the network, or its graph in onnxruntime
     model = tracker.config.model
     z = torch.rand(1, 1, model.template_size, model.template_size, device=device) * 255
-    size = tracker.search_size
+    size = tracker.settings.search_size
     x = torch.rand(1, 1, size, size, device=device) * 255
     with torch.inference_mode():
         template_ms = _time(lambda: network.template(z), max(10, frames // 10))
@@ -81,18 +86,21 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--frames", type=int, default=200, help="timed frames per configuration")
     parser.add_argument("--configs", default="light,resnet18,resnet50", help="backbones, comma-separated")
     parser.add_argument("--device", default="cpu", help="cpu or cuda")
+    parser.add_argument("--config", action="append", default=[], metavar="KEY=VALUE",
+                        help="a model config value for every configuration (repeatable), e.g. model.backbone_width=24")
     parser.add_argument("--backends", default="auto",
                         help="what runs the search crops: auto, onnxruntime, torch, comma-separated (default auto)")
     args = parser.parse_args(argv)
-    rows = [profile(name, args.threads, args.frames, args.device, backend)
+    rows = [profile(name, args.threads, args.frames, args.device, backend, tuple(args.config))
             for name in args.configs.split(",") for backend in args.backends.split(",")]
     print("| config | backend | parameters | template ms | network ms/frame | update ms/frame | update p95 ms | frames/s |")
     print("|---|---|---:|---:|---:|---:|---:|---:|")
     for row in rows:
         print(f"| {row['config']} | {row['backend']} | {row['parameters']:,} | {row['template_ms']:.2f} | {row['track_ms']:.2f} | "
               f"{row['update_ms']:.2f} | {row['update_p95_ms']:.2f} | {row['fps']:.1f} |")
-    from tracker.runtime import SearchPolicy
-    print(f"({args.threads} threads, {args.device}, search crop {SearchPolicy().search_size} px)")
+    from tracker.settings import TrackerSettings
+    overrides = f", {' '.join(args.config)}" if args.config else ""
+    print(f"({args.threads} threads, {args.device}, search crop {TrackerSettings().search_size} px{overrides})")
     return 0
 
 

@@ -21,9 +21,9 @@ DIR/history.json (per-epoch loss, validation centre error and IoU) after every e
 Runs unchanged under torchrun --nproc_per_node=N (DistributedDataParallel: gloo on CPU,
 nccl on CUDA); only rank 0 writes.
 
-Example (the shipped weights are this network, chosen among four training seeds by
-python -m benchmarks.release; tracker/weights/default.json has the exact lines):
-  tiptrack train --out runs/n128-s2 --synthetic 128 --epochs 20 --seed 2
+Example: the shipped network was trained by this line and released by
+python -m benchmarks.release --run runs/w1 (tracker/weights/default.json keeps both):
+  tiptrack train --out runs/w1 --synthetic 128 --epochs 20 --seed 1
 """
 
 SYNTHETIC_SEED_BASE = 10000

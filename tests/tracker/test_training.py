@@ -306,3 +306,13 @@ def test_fine_tunes_of_one_network_release_as_the_mean_of_their_weights_and_othe
     card = json.loads(out.with_suffix(".json").read_text())
     assert card["sha256"] == loaded.sha256 and card["settings"]["window_influence"] == 0.3
     assert card["combined"] == "weights averaged: one network" and len(card["members"]) == 2
+
+
+def test_the_train_help_gives_the_lines_that_made_the_shipped_network():
+    import json
+
+    from app.commands.train import DESCRIPTION
+
+    card = json.loads((Path(__file__).resolve().parents[2] / "tracker" / "weights" / "default.json").read_text())
+    assert card["members"][0]["training_command"] in DESCRIPTION
+    assert card["release_command"] in DESCRIPTION.replace("\n", " ")
