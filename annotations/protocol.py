@@ -64,6 +64,7 @@ FLAG_IMAGE_SIZE_MISMATCH = "image_size_mismatch"
 FLAG_LOW_CONFIDENCE = "low_confidence"
 FLAG_TRACKER_DEVIATION = "tracker_deviation"
 FLAG_FORWARD_BACKWARD = "forward_backward_disagreement"
+FLAG_RUN_MISSED_LABEL = "run_missed_label"  # the proposal's run ended off the next trusted label
 FLAG_NEEDS_REREVIEW = "needs_rereview"
 # One annotator's file is the other's (a link) or a byte-identical copy: read once, not twice.
 FLAG_COPIED_READING = "copied_reading"
@@ -74,6 +75,7 @@ FLAG_WEIGHTS = {
     FLAG_NEEDS_REREVIEW: 90.0,
     FLAG_SINGLE_READER: 60.0,
     FLAG_TRACKER_DEVIATION: 50.0,
+    FLAG_RUN_MISSED_LABEL: 48.0,
     FLAG_FORWARD_BACKWARD: 45.0,
     FLAG_LOW_CONFIDENCE: 40.0,
     FLAG_BOX_OUTSIDE_IMAGE: 30.0,

@@ -2,21 +2,28 @@
 
 Given a run's frames and its trusted labels (``anchors``: frame -> box, or None where
 the label says the tip is not visible), the tracker is started on every trusted box
-and run forward and backward until the next trusted frame in that direction:
+and run forward and backward up to and including the next trusted frame in that
+direction, where the run is checked against that frame's label:
 
+- a run whose last box lies within ``landing_px`` of the next trusted box has *landed*:
+  the case's own label vouches for it; one that ends more than ``deviation_px`` away has
+  missed, and every proposal it gives is flagged ``run_missed_label``;
 - an untrusted frame between two trusted boxes gets a forward proposal (from the
-  earlier one) and a backward proposal (from the later one); the one with the higher
-  confidence is kept, and when the two lie more than ``forward_backward_px`` apart the
-  frame is flagged ``forward_backward_disagreement``;
-- a kept proposal below ``low_confidence`` is flagged ``low_confidence``;
+  earlier one) and a backward proposal (from the later one). Where only one of the two
+  runs landed its proposal is kept, else the one with the higher confidence; when the
+  two lie more than ``forward_backward_px`` apart the frame is flagged
+  ``forward_backward_disagreement``;
+- a proposal is *verified* when both runs landed and agree; a kept proposal below
+  ``low_confidence`` is flagged ``low_confidence`` unless it is verified;
 - a trusted box that confident runs reach more than ``deviation_px`` away is flagged
   ``tracker_deviation`` (a likely annotation error) and gets the tracker's box as its
   proposal; see ``_deviations`` for how the blame is put on one of two labels.
 
 Frames before the first and after the last trusted box are reached from one side
-only. A trusted "not visible" frame ends a run; tracking never starts from one. A tracker
-with a template memory (tracker.base.TemplateMemory) is shown every other trusted box of
-the case after each init: they are views of this case's target.
+only and rest on the confidence alone. A trusted "not visible" frame ends a run;
+tracking never starts from one. A tracker with a template memory
+(tracker.base.TemplateMemory) is shown every other trusted box of the case after each
+init: they are views of this case's target.
 """
 
 from __future__ import annotations
@@ -27,12 +34,12 @@ from typing import Callable, Mapping, Sequence
 import numpy as np
 
 from annotations.boxes import Box
-from annotations.protocol import FLAG_FORWARD_BACKWARD, FLAG_LOW_CONFIDENCE, FLAG_TRACKER_DEVIATION
+from annotations.protocol import FLAG_FORWARD_BACKWARD, FLAG_LOW_CONFIDENCE, FLAG_RUN_MISSED_LABEL, FLAG_TRACKER_DEVIATION
 from tracker.base import Tracker
 from tracker.loop import TrackedFrame, track_frames
 
 FORWARD, BACKWARD = "forward", "backward"
-TRACKER_FLAGS = (FLAG_LOW_CONFIDENCE, FLAG_FORWARD_BACKWARD, FLAG_TRACKER_DEVIATION)
+TRACKER_FLAGS = (FLAG_LOW_CONFIDENCE, FLAG_FORWARD_BACKWARD, FLAG_TRACKER_DEVIATION, FLAG_RUN_MISSED_LABEL)
 
 
 @dataclass(frozen=True)
@@ -40,6 +47,7 @@ class PropagationSettings:
     low_confidence: float = 0.8  # calibrated confidence under which a proposal is flagged (docs/tracker.md)
     forward_backward_px: float = 4.0
     deviation_px: float = 5.0
+    landing_px: float = 3.0  # a run ending this close to the next trusted box has landed on it
 
 
 @dataclass(frozen=True)
@@ -52,6 +60,7 @@ class FrameProposal:
     anchor: int  # the trusted frame that run started from
     forward_backward_px: float | None = None  # centre distance of the two runs' boxes, where both reached
     deviation_px: float | None = None  # at a trusted frame: distance from its label
+    verified: bool = False  # both runs reached the frame, agree, and landed on their next trusted box
 
 
 @dataclass(frozen=True)
@@ -78,6 +87,7 @@ def propagate(frames: Sequence[np.ndarray], anchors: Mapping[int, Box | None],
     trusted = sorted(frame for frame in anchors if 0 <= frame < count)
     reached: dict[int, dict[str, TrackedFrame]] = {}  # frame -> direction -> what that run gave
     origin: dict[tuple[int, str], int] = {}
+    landing: dict[tuple[int, str], float] = {}  # (anchor, direction) -> its last box's distance from the next label
     runs = 0
     for position, anchor in enumerate(trusted):
         box = anchors[anchor]
@@ -98,8 +108,11 @@ def propagate(frames: Sequence[np.ndarray], anchors: Mapping[int, Box | None],
             for item in _run(make_tracker, frames, box, indices, memory):
                 reached.setdefault(item.frame, {})[direction] = item
                 origin[(item.frame, direction)] = anchor
+            goal = indices[-1]
+            if goal != anchor and goal in anchors and anchors[goal] is not None:
+                landing[(anchor, direction)] = reached[goal][direction].box.center_distance(anchors[goal])
             if on_run is not None:
-                on_run([_best_of(frame, reached[frame], origin, settings) for frame in sorted(reached)
+                on_run([_best_of(frame, reached[frame], origin, landing, settings) for frame in sorted(reached)
                         if frame not in anchors])
 
     deviations = _deviations(anchors, reached, origin, settings)
@@ -113,22 +126,33 @@ def propagate(frames: Sequence[np.ndarray], anchors: Mapping[int, Box | None],
                                                origin[(frame, direction)],
                                                deviation_px=item.box.center_distance(anchors[frame])))
         else:
-            proposals.append(_best_of(frame, candidates, origin, settings))
+            proposals.append(_best_of(frame, candidates, origin, landing, settings))
     return Propagation(proposals, runs)
 
 
-def _best_of(frame: int, candidates: dict[str, TrackedFrame], origin, settings: PropagationSettings) -> FrameProposal:
-    direction, best = max(candidates.items(), key=lambda item: item[1].confidence)
+def _best_of(frame: int, candidates: dict[str, TrackedFrame], origin, landing,
+             settings: PropagationSettings) -> FrameProposal:
+    ended = {d: landing.get((origin[(frame, d)], d)) for d in candidates}  # None: no label ends the run
+    landed = {d: distance is not None and distance <= settings.landing_px for d, distance in ended.items()}
+    both = FORWARD in candidates and BACKWARD in candidates
+    if both and landed[FORWARD] != landed[BACKWARD]:
+        direction = FORWARD if landed[FORWARD] else BACKWARD
+    else:
+        direction = max(candidates, key=lambda d: candidates[d].confidence)
+    best = candidates[direction]
     flags = []
     distance = None
-    if FORWARD in candidates and BACKWARD in candidates:
+    if both:
         distance = candidates[FORWARD].box.center_distance(candidates[BACKWARD].box)
         if distance > settings.forward_backward_px:
             flags.append(FLAG_FORWARD_BACKWARD)
-    if best.confidence < settings.low_confidence:
+    if ended[direction] is not None and ended[direction] > settings.deviation_px:
+        flags.append(FLAG_RUN_MISSED_LABEL)
+    verified = both and all(landed.values()) and distance <= settings.forward_backward_px
+    if best.confidence < settings.low_confidence and not verified:
         flags.append(FLAG_LOW_CONFIDENCE)
     return FrameProposal(frame, best.box, best.confidence, tuple(flags), direction, origin[(frame, direction)],
-                         forward_backward_px=distance)
+                         forward_backward_px=distance, verified=verified)
 
 
 def _deviations(anchors, reached, origin, settings: PropagationSettings) -> dict[int, tuple[str, TrackedFrame]]:

@@ -16,13 +16,18 @@ HELP = "track from the trusted frames and store proposals and review flags in a 
 DESCRIPTION = """\
 For each case of WORKSPACE (or only --case), start the tracker on every trusted label
 (double-confirmed or adjudicated) and track forward and backward through the frames
-without one, up to the next trusted frame. Each untrusted frame gets the proposal with
-the best confidence, stored with that confidence and the tracker's model version; a
-proposal is never a label until a reviewer accepts it. Frames are flagged for review:
+without one, up to the next trusted frame, where each run is checked against that
+frame's label: a run ending within --landing-px of it has landed. Each untrusted frame
+gets the proposal of the run that landed where only one did, else the one with the best
+confidence, stored with that confidence and the tracker's model version; a proposal is
+never a label until a reviewer accepts it. Frames are flagged for review:
 
-  low_confidence                 the kept proposal's confidence is below --low-confidence
+  low_confidence                 the kept proposal's confidence is below --low-confidence,
+                                 unless both runs landed and agree (verified)
   forward_backward_disagreement  the forward and backward proposals are more than
                                  --forward-backward-px apart
+  run_missed_label               the run that gave the proposal ended more than
+                                 --deviation-px from the next trusted label
   tracker_deviation              a confident run reaches a trusted frame more than
                                  --deviation-px away from its label (a likely annotation
                                  error; the tracker's box is proposed there)
@@ -44,11 +49,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"flag frames whose forward and backward proposals are more than PX apart "
                              f"(default {defaults.forward_backward_px:g})")
     parser.add_argument("--deviation-px", type=float, default=defaults.deviation_px, metavar="PX",
-                        help=f"flag trusted frames the tracker passes more than PX from (default {defaults.deviation_px:g})")
+                        help=f"flag trusted frames the tracker passes more than PX from, and the proposals of a run "
+                             f"that ends that far from the next trusted label (default {defaults.deviation_px:g})")
+    parser.add_argument("--landing-px", type=float, default=defaults.landing_px, metavar="PX",
+                        help=f"a run ending within PX of the next trusted label has landed: where both runs landed "
+                             f"and agree, a low confidence is not flagged (default {defaults.landing_px:g})")
 
 
 def run(args: argparse.Namespace) -> int:
-    settings = PropagationSettings(args.low_confidence, args.forward_backward_px, args.deviation_px)
+    settings = PropagationSettings(args.low_confidence, args.forward_backward_px, args.deviation_px, args.landing_px)
     # One tracker serves every run: ``init`` starts it afresh, and the weights load once.
     tracker = build_checked_tracker(args.tracker, args.weights, args.device)
     with Workspace.open(args.workspace) as workspace:

@@ -121,3 +121,25 @@ def test_provisional_proposals_arrive_after_every_run_and_end_as_the_final_ones(
     assert sizes == sorted(sizes) and sizes[0] > 0  # they grow as runs arrive
     assert all(p.frame not in anchors for batch in batches for p in batch)
     assert {p.frame: p.box for p in batches[-1]} == {p.frame: p.box for p in result.proposals}
+
+
+def test_runs_that_land_on_the_next_label_vouch_for_a_low_confidence(blob):
+    """Under a bar no confidence reaches, frames between two labels that both runs reach and
+    land from are verified and unflagged; frames past the last label rest on the confidence."""
+    frames, truth = blob
+    strict = PropagationSettings(low_confidence=0.999)
+    proposals = by_frame(propagate(frames, {0: truth[0], 15: truth[15], 25: truth[25]}, NCCTracker, strict))
+    between = [f for f in range(1, 25) if f != 15]
+    assert all(proposals[f].verified and proposals[f].flags == () for f in between)
+    assert all(not proposals[f].verified and proposals[f].flags == ("low_confidence",) for f in range(26, 30))
+
+
+def test_a_run_that_ends_off_the_next_label_flags_what_it_proposed(blob):
+    frames, truth = blob
+    wrong = truth[15].translated(20.0, -8.0)
+    result = propagate(frames, {0: truth[0], 15: wrong}, NCCTracker)
+    proposals = by_frame(result)
+    assert result.flagged("tracker_deviation") == [15]
+    from_first = [f for f in range(1, 15) if proposals[f].anchor == 0]
+    assert from_first and all("run_missed_label" in proposals[f].flags for f in from_first)
+    assert not any(p.verified for p in proposals.values())
