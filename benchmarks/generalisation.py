@@ -65,7 +65,7 @@ def build(spec: str):
 def track_run(spec: str, run: EvalRun) -> dict:
     tracker = build(spec)
     start = run.first_visible
-    records = {"error": [], "confidence": [], "score": [], "latency_ms": []}
+    records = {"error": [], "confidence": [], "score": [], "rival": [], "likeness": [], "latency_ms": []}
     if start is None:
         return records
     tracker.init(run.frames[start], run.boxes[start])
@@ -77,6 +77,8 @@ def track_run(spec: str, run: EvalRun) -> dict:
             records["error"].append(box.center_distance(run.boxes[index]))
             records["confidence"].append(float(np.clip(confidence, 0.0, 1.0)))
             records["score"].append(float(getattr(tracker, "last_score", confidence)))
+            records["rival"].append(float(getattr(tracker, "last_rival", 0.0)))
+            records["likeness"].append(float(getattr(tracker, "last_likeness", 0.0)))
     return records
 
 

@@ -5,8 +5,10 @@
     python -m benchmarks.release --recalibrate tracker/weights/default.pt [--setting KEY=VALUE ...]
 
 The weights file gets the runtime's settings (tracker/settings.py, with ``--setting`` changes) and
-the confidence fitted under them: a Platt fit of the raw peak score to P(centre error <= 5 px) on
-tracks of fresh runs of the training generator (``CALIBRATION_SEEDS``, which training never uses).
+the confidence fitted under them: a logistic fit of P(centre error <= 5 px) on the runtime's
+confidence features (tracker/runtime.py: the peak score, its strongest rival, the answer's likeness
+to the init frame's target) on tracks of fresh runs of the training generator (``CALIBRATION_SEEDS``,
+which training never uses).
 The card (``default.json`` beside the weights) names the training commands, the data, the
 settings, the calibration and the machine. The evidence a release is judged on comes from
 ``python -m benchmarks.generalisation``; ``--evidence FILE`` copies its JSON into the card.
@@ -30,6 +32,7 @@ from benchmarks.generalisation import FAILURE_PX, run_jobs
 from benchmarks.sets import parse_seeds, training_runs
 from tracker.models.config import parse_overrides
 from tracker.models.weights import DEFAULT_WEIGHTS, load_weights, save_average
+from tracker.runtime import CONFIDENCE_FEATURES, confidence_features
 from tracker.settings import TrackerSettings
 from tracker.training.trainer import machine
 
@@ -37,25 +40,23 @@ CALIBRATION_SEEDS = "880000:880160"  # fresh runs of the training generator (tra
 WORKERS = 2
 
 
-def fit_platt(scores: list[float], correct: list[bool], iterations: int = 100) -> dict:
-    """Logistic regression of ``correct`` on logit(score), by Newton's method (2 parameters)."""
-    s = np.clip(np.asarray(scores, np.float64), 1e-6, 1 - 1e-6)
-    x = np.log(s / (1 - s))
+def fit_logistic(features: dict[str, list[float]], correct: list[bool], iterations: int = 100) -> dict:
+    """Logistic regression of ``correct`` on the named feature columns, by Newton's method."""
+    names = list(features)
+    x = np.column_stack([np.asarray(features[name], np.float64) for name in names] + [np.ones(len(correct))])
     y = np.asarray(correct, np.float64)
-    a, b = 1.0, 0.0
+    w = np.zeros(x.shape[1])
     for _ in range(iterations):
-        p = 1.0 / (1.0 + np.exp(-(a * x + b)))
-        gradient = np.array([np.sum((p - y) * x), np.sum(p - y)])
-        w = p * (1 - p) + 1e-9
-        hessian = np.array([[np.sum(w * x * x), np.sum(w * x)], [np.sum(w * x), np.sum(w)]]) + 1e-6 * np.eye(2)
-        step = np.linalg.solve(hessian, gradient)
-        a, b = a - step[0], b - step[1]
+        p = 1.0 / (1.0 + np.exp(-(x @ w)))
+        hessian = (x * (p * (1 - p) + 1e-9)[:, None]).T @ x + 1e-6 * np.eye(len(w))
+        step = np.linalg.solve(hessian, x.T @ (p - y))
+        w -= step
         if np.abs(step).max() < 1e-8:
             break
-    p = 1.0 / (1.0 + np.exp(-(a * x + b)))
-    return {"method": "platt", "a": float(a), "b": float(b), "target": f"P(center error <= {FAILURE_PX:g} px)",
-            "samples": int(y.size), "positive_rate": float(y.mean()),
-            "brier": float(np.mean((p - y) ** 2)), "brier_raw": float(np.mean((s - y) ** 2))}
+    p = 1.0 / (1.0 + np.exp(-(x @ w)))
+    return {"method": "logistic", "features": names, "weights": [float(v) for v in w[:-1]], "bias": float(w[-1]),
+            "target": f"P(center error <= {FAILURE_PX:g} px)", "samples": int(y.size), "positive_rate": float(y.mean()),
+            "brier": float(np.mean((p - y) ** 2))}
 
 
 def _rewrite(path: Path, **entries) -> str:
@@ -73,9 +74,10 @@ def calibrate(weights: Path, settings: TrackerSettings, seeds: str = CALIBRATION
     _rewrite(weights, settings=settings.to_dict(), calibration=None)
     runs = training_runs(parse_seeds(seeds))
     records = [result[-1] for result in run_jobs([("track", f"siamese={weights}", run, None) for run in runs], workers)]
-    scores = [s for r in records for s in r["score"]]
+    rows = [confidence_features(*values) for r in records for values in zip(r["score"], r["rival"], r["likeness"])]
+    features = {name: [row[name] for row in rows] for name in CONFIDENCE_FEATURES}
     correct = [e <= FAILURE_PX for r in records for e in r["error"]]
-    calibration = {**fit_platt(scores, correct), "seeds": seeds}
+    calibration = {**fit_logistic(features, correct), "seeds": seeds}
     _rewrite(weights, settings=settings.to_dict(), calibration=calibration)
     return calibration
 

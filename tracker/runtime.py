@@ -12,8 +12,11 @@ every length is in 512 px units):
 3. state: a peak too weak, or too far without a very strong score, loses the target; a lost target's
    last position is carried with its surroundings, and after ``redetect_after`` frames a 3 x 3 scan
    of search crops around it looks for a peak strong enough to take it back;
-4. answer: on a shrunk frame, refined in a crop of the native frame; the confidence is the peak
-   score through the calibration stored with the weights.
+4. answer: on a shrunk frame, refined in a crop of the native frame; the confidence is a logistic
+   fit stored with the weights (``confidence_features``) of the peak score, the strongest rival
+   peak of the search map and how much the answer looks like the init frame's target (NCC of
+   its box and a few px around): the network scores any device end highly, the pixels of this
+   target tell a look-alike apart.
 
 Template memory (``remember``): trusted frames of the same case add templates; the template is the
 init frame's blended with their mean (``memory_weight``), so a run knows the target's look over
@@ -42,12 +45,16 @@ from tracker.training.processing import crop_transform, warp_crop
 
 TRACKED, LOST = "tracked", "lost"
 TEMPLATE_CACHE = 64  # template crops whose features are kept
+LIKENESS_CONTEXT = 4  # px around the init box compared with each answer
+RIVAL_CELLS = 3  # map cells around the peak that are the peak itself, not a rival
+CONFIDENCE_FEATURES = ("score", "rival", "likeness")  # what the stored logistic fit weighs (see confidence_features)
 
 
 @dataclass(frozen=True)
 class Peak:
     center: tuple[float, float]  # working px
     score: float  # raw, in [0, 1]
+    rival: float = 0.0  # the best raw score of the map away from the peak
 
 
 class SiameseTracker(Tracker, TemplateMemory):
@@ -90,6 +97,8 @@ class SiameseTracker(Tracker, TemplateMemory):
         self.state = TRACKED
         self.frames_lost = 0
         self.last_score = 0.0
+        self.last_rival = 0.0
+        self.last_likeness = 0.0
         self.scale = 1.0  # frame px per working px (set at init)
         if backend == "onnxruntime":
             self._inference(self.settings.mirror_average)  # builds the graph now rather than at the first crop
@@ -117,9 +126,10 @@ class SiameseTracker(Tracker, TemplateMemory):
         self._init_template = self._template(working_frame, working_box.center)
         self._memory, self._native_memory = [], []
         self._native_init = self._native_template(frame, box)
+        self._init_look = TemplateMatcher(working_frame, working_box, context=LIKENESS_CONTEXT)
         self.box_size = (working_box.width, working_box.height)
         self.center = self.previous_center = self.held_center = working_box.center
-        self.state, self.frames_lost, self.last_score = TRACKED, 0, 1.0
+        self.state, self.frames_lost, self.last_score, self.last_rival, self.last_likeness = TRACKED, 0, 1.0, 0.0, 1.0
         self._previous_frame = working_frame
 
     @torch.inference_mode()
@@ -140,10 +150,11 @@ class SiameseTracker(Tracker, TemplateMemory):
         frame = _check_frame(frame)
         working_frame = shrink(frame, self.scale)
         center, score = self._step(working_frame)
+        self.last_likeness = float(self._init_look.match(working_frame, center, radius=0).score)
         box = Box.from_center(*center, *self.box_size).scaled(self.scale)
         if self.scale != 1.0 and self._native_init is not None and self.state == TRACKED:
             box = self._refine(frame, box)
-        return clip_center(box, frame.shape), self.calibrate(score)
+        return clip_center(box, frame.shape), self.calibrate(score, self.last_rival, self.last_likeness)
 
     # --- one frame, in working px -----------------------------------------------------------
     def _step(self, frame: np.ndarray) -> tuple[tuple[float, float], float]:
@@ -172,13 +183,13 @@ class SiameseTracker(Tracker, TemplateMemory):
             if found is not None:
                 return self._accept(found)
         self.center = self.previous_center = self.held_center
-        self.last_score = min(peak.score, settings.lost_score)
+        self.last_score, self.last_rival = min(peak.score, settings.lost_score), peak.rival
         return self.held_center, self.last_score
 
     def _accept(self, peak: Peak) -> tuple[tuple[float, float], float]:
         self.previous_center = self.held_center if self.state == LOST else self.center
         self.center = self.held_center = peak.center
-        self.state, self.frames_lost, self.last_score = TRACKED, 0, peak.score
+        self.state, self.frames_lost, self.last_score, self.last_rival = TRACKED, 0, peak.score, peak.rival
         return peak.center, peak.score
 
     def _plausible(self, peak: Peak, predicted: tuple[float, float], reach: float) -> bool:
@@ -228,12 +239,18 @@ class SiameseTracker(Tracker, TemplateMemory):
         return box
 
     # --- the network ------------------------------------------------------------------------
-    def calibrate(self, score: float) -> float:
-        """The stored calibration of the raw peak score (Platt scaling on its logit)."""
-        if not self.calibration or "a" not in self.calibration:
+    def calibrate(self, score: float, rival: float = 0.0, likeness: float = 0.0) -> float:
+        """The stored confidence fit: logistic in ``confidence_features`` (a Platt fit of older weights
+        files weighs the score alone); the raw score where the weights carry none."""
+        calibration = self.calibration or {}
+        if "weights" in calibration:
+            names, weights = calibration["features"], calibration["weights"]
+        elif "a" in calibration:
+            names, weights = ["score"], [calibration["a"]]
+        else:
             return float(min(max(score, 0.0), 1.0))
-        logit = math.log(max(score, 1e-6) / max(1.0 - score, 1e-6))
-        z = self.calibration["a"] * logit + self.calibration["b"]
+        values = confidence_features(score, rival, likeness)
+        z = calibration.get("bias", calibration.get("b", 0.0)) + sum(w * values[n] for n, w in zip(names, weights))
         return float(1.0 / (1.0 + math.exp(-max(min(z, 50.0), -50.0))))
 
     def _inference(self, mirror: bool):
@@ -295,7 +312,18 @@ class SiameseTracker(Tracker, TemplateMemory):
         weights = score[rows, cols] / max(float(score[rows, cols].sum()), 1e-12)
         cx = float((cells["cx"][rows, cols] * weights).sum()) - matrix[0, 2]
         cy = float((cells["cy"][rows, cols] * weights).sum()) - matrix[1, 2]
-        return Peak((cx, cy), float(score[row, col]))
+        away = score.copy()
+        away[max(row - RIVAL_CELLS, 0):row + RIVAL_CELLS + 1, max(col - RIVAL_CELLS, 0):col + RIVAL_CELLS + 1] = 0.0
+        return Peak((cx, cy), float(score[row, col]), float(away.max()))
+
+
+def confidence_features(score: float, rival: float, likeness: float) -> dict[str, float]:
+    """What the confidence fit weighs: the logits of the peak and rival scores, and the NCC in [-1, 1]."""
+    def logit(value: float) -> float:
+        value = min(max(value, 1e-6), 1.0 - 1e-6)
+        return math.log(value / (1.0 - value))
+
+    return {"score": logit(score), "rival": logit(rival), "likeness": float(likeness)}
 
 
 def _check_frame(frame: np.ndarray) -> np.ndarray:

@@ -18,7 +18,7 @@ from tracker.builder import build_tracker
 from tracker.models.config import Config
 from tracker.models.siamese import build_model
 from tracker.models.weights import DEFAULT_WEIGHTS, load_weights
-from tracker.runtime import SiameseTracker
+from tracker.runtime import CONFIDENCE_FEATURES, SiameseTracker
 from tracker.settings import TrackerSettings
 from tracker.training.trainer import save_weights
 
@@ -192,7 +192,7 @@ def test_a_network_without_an_onnx_form_runs_in_pytorch(tmp_path):
 
 def test_version_builder_and_bad_use(tracker, tmp_path):
     assert re.fullmatch(r"siamese-light-[0-9a-f]{12}", tracker.model_version)
-    assert tracker.calibration and tracker.calibration["method"] == "platt"
+    assert tracker.calibration and tracker.calibration["method"] == "logistic"
     assert tracker.calibrate(0.9) > tracker.calibrate(0.1)
     built = build_tracker("siamese")
     assert isinstance(built, SiameseTracker) and built.model_version == tracker.model_version
@@ -252,3 +252,31 @@ def test_a_1024_px_run_is_tracked_at_the_working_scale_and_answered_in_its_own_p
     errors, unrefined_errors = np.concatenate(errors), np.concatenate(unrefined_errors)
     assert errors.size >= 120 and (errors > 5).mean() < 0.1
     assert np.median(unrefined_errors) > np.median(errors)  # half the pixels without the refinement
+
+
+def test_the_confidence_weighs_how_much_the_answer_looks_like_the_init_target(case, tracker):
+    """The network scores any device end highly; the init frame's pixels tell a look-alike apart."""
+    assert tracker.calibration["features"] == list(CONFIDENCE_FEATURES)
+    assert tracker.calibrate(0.9, 0.1, 0.9) > tracker.calibrate(0.9, 0.1, 0.1)
+    assert tracker.calibrate(0.9, 0.1, 0.9) > tracker.calibrate(0.3, 0.1, 0.9)
+    start = list(case.visible).index(True)
+    frame, box = case.frames[start], case.boxes[start]
+    tracker.init(frame, box)
+    _, same = tracker.update(frame)
+    assert tracker.last_likeness > 0.95 and 0.0 <= tracker.last_rival < tracker.last_score
+    erased = frame.copy()
+    x0, y0, x1, y1 = (int(round(v)) for v in box.as_list())
+    erased[y0 - 6:y1 + 6, x0 - 6:x1 + 6] = np.random.default_rng(0).integers(100, 140, (y1 - y0 + 12, x1 - x0 + 12))
+    tracker.init(frame, box)
+    _, gone = tracker.update(erased)  # the tip is gone: wherever the answer lies, it looks less like it
+    assert tracker.last_likeness < 0.9 and gone < same
+
+
+def test_a_platt_fit_of_an_older_weights_file_still_gives_its_confidence(tmp_path):
+    weights = tmp_path / "platt.pt"
+    save_weights(weights, build_model(), Config())
+    state = torch.load(weights, weights_only=True)
+    state["calibration"] = {"method": "platt", "a": 2.0, "b": -1.0}
+    torch.save(state, weights)
+    tracker = SiameseTracker(str(weights), num_threads=1)
+    assert tracker.calibrate(0.5, rival=0.9, likeness=-1.0) == pytest.approx(1.0 / (1.0 + np.exp(1.0)))

@@ -302,7 +302,8 @@ def test_fine_tunes_of_one_network_release_as_the_mean_of_their_weights_and_othe
     assert main(["--average", "--run", str(tuned[0]), "--run", str(tuned[1]), "--out", str(out),
                  "--setting", "window_influence=0.3", "--calibration-seeds", "880000:880002"]) == 0
     loaded = load_weights(out)
-    assert loaded.settings.window_influence == 0.3 and loaded.calibration["method"] == "platt"
+    assert loaded.settings.window_influence == 0.3 and loaded.calibration["method"] == "logistic"
+    assert loaded.calibration["features"] == ["score", "rival", "likeness"]
     card = json.loads(out.with_suffix(".json").read_text())
     assert card["sha256"] == loaded.sha256 and card["settings"]["window_influence"] == 0.3
     assert card["combined"] == "weights averaged: one network" and len(card["members"]) == 2
@@ -316,3 +317,15 @@ def test_the_train_help_gives_the_lines_that_made_the_shipped_network():
     card = json.loads((Path(__file__).resolve().parents[2] / "tracker" / "weights" / "default.json").read_text())
     assert card["members"][0]["training_command"] in DESCRIPTION
     assert card["release_command"] in DESCRIPTION.replace("\n", " ")
+
+
+def test_the_confidence_fit_recovers_the_weights_that_made_the_outcomes():
+    from benchmarks.release import fit_logistic
+
+    rng = np.random.default_rng(3)
+    features = {"score": rng.normal(0, 2, 20000), "likeness": rng.uniform(-1, 1, 20000)}
+    z = 1.5 * features["score"] + 4.0 * features["likeness"] - 2.0
+    correct = rng.uniform(size=z.size) < 1 / (1 + np.exp(-z))
+    fit = fit_logistic(features, list(correct))
+    assert fit["features"] == ["score", "likeness"]
+    assert fit["weights"] == pytest.approx([1.5, 4.0], abs=0.15) and fit["bias"] == pytest.approx(-2.0, abs=0.15)

@@ -2,7 +2,7 @@
 
 A weights file (``tracker/weights/default.pt``) is a torch-saved dict: ``format``,
 ``config`` (Config.to_dict()), ``state_dict`` (fp16 or fp32) and optionally
-``calibration`` (Platt parameters fitted on held-out data), ``settings`` (the runtime's
+``calibration`` (the confidence fit: tracker/runtime.py weighs its features), ``settings`` (the runtime's
 TrackerSettings the calibration was fitted under) and ``history``.
 An average of networks (``save_average``) is one network's file. Training checkpoints
 (``checkpoint_last.pt``) load too.
