@@ -9,7 +9,6 @@ that every box marked visible has its target in it.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -18,12 +17,12 @@ import numpy as np
 
 from annotations.errors import TiptrackError
 from annotations.sequence import open_sequence
+from benchmarks.heldout_xa.summary import read_runs
 
 _GREEN, _RED = (60, 200, 60), (40, 40, 230)
 
 
-def contact_sheet(folder: Path, frames: int = 6, tile: int = 320, crop_px: int = 32) -> np.ndarray:
-    truth = json.loads((folder / "ground_truth.json").read_text(encoding="utf-8"))
+def contact_sheet(folder: Path, truth: dict, frames: int = 6, tile: int = 320, crop_px: int = 32) -> np.ndarray:
     with open_sequence(folder / "run.dcm") as sequence:
         picks = np.linspace(0, len(sequence) - 1, frames).round().astype(int)
         tops, crops = [], []
@@ -68,16 +67,16 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     data, out = Path(args.data), Path(args.out)
     try:
-        folders = sorted(p.parent for p in data.glob("*/ground_truth.json"))
+        runs = read_runs(data)
         if args.runs:
             wanted = set(args.runs.split(","))
-            folders = [f for f in folders if f.name in wanted]
-        if not folders:
-            raise TiptrackError("no run with ground_truth.json found", data)
+            runs = [run for run in runs if run["name"] in wanted]
+            if not runs:
+                raise TiptrackError(f"no run named {args.runs}", data)
         out.mkdir(parents=True, exist_ok=True)
-        for folder in folders:
-            path = out / f"{folder.name}.png"
-            cv2.imwrite(str(path), contact_sheet(folder, args.frames))
+        for run in runs:
+            path = out / f"{run['name']}.png"
+            cv2.imwrite(str(path), contact_sheet(data / run["name"], run, args.frames))
             print(path)
     except TiptrackError as exc:
         print(f"heldout_xa: error: {exc}", file=sys.stderr)

@@ -237,6 +237,11 @@ def test_tiptrack_bench_reads_the_set_and_the_summary_splits_it(tmp_path):
     assert "| mode |" in table and "ncc px" in table
     rows = [line for line in table.splitlines() if line.startswith("| target |")]
     assert sum(int(line.split("|")[3]) for line in rows) == 2  # every run counted once per family
+    from benchmarks.heldout_xa.montage import main as montage
+
+    assert montage([str(data), "--out", str(tmp_path / "sheets"), "--runs", "run_001", "--frames", "3"]) == 0
+    assert [p.name for p in (tmp_path / "sheets").iterdir()] == ["run_001.png"]
+    assert montage([str(data), "--out", str(tmp_path / "sheets"), "--runs", "run_9"]) == 2
 
 
 def test_the_generator_does_not_use_the_training_generator():
