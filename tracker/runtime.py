@@ -47,6 +47,7 @@ TRACKED, LOST = "tracked", "lost"
 TEMPLATE_CACHE = 64  # template crops whose features are kept
 LIKENESS_CONTEXT = 4  # px around the init box compared with each answer
 RIVAL_CELLS = 3  # map cells around the peak that are the peak itself, not a rival
+_RING = ((-1, -1), (1, 1), (1, -1), (-1, 1), (0, -1), (0, 1), (-1, 0), (1, 0))  # the scan's crops around its centre
 CONFIDENCE_FEATURES = ("score", "rival", "likeness")  # what the stored logistic fit weighs (see confidence_features)
 
 
@@ -204,12 +205,14 @@ class SiameseTracker(Tracker, TemplateMemory):
         return jump <= reach or peak.score >= strong
 
     def _redetect(self, frame: np.ndarray, reach: float) -> Peak | None:
-        """The best plausible peak of a 3 x 3 scan of search crops around the held position."""
-        size = self.settings.search_size
+        """The best plausible peak of ``redetect_crops`` search crops of a 3 x 3 scan around the held
+        position: its centre, and the ring's crops in turn, so a lost frame's cost stays bounded."""
+        size, count = self.settings.search_size, self.settings.redetect_crops
         spacing = max(1.0, (self.settings.redetect_size - size) / 2)
         x, y = self.held_center
-        candidates = [self._search(frame, (x + dx * spacing, y + dy * spacing), size, 0.0)
-                      for dy in (-1, 0, 1) for dx in (-1, 0, 1)]
+        first = (self.frames_lost - self.settings.redetect_after) * (count - 1)
+        offsets = [(0, 0)] + [_RING[(first + k) % len(_RING)] for k in range(min(count - 1, len(_RING)))]
+        candidates = [self._search(frame, (x + dx * spacing, y + dy * spacing), size, 0.0) for dx, dy in offsets]
         plausible = [peak for peak in candidates if self._plausible(peak, self.held_center, reach)]
         return max(plausible, key=lambda peak: peak.score) if plausible else None
 

@@ -30,6 +30,8 @@ class TrackerSettings:
     jump_growth_px: float = 5.0  # reach added per lost frame
     redetect_after: int = 2  # lost frames before the wider scan
     redetect_size: int = 256  # px the 3 x 3 scan of search crops spans
+    redetect_crops: int = 9  # crops of the scan searched per lost frame: its centre and the ring's in turn
+    # (9: the whole scan, as weights files without this field were fitted under; the shipped network uses 3)
     redetect_score: float = 0.6  # a lost target is taken back at this score
     lost_jump_score: float = 0.9  # ... or beyond the reach at this one
     mirror_average: bool = True  # each crop is searched as it is and mirrored, the maps averaged

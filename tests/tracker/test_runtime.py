@@ -280,3 +280,27 @@ def test_a_platt_fit_of_an_older_weights_file_still_gives_its_confidence(tmp_pat
     torch.save(state, weights)
     tracker = SiameseTracker(str(weights), num_threads=1)
     assert tracker.calibrate(0.5, rival=0.9, likeness=-1.0) == pytest.approx(1.0 / (1.0 + np.exp(1.0)))
+
+
+def test_a_lost_target_is_looked_for_a_few_crops_a_frame_and_the_whole_scan_in_turn(case):
+    """A lost frame searches the scan's centre and ``redetect_crops - 1`` of its ring, so its cost
+    stays bounded; over four lost frames every crop of the 3 x 3 scan has been searched."""
+    # Any peak loses the target and none takes it back: the scan runs on every lost frame.
+    tracker = SiameseTracker(num_threads=1, settings={"redetect_crops": 3, "lost_score": 1.0, "redetect_score": 1.0})
+    start = list(case.visible).index(True)
+    tracker.init(case.frames[start], case.boxes[start])
+    searched = []
+    search = tracker._search
+    tracker._search = lambda frame, center, size, influence, template=None: (
+        searched.append((round(center[0] - tracker.held_center[0]), round(center[1] - tracker.held_center[1])))
+        or search(frame, center, size, influence, template))
+    blank = np.full_like(case.frames[start], 128)
+    per_frame = []
+    for _ in range(6):
+        searched.clear()
+        tracker.update(blank)
+        per_frame.append(list(searched))
+    assert tracker.lost and [len(crops) for crops in per_frame] == [1, 4, 4, 4, 4, 4]  # the track search, then 3
+    scan = {offset for crops in per_frame[1:5] for offset in crops[1:]}
+    spacing = (tracker.settings.redetect_size - tracker.settings.search_size) / 2
+    assert scan == {(round(dx * spacing), round(dy * spacing)) for dx in (-1, 0, 1) for dy in (-1, 0, 1)}
