@@ -5,10 +5,10 @@ coordinates (see ``app.ui.pointer``); the camera is kept straight and steady by
 ``app.ui.camera_view``. Boxes are drawn as outlines just in front of the image; each editable
 box carries four corner handles and a centre handle of a fixed size on screen, whatever the
 zoom. A drag that starts on or near a handle resizes (corner) or moves (centre, or anywhere
-inside the box) that box; a drag elsewhere on the image draws a new box. A press that hardly
-moves is a click and draws nothing, and a box smaller than ``MIN_BOX_SIDE_PX`` is refused, so
-a missed handle never replaces a label. Finished boxes go to the session, named ``draw``,
-``move`` or ``resize``.
+inside the box) that box; a drag elsewhere on the image draws a new box. A press on the image that
+hardly moves is a click and draws nothing (a grabbed box moves with a nudge of a few screen px), and
+a box smaller than ``MIN_BOX_SIDE_PX`` is refused, so a missed handle never replaces a label.
+Finished boxes go to the session, named ``draw``, ``move`` or ``resize``.
 """
 
 from __future__ import annotations
@@ -33,7 +33,8 @@ MIN_BOX_SIDE_PX = 4.0  # image px: a smaller box is no tip box (a slip of the ha
 # 8 px in an 800 px window), so the same at any zoom.
 HANDLE_SCREEN = 0.012  # the handle's side
 GRAB_SCREEN = 0.028  # a press this close to a handle takes the handle
-CLICK_SCREEN = 0.01  # a press that moves less than this is a click
+CLICK_SCREEN = 0.01  # a press on the image that moves less than this is a click
+NUDGE_SCREEN = 0.0025  # a grabbed box or handle moved this far is moved: a few px of nudge count
 CENTRE = 4  # handle index of the centre handle (0-3: corners clockwise from the top-left)
 
 
@@ -277,7 +278,8 @@ class FrameView:
         self._gesture = None
         if self._draft is not None:
             self._draft.visible = False
-        if self._travel(gesture.start_screen, event.end_screen_pos) < CLICK_SCREEN:
+        if self._travel(gesture.start_screen, event.end_screen_pos) < (CLICK_SCREEN if gesture.action == DRAW
+                                                                       else NUDGE_SCREEN):
             return  # a click, not a drag: nothing drawn, nothing moved
         if box is None or min(box.width, box.height) < MIN_BOX_SIDE_PX:
             size = "nothing" if box is None else f"{box.width:.1f} x {box.height:.1f} px"

@@ -142,3 +142,9 @@ def test_handles_keep_their_screen_size_and_a_missed_handle_never_replaces_the_l
     assert moved.action == "move" and moved.box.width == pytest.approx(resized.box.width)
     assert moved.box.center[0] == pytest.approx(resized.box.center[0] + 6, abs=0.5)
     assert workspace.audit_log(case)[-1].after["action"] == "move"
+
+    # A nudge of the box by 5 CSS px (under a click's travel on empty image) moves it too.
+    nudged, step = moved.box.center, 5 / per_image_px
+    ui.drag_image(pose, nudged, (nudged[0] + step, nudged[1]))
+    nudge = wait_until(lambda: (state := workspace.frame_state(case, frame)).box != moved.box and state, what="the nudge")
+    assert nudge.action == "move" and nudge.box.center[0] == pytest.approx(nudged[0] + step, abs=0.5)
