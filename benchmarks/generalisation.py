@@ -16,6 +16,11 @@ several may be compared in one run. Two modes, on every run:
   frames between get ``tiptrack propose``'s proposals and flags (app/proposals.py's pieces):
   proposals more than 5 px off, flagged, and bad but unflagged.
 
+Where several trackers run, each after the first is set against the first on the same runs: the
+difference in each rate with a 95 % interval from resampling runs. A set's figures hang on the few
+runs that fail whole, so a change is kept where its interval leaves out zero on the sets training
+never saw, not where one figure moved.
+
 The sets are described in benchmarks/sets.py. The training generator's figures are printed
 beside the others, never instead of them.
 """
@@ -31,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from annotations.atomic import write_json_atomic
+from benchmarks.paired import paired_figures, paired_table
 from benchmarks.sets import REAL_LABELS, REAL_XA_DIR, SET_NAMES, EvalRun, heldout_runs, parse_seeds, real_runs, training_runs
 
 FAILURE_PX = 5.0  # a frame more than this far from its label is off the target (a 12 px box's half width)
@@ -300,6 +306,7 @@ def benchmark(runs: list[EvalRun], specs: list[str], every: int | None, workers:
             for name, records in track[(set_name, spec)].items():
                 figures = track_figures([records])
                 report["per_run"][(set_name, spec, name)] = {k: figures.get(k) for k in ("frames", "median_px", "over_5px")}
+    report["paired"] = paired_figures(track, propose, specs, sets, FAILURE_PX, CONFIDENT)
     return report
 
 
@@ -312,6 +319,10 @@ def print_report(report: dict, every: int | None) -> None:
     if every:
         print(f"\n## Propose, trusted labels every {every} frames\n")
         print(propose_table(report["propose"], every))
+    if report.get("paired"):
+        first = next(iter(report["track"]))[1]
+        print(f"\n## Against {first}, paired over runs (percentage points, 95 % interval from resampling runs)\n")
+        print(paired_table(report["paired"]))
     for (set_name, spec), families in report["families"].items():
         if families:
             print(f"\n## {set_name} runs by family, {spec}\n")
