@@ -72,6 +72,8 @@ def test_a_mirrored_crop_gets_the_mirrored_answer(case, network):
         maps = mirrored.track(mirrored.template(template), search)
         flipped = mirrored.track(mirrored.template(torch.flip(template, dims=(-1,))), torch.flip(search, dims=(-1,)))
     for key, value in maps.items():
+        if key == "features":  # the crop's own features, not averaged
+            continue
         back = torch.flip(flipped[key], dims=(-1,))[..., :-1]  # cell 24 - j holds what cell j holds mirrored
         if key == "offset":
             back = torch.cat([-back[:, :1], back[:, 1:]], dim=1)
@@ -90,3 +92,12 @@ def test_the_tracker_follows_a_run_with_the_mirror_average(case, backend):
         if seen:
             errors.append(answer.center_distance(box))
     assert len(errors) >= 10 and np.mean(errors) < 3.0 and np.mean(np.asarray(errors) > 5) < 0.1
+
+
+def test_the_mirrored_network_hands_on_the_crops_own_features(case, network):
+    """The case filter (tracker/case_filter.py) reads the search crop's features as they are."""
+    mirrored = MirrorAverage(network)
+    template, search, _ = _crops(case, network, 5)
+    with torch.inference_mode():
+        maps = mirrored.track(mirrored.template(template), search)
+        torch.testing.assert_close(maps["features"], network.features(search))

@@ -25,7 +25,7 @@ def test_tiny_model_exports_and_matches(tmp_path):
     onnx.checker.check_model(onnx.load(str(track_file)))
     session = onnxruntime.InferenceSession(str(track_file), providers=["CPUExecutionProvider"])
     assert [i.name for i in session.get_inputs()] == ["template_features", "search"]
-    assert [o.name for o in session.get_outputs()] == ["cls", "ctr", "offset", "size"]
+    assert [o.name for o in session.get_outputs()] == ["cls", "ctr", "offset", "size", "features"]
     assert not network.training  # export leaves the network in eval mode
     assert verify(network, track_file) <= TOLERANCE
 

@@ -35,6 +35,9 @@ class MirrorAverage(nn.Module):
         outputs = self.network.track(template_features, torch.cat([x, torch.flip(x, dims=(-1,))], dim=0))
         averaged = {}
         for key, value in outputs.items():  # batch item 0: the crop as it is; 1: its mirror image
+            if key == "features":  # the crop's own features, as they are
+                averaged[key] = value[0:1]
+                continue
             back = torch.flip(value[1:2], dims=(-1,))
             if key == "offset":  # (dx, dy): x turns round
                 back = torch.cat([-back[:, :1], back[:, 1:]], dim=1)

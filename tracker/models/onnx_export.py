@@ -3,8 +3,8 @@
 - ``<stem>.template.onnx``: ``template`` (1, 1, T, T) float crop of grey values (0-255; the
   graph normalises it) -> ``template_features`` (1, C, T/4, T/4). Run once per init.
 - ``FILE`` (the tracking graph): ``template_features`` and ``search`` (1, 1, S, S) ->
-  ``cls``, ``ctr`` (1, 1, S/4, S/4), ``offset``, ``size`` (1, 2, S/4, S/4): the same maps as
-  ``SiameseNet.track``; decode them as ``tracker.models.siamese.decode`` does.
+  ``cls``, ``ctr`` (1, 1, S/4, S/4), ``offset``, ``size`` (1, 2, S/4, S/4) and the search crop's
+  ``features`` (1, C, S/4, S/4): the same as ``SiameseNet.track``; decode them as ``tracker.models.siamese.decode`` does.
 
 Fixed sizes (the default crops); the correlation is the DFT-as-matmul form (torch.fft
 does not export), so the graphs are plain MatMul/Conv/Softmax. ``verify`` compares
@@ -24,7 +24,7 @@ from torch import nn
 from tracker.models.siamese import SiameseNet
 
 TOLERANCE = 1e-3  # max |onnxruntime - torch| over all output maps, float32
-OUTPUTS = ("cls", "ctr", "offset", "size")  # the tracking graph's outputs, as SiameseNet.track names them
+OUTPUTS = ("cls", "ctr", "offset", "size", "features")  # the tracking graph's outputs, as SiameseNet.track names them
 
 
 class _Template(nn.Module):
@@ -43,7 +43,7 @@ class _Track(nn.Module):
 
     def forward(self, template_features: torch.Tensor, search: torch.Tensor):
         out = self.network.track(template_features, search)
-        return out["cls"], out["ctr"], out["offset"], out["size"]
+        return tuple(out[name] for name in OUTPUTS)
 
 
 def template_path(track_path: str | Path) -> Path:

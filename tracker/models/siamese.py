@@ -1,7 +1,8 @@
 """The Siamese network: shared backbone, neck and DEAN for template and search crops.
 
 ``template(z)`` computes the template's features once; ``track(template_features, x)``
-answers for each search crop; ``forward(z, x)`` does both (training). Crops are grey
+answers for each search crop (the head's maps, and ``features``: the crop's own features, before
+the template is seen, for a case's online filter, tracker/case_filter.py); ``forward(z, x)`` does both (training). Crops are grey
 values as the frames hold them (0-255, float), shaped (B, 1, size, size); the network
 normalises them itself (``ModelConfig.input_norm``), so its exported graph does too.
 """
@@ -58,7 +59,7 @@ class SiameseNet(nn.Module):
         search_features = self.features(x)
         template_encoded, search_encoded = self.encoder(template_features, search_features)
         response = self.correlation(template_encoded, search_encoded)
-        return self.head(torch.cat([response, search_encoded], dim=1))
+        return {**self.head(torch.cat([response, search_encoded], dim=1)), "features": search_features}
 
     def forward(self, z: torch.Tensor, x: torch.Tensor) -> dict[str, torch.Tensor]:
         return self.track(self.template(z), x)
