@@ -71,7 +71,7 @@ def build(spec: str):
 def track_run(spec: str, run: EvalRun) -> dict:
     tracker = build(spec)
     start = run.first_visible
-    records = {"error": [], "confidence": [], "score": [], "rival": [], "likeness": [], "latency_ms": []}
+    records = {"error": [], "confidence": [], "score": [], "rival": [], "likeness": [], "case": [], "latency_ms": []}
     if start is None:
         return records
     tracker.init(run.frames[start], run.boxes[start])
@@ -85,6 +85,7 @@ def track_run(spec: str, run: EvalRun) -> dict:
             records["score"].append(float(getattr(tracker, "last_score", confidence)))
             records["rival"].append(float(getattr(tracker, "last_rival", 0.0)))
             records["likeness"].append(float(getattr(tracker, "last_likeness", 0.0)))
+            records["case"].append(float(getattr(tracker, "last_case", 0.0)))
     return records
 
 

@@ -74,7 +74,7 @@ def calibrate(weights: Path, settings: TrackerSettings, seeds: str = CALIBRATION
     _rewrite(weights, settings=settings.to_dict(), calibration=None)
     runs = training_runs(parse_seeds(seeds))
     records = [result[-1] for result in run_jobs([("track", f"siamese={weights}", run, None) for run in runs], workers)]
-    rows = [confidence_features(*values) for r in records for values in zip(r["score"], r["rival"], r["likeness"])]
+    rows = [confidence_features(*values) for r in records for values in zip(r["score"], r["rival"], r["likeness"], r["case"])]
     features = {name: [row[name] for row in rows] for name in CONFIDENCE_FEATURES}
     correct = [e <= FAILURE_PX for r in records for e in r["error"]]
     calibration = {**fit_logistic(features, correct), "seeds": seeds}
@@ -129,7 +129,7 @@ def release(runs: list[Path], out: Path, settings: TrackerSettings, command: str
 
 
 def recalibrate(weights: Path, settings: TrackerSettings, evidence: dict | None = None,
-                seeds: str = CALIBRATION_SEEDS) -> dict:
+                seeds: str = CALIBRATION_SEEDS, command: str | None = None) -> dict:
     card_path = weights.with_suffix(".json")
     card = json.loads(card_path.read_text()) if card_path.is_file() else {}
     calibration = calibrate(weights, settings, seeds)
@@ -137,6 +137,8 @@ def recalibrate(weights: Path, settings: TrackerSettings, evidence: dict | None 
     card.update({"model_version": f"siamese-{loaded.config.model.name}-{loaded.sha256[:12]}",
                  "sha256": loaded.sha256, "settings": settings.to_dict(), "calibration": calibration,
                  "recalibrated": time.strftime("%Y-%m-%d", time.gmtime())})
+    if command is not None:
+        card["recalibrate_command"] = command
     if evidence is not None:
         card["evidence"] = evidence
     write_json_atomic(card_path, card)
@@ -158,8 +160,10 @@ def main(argv: list[str] | None = None) -> int:
     evidence = json.loads(args.evidence.read_text()) if args.evidence else None
     if args.recalibrate:
         base = load_weights(args.recalibrate).settings
+        command = " ".join(["python -m benchmarks.release", f"--recalibrate {args.recalibrate}",
+                            *(f"--setting {s}" for s in args.setting)])
         card = recalibrate(args.recalibrate, base.merged(parse_overrides(args.setting)), evidence,
-                           args.calibration_seeds)
+                           args.calibration_seeds, command)
     else:
         if not args.run or (len(args.run) > 1 and not args.average):
             parser.error("give one --run, or several with --average")

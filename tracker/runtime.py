@@ -7,20 +7,21 @@ every length is in 512 px units):
    ``context_size``): the heart moves the device and its surroundings together; else the last
    position plus part of the last step;
 2. search: the network's maps over a ``search_size`` crop at the prediction, as it is and mirrored
-   (``mirror_average``), under a cosine window; the peak's centre is the score-weighted mean of the
+   (``mirror_average``), weighed by the case filter's answer (``case_weight``, tracker/case_filter.py:
+   a filter fitted on this case's views of its target), under a cosine window; the peak's centre is the score-weighted mean of the
    regressed centres around it, the box keeps the init box's size;
 3. state: a peak too weak, or too far without a very strong score, loses the target; a lost target's
    last position is carried with its surroundings, and after ``redetect_after`` frames a 3 x 3 scan
    of search crops around it looks for a peak strong enough to take it back;
 4. answer: on a shrunk frame, refined in a crop of the native frame; the confidence is a logistic
    fit stored with the weights (``confidence_features``) of the peak score, the strongest rival
-   peak of the search map and how much the answer looks like the init frame's target (NCC of
-   its box and a few px around): the network scores any device end highly, the pixels of this
-   target tell a look-alike apart.
+   peak of the search map, how much the answer looks like the init frame's target (NCC of
+   its box and a few px around) and the case filter's answer there: the network scores any device
+   end highly, the pixels and features of this target tell a look-alike apart.
 
 Template memory (``remember``): trusted frames of the same case add templates; the template is the
-init frame's blended with their mean (``memory_weight``), so a run knows the target's look over
-the whole case. The settings (tracker/settings.py) come from the weights file, saved there with the
+init frame's blended with their mean (``memory_weight``), and views of the case filter, so a run
+knows the target's look over the whole case. The settings (tracker/settings.py) come from the weights file, saved there with the
 calibration fitted under them.
 """
 
@@ -36,6 +37,7 @@ import torch
 from annotations.boxes import Box
 from tracker.base import TemplateMemory, Tracker, clip_center, shrink, working_scale
 from tracker.baselines.ncc import TemplateMatcher
+from tracker.case_filter import SHIFTS_PX, CaseFilter
 from tracker.models.fuse import fuse_batchnorm
 from tracker.models.mirror import MirrorAverage
 from tracker.models.onnx_runtime import OnnxNetwork, exportable
@@ -48,7 +50,7 @@ TEMPLATE_CACHE = 64  # template crops whose features are kept
 LIKENESS_CONTEXT = 4  # px around the init box compared with each answer
 RIVAL_CELLS = 3  # map cells around the peak that are the peak itself, not a rival
 _RING = ((-1, -1), (1, 1), (1, -1), (-1, 1), (0, -1), (0, 1), (-1, 0), (1, 0))  # the scan's crops around its centre
-CONFIDENCE_FEATURES = ("score", "rival", "likeness")  # what the stored logistic fit weighs (see confidence_features)
+CONFIDENCE_FEATURES = ("score", "rival", "likeness", "case")  # what the stored logistic fit weighs (see confidence_features)
 
 
 @dataclass(frozen=True)
@@ -56,6 +58,7 @@ class Peak:
     center: tuple[float, float]  # working px
     score: float  # raw, in [0, 1]
     rival: float = 0.0  # the best raw score of the map away from the peak
+    case: float = 0.0  # the case filter's answer at the peak (0 without a filter)
 
 
 class SiameseTracker(Tracker, TemplateMemory):
@@ -95,11 +98,17 @@ class SiameseTracker(Tracker, TemplateMemory):
         self._memory: list[torch.Tensor] = []
         self._native_init: torch.Tensor | None = None
         self._native_memory: list[torch.Tensor] = []
+        self._case_views: list[tuple[np.ndarray, tuple[float, float]]] = []  # working frame, target centre
+        self._case_filter: CaseFilter | None = None
+        self._case_fits: dict[tuple, CaseFilter] = {}  # views' keys -> filter: propose fits each case once
+        self._view_features: dict[bytes, torch.Tensor] = {}
+        self._crops_seen: dict[bytes, tuple[dict[str, np.ndarray], np.ndarray | None]] = {}
         self.state = TRACKED
         self.frames_lost = 0
         self.last_score = 0.0
         self.last_rival = 0.0
         self.last_likeness = 0.0
+        self.last_case = 0.0
         self.scale = 1.0  # frame px per working px (set at init)
         if backend == "onnxruntime":
             self._inference(self.settings.mirror_average)  # builds the graph now rather than at the first crop
@@ -126,11 +135,14 @@ class SiameseTracker(Tracker, TemplateMemory):
         working_frame, working_box = shrink(frame, self.scale), box.scaled(1.0 / self.scale)
         self._init_template = self._template(working_frame, working_box.center)
         self._memory, self._native_memory = [], []
+        self._case_views = [(working_frame, working_box.center)]
+        self._case_filter = self._fit_case_filter() if self.settings.case_weight else None
         self._native_init = self._native_template(frame, box)
         self._init_look = TemplateMatcher(working_frame, working_box, context=LIKENESS_CONTEXT)
         self.box_size = (working_box.width, working_box.height)
         self.center = self.previous_center = self.held_center = working_box.center
         self.state, self.frames_lost, self.last_score, self.last_rival, self.last_likeness = TRACKED, 0, 1.0, 0.0, 1.0
+        self.last_case = 1.0 if self._case_filter is not None else 0.0
         self._previous_frame = working_frame
 
     @torch.inference_mode()
@@ -139,7 +151,10 @@ class SiameseTracker(Tracker, TemplateMemory):
         if self._init_template is None:
             raise RuntimeError("init() must be called before remember()")
         frame = _check_frame(frame)
-        self._memory.append(self._template(shrink(frame, self.scale), box.scaled(1.0 / self.scale).center))
+        working_frame, center = shrink(frame, self.scale), box.scaled(1.0 / self.scale).center
+        self._memory.append(self._template(working_frame, center))
+        self._case_views.append((working_frame, center))
+        self._case_filter = None
         native = self._native_template(frame, box)
         if native is not None:
             self._native_memory.append(native)
@@ -150,16 +165,20 @@ class SiameseTracker(Tracker, TemplateMemory):
             raise RuntimeError("init() must be called before update()")
         frame = _check_frame(frame)
         working_frame = shrink(frame, self.scale)
+        if self.settings.case_weight and self._case_filter is None:
+            self._case_filter = self._fit_case_filter()
         center, score = self._step(working_frame)
         self.last_likeness = float(self._init_look.match(working_frame, center, radius=0).score)
         box = Box.from_center(*center, *self.box_size).scaled(self.scale)
         if self.scale != 1.0 and self._native_init is not None and self.state == TRACKED:
             box = self._refine(frame, box)
-        return clip_center(box, frame.shape), self.calibrate(score, self.last_rival, self.last_likeness)
+        return clip_center(box, frame.shape), self.calibrate(score, self.last_rival, self.last_likeness,
+                                                                  self.last_case)
 
     # --- one frame, in working px -----------------------------------------------------------
     def _step(self, frame: np.ndarray) -> tuple[tuple[float, float], float]:
         settings = self.settings
+        self._crops_seen = {}  # this frame's working crops: a lost frame's scan starts where its search was
         previous_frame, self._previous_frame = self._previous_frame, frame
         if self.state == LOST:
             self._carry_held(previous_frame, frame)
@@ -184,13 +203,15 @@ class SiameseTracker(Tracker, TemplateMemory):
             if found is not None:
                 return self._accept(found)
         self.center = self.previous_center = self.held_center
-        self.last_score, self.last_rival = min(peak.score, settings.lost_score), peak.rival
+        # Lost: the answer is the held position, which no filter found; the peak searched is not it.
+        self.last_score, self.last_rival, self.last_case = min(peak.score, settings.lost_score), peak.rival, 0.0
         return self.held_center, self.last_score
 
     def _accept(self, peak: Peak) -> tuple[tuple[float, float], float]:
         self.previous_center = self.held_center if self.state == LOST else self.center
         self.center = self.held_center = peak.center
         self.state, self.frames_lost, self.last_score, self.last_rival = TRACKED, 0, peak.score, peak.rival
+        self.last_case = peak.case
         return peak.center, peak.score
 
     def _plausible(self, peak: Peak, predicted: tuple[float, float], reach: float) -> bool:
@@ -241,8 +262,36 @@ class SiameseTracker(Tracker, TemplateMemory):
             return Box.from_center(*peak.center, box.width, box.height)
         return box
 
+    def _fit_case_filter(self) -> CaseFilter:
+        """The case filter of the views seen (init and remembered), fitted once per set of views."""
+        size = self.settings.search_size
+        crops = []
+        for frame, (x, y) in self._case_views:
+            for dx, dy in SHIFTS_PX:
+                center = (float(round(x + dx)), float(round(y + dy)))
+                crop = warp_crop(frame, crop_transform(center, size), size)
+                crops.append((crop, (size / 2.0 + x - center[0], size / 2.0 + y - center[1])))
+        key = tuple(sorted(hash(crop.tobytes()) for crop, _ in crops))
+        if key not in self._case_fits:
+            fitted = CaseFilter(self.stride)
+            for crop, target in crops:
+                fitted.add(self._crop_features(crop), target)
+            fitted.fit()
+            if len(self._case_fits) >= TEMPLATE_CACHE:
+                self._case_fits.pop(next(iter(self._case_fits)))
+            self._case_fits[key] = fitted
+        return self._case_fits[key]
+
+    def _crop_features(self, crop: np.ndarray) -> torch.Tensor:
+        key = crop.tobytes()
+        if key not in self._view_features:
+            if len(self._view_features) >= 4 * TEMPLATE_CACHE:
+                self._view_features.pop(next(iter(self._view_features)))
+            self._view_features[key] = self.network.features(self._tensor(crop))
+        return self._view_features[key]
+
     # --- the network ------------------------------------------------------------------------
-    def calibrate(self, score: float, rival: float = 0.0, likeness: float = 0.0) -> float:
+    def calibrate(self, score: float, rival: float = 0.0, likeness: float = 0.0, case: float = 0.0) -> float:
         """The stored confidence fit: logistic in ``confidence_features`` (a Platt fit of older weights
         files weighs the score alone); the raw score where the weights carry none."""
         calibration = self.calibration or {}
@@ -252,7 +301,7 @@ class SiameseTracker(Tracker, TemplateMemory):
             names, weights = ["score"], [calibration["a"]]
         else:
             return float(min(max(score, 0.0), 1.0))
-        values = confidence_features(score, rival, likeness)
+        values = confidence_features(score, rival, likeness, case)
         z = calibration.get("bias", calibration.get("b", 0.0)) + sum(w * values[n] for n, w in zip(names, weights))
         return float(1.0 / (1.0 + math.exp(-max(min(z, 50.0), -50.0))))
 
@@ -303,13 +352,23 @@ class SiameseTracker(Tracker, TemplateMemory):
         center = (min(max(center[0], 0.0), float(width)), min(max(center[1], 0.0), float(height)))
         matrix = crop_transform((float(round(center[0])), float(round(center[1]))), size)
         crop = warp_crop(frame, matrix, size)
-        if template is None:
+        working = template is None  # a crop of the working frame, where the case filter answers
+        if working:
             template = self._blend(self._init_template, self._memory)
-        outputs = self._inference(self.settings.mirror_average).track(template, self._tensor(crop))
-        cells = {key: value[0].float().cpu().numpy() for key, value in decode(outputs, self.stride).items()}
+        key = crop.tobytes() if working else None
+        if key is not None and key in self._crops_seen:
+            cells, case = self._crops_seen[key]
+        else:
+            outputs = self._inference(self.settings.mirror_average).track(template, self._tensor(crop))
+            cells = {name: value[0].float().cpu().numpy() for name, value in decode(outputs, self.stride).items()}
+            case = (self._case_filter.response(outputs["features"])
+                    if working and self.settings.case_weight and self._case_filter is not None else None)
+            if key is not None:
+                self._crops_seen[key] = (cells, case)
         score = cells["score"]
         grid = score.shape[0]
-        penalised = score * (1.0 - window_influence) + self._window(grid) * window_influence
+        weighed = score if case is None else score * (1.0 - self.settings.case_weight + self.settings.case_weight * case)
+        penalised = weighed * (1.0 - window_influence) + self._window(grid) * window_influence
         row, col = np.unravel_index(int(np.argmax(penalised)), penalised.shape)
         rows, cols = slice(max(row - 1, 0), min(row + 2, grid)), slice(max(col - 1, 0), min(col + 2, grid))
         weights = score[rows, cols] / max(float(score[rows, cols].sum()), 1e-12)
@@ -317,16 +376,17 @@ class SiameseTracker(Tracker, TemplateMemory):
         cy = float((cells["cy"][rows, cols] * weights).sum()) - matrix[1, 2]
         away = score.copy()
         away[max(row - RIVAL_CELLS, 0):row + RIVAL_CELLS + 1, max(col - RIVAL_CELLS, 0):col + RIVAL_CELLS + 1] = 0.0
-        return Peak((cx, cy), float(score[row, col]), float(away.max()))
+        return Peak((cx, cy), float(score[row, col]), float(away.max()), 0.0 if case is None else float(case[row, col]))
 
 
-def confidence_features(score: float, rival: float, likeness: float) -> dict[str, float]:
-    """What the confidence fit weighs: the logits of the peak and rival scores, and the NCC in [-1, 1]."""
+def confidence_features(score: float, rival: float, likeness: float, case: float = 0.0) -> dict[str, float]:
+    """What the confidence fit weighs: the logits of the peak and rival scores, the NCC in [-1, 1]
+    and the case filter's answer in [0, 1]."""
     def logit(value: float) -> float:
         value = min(max(value, 1e-6), 1.0 - 1e-6)
         return math.log(value / (1.0 - value))
 
-    return {"score": logit(score), "rival": logit(rival), "likeness": float(likeness)}
+    return {"score": logit(score), "rival": logit(rival), "likeness": float(likeness), "case": float(case)}
 
 
 def _check_frame(frame: np.ndarray) -> np.ndarray:

@@ -35,6 +35,7 @@ class TrackerSettings:
     redetect_score: float = 0.6  # a lost target is taken back at this score
     lost_jump_score: float = 0.9  # ... or beyond the reach at this one
     mirror_average: bool = True  # each crop is searched as it is and mirrored, the maps averaged
+    case_weight: float = 0.0  # share of the score map weighed by the case's own filter (tracker/case_filter.py)
     memory_weight: float = 0.5  # share of the remembered templates (trusted frames) in the template
     working_size: int | None = 512  # px; larger frames are tracked shrunk to it, lengths above are in it
     refine_size: int | None = 64  # px crop of the native frame the answer is refined in (None: not)

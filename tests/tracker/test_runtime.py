@@ -20,6 +20,7 @@ from tracker.models.siamese import build_model
 from tracker.models.weights import DEFAULT_WEIGHTS, load_weights
 from tracker.runtime import CONFIDENCE_FEATURES, SiameseTracker
 from tracker.settings import TrackerSettings
+from tracker.training.processing import crop_transform, warp_crop
 from tracker.training.trainer import save_weights
 
 pytestmark = pytest.mark.skipif(not DEFAULT_WEIGHTS.is_file(), reason="no shipped weights")
@@ -86,12 +87,12 @@ def test_loss_is_detected_and_the_tip_found_again_after_a_jump(case, tracker):
         confidences.append(confidence)
         errors.append(box.center_distance(boxes[index]) if boxes[index] is not None else None)
     during_blank = slice(7, 11)  # updates 8..11 are the blank frames
-    # The confidence says the tip is gone (the stream's lost bar is 0.25); the runtime's raw loss bar
-    # (0.12) lies under this network's score on a featureless frame, so its lost state comes only when
-    # the tip reappears out of reach, and the re-detection then finds it (docs/tracker.md).
+    # The confidence says the tip is gone (the stream's lost bar is 0.25), and the runtime is lost: on
+    # the featureless frames (the case filter answers nothing there) or once the tip reappears out of
+    # reach; either way it is found again within three frames of coming back.
     assert max(confidences[during_blank]) < 0.25
     assert not any(lost_flags[:7]) and min(confidences[:7]) > 0.8
-    assert any(lost_flags[11:])
+    assert any(lost_flags[7:])
     after = [e for e in errors[14:] if e is not None]  # three frames to find it again
     assert after and np.mean(after) < 3.0
 
@@ -119,7 +120,7 @@ def test_a_lost_target_is_carried_along_with_its_surroundings():
         each.init(frames[0], start)
     for k in range(1, len(frames)):
         box, confidence = carried.update(frames[k])
-        assert carried.lost and confidence < 0.3
+        assert carried.lost and confidence < 0.5  # the stream reports the lost state whatever the confidence
         assert box.center == pytest.approx((128.0 + 6 * k, 128.0 - 4 * k), abs=1.0)
         held, _ = still.update(frames[k])
         assert held.center == pytest.approx(start.center)  # without surroundings: held where it was lost
@@ -142,14 +143,15 @@ def test_a_tracked_target_is_searched_where_its_surroundings_moved():
 
 def test_the_template_memory_blends_the_views_it_is_shown(case):
     """Remembered views enter the template by ``memory_weight``: at 0 they change nothing, otherwise
-    the answers are those of the blended template; remembering needs an init first."""
+    the answers are those of the blended template; remembering needs an init first. (They also enter
+    the case filter, off here: test_the_case_filter_answers_to_this_cases_target_not_a_lookalike_beside_it.)"""
     start = list(case.visible).index(True)
     later = next(i for i in range(start + 10, len(case.frames)) if case.visible[i])
     wrong_view = Box.from_center(40.0, 40.0, 12.0, 12.0)  # background, not the tip
     answers = {}
     for weight in (0.0, 0.5):
         for remembered in (False, True):
-            each = SiameseTracker(num_threads=1, settings={"memory_weight": weight})
+            each = SiameseTracker(num_threads=1, settings={"memory_weight": weight, "case_weight": 0.0})
             each.init(case.frames[start], case.boxes[start])
             if remembered:
                 each.remember(case.frames[later], wrong_view)
@@ -304,3 +306,63 @@ def test_a_lost_target_is_looked_for_a_few_crops_a_frame_and_the_whole_scan_in_t
     scan = {offset for crops in per_frame[1:5] for offset in crops[1:]}
     spacing = (tracker.settings.redetect_size - tracker.settings.search_size) / 2
     assert scan == {(round(dx * spacing), round(dy * spacing)) for dx in (-1, 0, 1) for dy in (-1, 0, 1)}
+
+
+def _with_lookalike(frame: np.ndarray, box: Box, offset: tuple[int, int]) -> np.ndarray:
+    """``frame`` with the target's patch, turned upside down, pasted ``offset`` px away: another
+    device end of the same size and contrast, a different look."""
+    x0, y0, x1, y1 = (int(round(v)) for v in box.as_list())
+    x0, y0, x1, y1 = x0 - 3, y0 - 3, x1 + 3, y1 + 3
+    copy = frame.copy()
+    copy[y0 + offset[1]:y1 + offset[1], x0 + offset[0]:x1 + offset[0]] = frame[y0:y1, x0:x1][::-1]
+    return copy
+
+
+def test_the_case_filter_answers_to_this_cases_target_not_a_lookalike_beside_it(case):
+    """Fitted on the init frame with a look-alike beside the target, the filter answers to the target
+    and not to the look-alike on a later frame; with trusted frames remembered it is fitted again."""
+    tracker = SiameseTracker(num_threads=1, settings={"case_weight": 1.0})
+    offset = (24, 0)
+    visible = [i for i, seen in enumerate(case.visible) if seen]
+    start, later = visible[0], visible[6]
+    tracker.init(_with_lookalike(case.frames[start], case.boxes[start], offset), case.boxes[start])
+    initial = tracker._case_filter
+    assert initial is not None
+    frame, (x, y) = _with_lookalike(case.frames[later], case.boxes[later], offset), case.boxes[later].center
+    crop_center = (float(round(x)) - 12.0, float(round(y)))  # both the target and the look-alike inside
+    matrix = crop_transform(crop_center, tracker.settings.search_size)
+    crop = warp_crop(frame, matrix, tracker.settings.search_size)
+    with torch.inference_mode():
+        answer = initial.response(tracker.network.features(torch.from_numpy(crop)[None, None]))
+
+    def near(px, py):  # the answer's best within a cell of crop point (px, py)
+        row, col = round(py / tracker.stride), round(px / tracker.stride)
+        return answer[row - 1:row + 2, col - 1:col + 2].max()
+
+    tx, ty = x + matrix[0, 2], y + matrix[1, 2]
+    assert near(tx, ty) > 0.5
+    assert near(tx + offset[0], ty + offset[1]) < 0.5 * near(tx, ty)
+    tracker.remember(case.frames[visible[3]], case.boxes[visible[3]])
+    tracker.update(case.frames[visible[1]])
+    assert tracker._case_filter is not initial and 0.0 <= tracker.last_case <= 1.0
+
+
+def test_a_lost_frame_does_not_search_its_scans_centre_twice(case):
+    """The scan's centre is where the lost frame's search already looked: its maps are reused."""
+    tracker = SiameseTracker(num_threads=1, settings={"redetect_crops": 3, "lost_score": 1.0, "redetect_score": 1.0})
+    start = list(case.visible).index(True)
+    tracker.init(case.frames[start], case.boxes[start])
+    network = tracker._inference(tracker.settings.mirror_average)
+    crops = []
+    track = network.track
+    network.track = lambda template, x: crops.append(x) or track(template, x)
+    noise = np.random.default_rng(1).integers(0, 256, case.frames[start].shape, dtype=np.uint8)  # no two crops alike
+    per_frame = []
+    try:
+        for _ in range(4):
+            crops.clear()
+            tracker.update(noise)
+            per_frame.append(len(crops))
+    finally:
+        network.track = track
+    assert tracker.lost and per_frame == [1, 3, 3, 3]  # the track search; then it and two of the ring

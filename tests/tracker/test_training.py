@@ -14,6 +14,7 @@ from annotations.boxes import Box
 from annotations.errors import BadInputError
 from tests.tracker.tiny import tiny_config, toy_sequence
 from tracker.models.config import Config
+from tracker.runtime import CONFIDENCE_FEATURES
 from tracker.training.augment import sample_geometry
 from tracker.training.data import read_got10k, split_by_sequence
 from tracker.training.losses import giou_loss
@@ -303,7 +304,7 @@ def test_fine_tunes_of_one_network_release_as_the_mean_of_their_weights_and_othe
                  "--setting", "window_influence=0.3", "--calibration-seeds", "880000:880002"]) == 0
     loaded = load_weights(out)
     assert loaded.settings.window_influence == 0.3 and loaded.calibration["method"] == "logistic"
-    assert loaded.calibration["features"] == ["score", "rival", "likeness"]
+    assert loaded.calibration["features"] == list(CONFIDENCE_FEATURES)
     card = json.loads(out.with_suffix(".json").read_text())
     assert card["sha256"] == loaded.sha256 and card["settings"]["window_influence"] == 0.3
     assert card["combined"] == "weights averaged: one network" and len(card["members"]) == 2
