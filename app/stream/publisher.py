@@ -203,7 +203,9 @@ class StreamPublisher:
         t1 = time.perf_counter()
         self._last_box = box
         confidence = float(min(max(confidence, 0.0), 1.0))
-        message = TipMessage(captured.index, captured.t_capture, 0.0, box, confidence, confidence < self.lost_below)
+        # Lost where the confidence is under the bar or the tracker itself holds the target lost.
+        lost = confidence < self.lost_below or bool(getattr(self.tracker, "lost", False))
+        message = TipMessage(captured.index, captured.t_capture, 0.0, box, confidence, lost)
         t_publish = time.time()
         payload = TipMessage(
             message.frame, message.t_capture, t_publish, message.box, message.confidence, message.lost

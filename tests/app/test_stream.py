@@ -198,6 +198,7 @@ def test_siamese_stream_follows_a_generated_coronary_run(tmp_path):
         box, confidence = tracker.update(sequence.frame(message["frame"]))
         assert message["box"] == pytest.approx(box.as_list(), abs=2e-3)
         assert message["confidence"] == pytest.approx(confidence, abs=1e-4)
+        assert message["lost"] == (confidence < 0.25 or tracker.lost)  # the bar, or the tracker's own lost state
     # ...and it is on the tip, within the 2 px the confidence is calibrated to (this 30-frame
     # run's tip is lost to a look-alike in its last frames, as the benchmark reports for some
     # runs: the first two thirds are checked against the truth).
