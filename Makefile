@@ -33,4 +33,4 @@ test: setup browser
 # The evidence it was chosen on: python -m benchmarks.generalisation (docs/tracker.md).
 weights: setup
 	$(PY) -m app train --out runs/w1 --synthetic 128 --epochs 20 --seed 1 --no-progress
-	$(PY) -m benchmarks.release --run runs/w1 --setting redetect_crops=3
+	$(PY) -m benchmarks.release --run runs/w1 --setting redetect_crops=2 --setting case_weight=0.5

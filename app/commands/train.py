@@ -22,7 +22,7 @@ Runs unchanged under torchrun --nproc_per_node=N (DistributedDataParallel: gloo 
 nccl on CUDA); only rank 0 writes.
 
 Example: the shipped network was trained by this line and released by
-python -m benchmarks.release --run runs/w1 --setting redetect_crops=3
+python -m benchmarks.release --run runs/w1 --setting redetect_crops=2 --setting case_weight=0.5
 (tracker/weights/default.json keeps both):
   tiptrack train --out runs/w1 --synthetic 128 --epochs 20 --seed 1
 """
